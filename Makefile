@@ -1,0 +1,55 @@
+# Two-command bootstrap:  make setup  /  make test
+#
+# Each setup step writes a stamp under $(VENV)/ whose prerequisites are that
+# step's inputs, so a second `make setup` does nothing (and calls no pip).
+
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+JOBS   ?= 2
+
+# DDS must never leave the machine (shared/NOTES.md section 2).
+ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_AUTOMATIC_DISCOVERY_RANGE
+export VENV JOBS
+
+BOOTSTRAP := tools/bootstrap.sh
+
+REQS          := pyproject.toml requirements/bootstrap.txt
+IFACE_SOURCES := dp_interfaces/package.xml dp_interfaces/CMakeLists.txt \
+                 $(wildcard dp_interfaces/msg/*.msg) $(wildcard dp_interfaces/srv/*.srv)
+
+STAMP_PIP        := $(VENV)/.stamp-pip
+STAMP_MEND       := $(VENV)/.stamp-mend
+STAMP_INTERFACES := $(VENV)/.stamp-interfaces
+
+.PHONY: all venv setup test run bench clean
+.DELETE_ON_ERROR:
+
+all: setup
+
+venv setup: $(STAMP_PIP) $(STAMP_MEND) $(STAMP_INTERFACES)
+
+$(STAMP_PIP): $(REQS) $(BOOTSTRAP)
+	bash $(BOOTSTRAP) pip
+	@touch $@
+
+$(STAMP_MEND): $(STAMP_PIP) tools/mend_cmake_exports.py
+	bash $(BOOTSTRAP) mend
+	@touch $@
+
+$(STAMP_INTERFACES): $(STAMP_MEND) $(IFACE_SOURCES)
+	bash $(BOOTSTRAP) interfaces
+	@touch $@
+
+test: setup
+	$(PY) -m pytest -q test
+
+run: setup
+	$(VENV)/bin/dp-reference config/scenarios/paper-1-nominal-aw.yaml
+
+bench: setup
+	$(PY) bench/run_bench.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache .hypothesis
+	find . -path ./.git -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

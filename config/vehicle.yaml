@@ -1,0 +1,48 @@
+# The paper's open-frame vehicle (Perez & Donaire, Appendix A and Table 1).
+# Table 1 is read with its T_v and K_v columns swapped (see shared/NOTES.md):
+# only that reading agrees with the paper's own tuning rules (23)-(25).
+# Per DOF give either T_v and K_v (first-order velocity model (22)), from which
+# m = T_v / K_v and d = 1 / K_v, or mass and damping directly.
+model:
+  surge:
+    T_v: 3.0384      # s, open-loop surge velocity time constant
+    K_v: 0.0105      # (m/s)/N, open-loop surge velocity gain (d_u = 95.24 N s/m, m_u = 289.4 kg)
+  sway:
+    T_v: 3.5383      # s, open-loop sway velocity time constant
+    K_v: 0.0083      # (m/s)/N, open-loop sway velocity gain (d_v = 120.5 N s/m, m_v = 426.3 kg)
+  yaw:
+    T_v: 1.2564      # s, open-loop yaw rate time constant
+    K_v: 0.0095      # (rad/s)/(N m), open-loop yaw rate gain (d_r = 105.3 N m s/rad, m_r = 132.3 kg m^2)
+
+# Fixed thrusters, in configuration order; this order is the order of every
+# per-thruster array in topics, services and files. The X configuration of
+# eq. (26): l2 = 0.4 m along the body, l1 = 0.6 m across, outward diagonals.
+thrusters:
+  - name: bow_port          # identifier used by services and scenario files
+    x: 0.4                  # m, forward of the origin (centre of the enclosing box)
+    y: -0.6                 # m, to starboard of the origin (negative: port)
+    direction_deg: -45.0    # deg, thrust direction in the body x-y plane, from forward toward starboard
+    lower: -150.0           # N, lower force limit L
+    upper: 150.0            # N, upper force limit U
+  - name: bow_starboard     # identifier used by services and scenario files
+    x: 0.4                  # m, forward of the origin
+    y: 0.6                  # m, to starboard of the origin
+    direction_deg: 45.0     # deg, thrust direction from forward toward starboard
+    lower: -150.0           # N, lower force limit L
+    upper: 150.0            # N, upper force limit U
+  - name: stern_port        # identifier used by services and scenario files
+    x: -0.4                 # m, forward of the origin (negative: aft)
+    y: -0.6                 # m, to starboard of the origin (negative: port)
+    direction_deg: -135.0   # deg, thrust direction from forward toward starboard
+    lower: -150.0           # N, lower force limit L
+    upper: 150.0            # N, upper force limit U
+  - name: stern_starboard   # identifier used by services and scenario files
+    x: -0.4                 # m, forward of the origin (negative: aft)
+    y: 0.6                  # m, to starboard of the origin
+    direction_deg: 135.0    # deg, thrust direction from forward toward starboard
+    lower: -150.0           # N, lower force limit L
+    upper: 150.0            # N, upper force limit U
+
+allocation:
+  weights: [1.0, 1.0, 1.0, 1.0]   # diagonal of W in (9), one per thruster, > 0 (the paper uses W = I)
+  max_condition: 1.0e4            # largest condition number of B accepted as fully actuated (nominal 5.0, one failed 7.1)

@@ -1,0 +1,85 @@
+"""Console scripts of the core: ``dp-tune`` and ``dp-reference``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from .config import load_scenario
+from .errors import ConfigError, TuningError
+from .metrics import summary
+from .simulation import simulate
+from .tuning import tune
+
+
+def tune_main(argv: list[str] | None = None) -> int:
+    """``dp-tune --Tv T --Kv K [--beta B] [--rho R] [--json]``: rules (22)-(25) for one DOF."""
+    parser = argparse.ArgumentParser(prog="dp-tune", description="Controller gains from the tuning rules (22)-(25).")
+    parser.add_argument("--Tv", type=float, required=True, help="open-loop velocity time constant T_v (s)")
+    parser.add_argument("--Kv", type=float, required=True, help="open-loop velocity gain K_v ((m/s)/N or (rad/s)/(N m))")
+    parser.add_argument("--beta", type=float, default=0.2, help="rule (23): T_I = beta T_v (default 0.2)")
+    parser.add_argument("--rho", type=float, default=0.99, help="rule (25): P = rho / T_v (default 0.99)")
+    parser.add_argument("--json", action="store_true", help='print one JSON object {"Kp": ..., "TI": ..., "P": ...}')
+    args = parser.parse_args(argv)
+    try:
+        gains = tune((args.Tv,) * 3, (args.Kv,) * 3, beta=args.beta, rho=args.rho)
+    except TuningError as exc:
+        print(f"dp-tune: {exc}", file=sys.stderr)
+        return 2
+    Kp, TI, P = gains.K_p[0], gains.T_I[0], gains.P[0]
+    if args.json:
+        print(json.dumps({"Kp": Kp, "TI": TI, "P": P}))
+    else:
+        print(f"K_p = {Kp:.6g}   (eq. 24, critical gain K_pc)")
+        print(f"T_I = {TI:.6g} s (eq. 23, beta = {args.beta:g})")
+        print(f"P   = {P:.6g} 1/s (eq. 25, rho = {args.rho:g})")
+    return 0
+
+
+def reference_main(argv: list[str] | None = None) -> int:
+    """``dp-reference SCENARIO.yaml [--json]``: run the in-process reference loop and print its summary."""
+    parser = argparse.ArgumentParser(prog="dp-reference", description="Run a scenario in-process (no ROS) and print its metrics.")
+    parser.add_argument("scenario", nargs="+", help="scenario YAML file(s)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object per scenario")
+    args = parser.parse_args(argv)
+    for path in args.scenario:
+        try:
+            scenario = load_scenario(path)
+        except ConfigError as exc:
+            print(f"dp-reference: {exc}", file=sys.stderr)
+            return 2
+        start = time.perf_counter()
+        run = simulate(scenario)
+        wall = time.perf_counter() - start
+        result = summary(run)
+        result["wall_time"] = wall
+        result["real_time_factor"] = result["sim_time"] / wall if wall > 0 else float("inf")
+        if args.json:
+            print(json.dumps(result))
+        else:
+            print(format_summary(result))
+    return 0
+
+
+def format_summary(result: dict) -> str:
+    """A human-readable block of the summary fields."""
+    axes = ("n", "e", "psi")
+    lines = [f"scenario {result['scenario']}: {result['steps']} steps, {result['sim_time']:.1f} s simulated"]
+    if "wall_time" in result:
+        lines[0] += f" in {result['wall_time']:.2f} s wall (x{result['real_time_factor']:.0f} real time)"
+    unit = {"n": "m", "e": "m", "psi": "rad"}
+    for key in ("iae", "final_error", "max_overshoot"):
+        values = ", ".join(f"{a} {result[key][a]:.4g} {unit[a]}" for a in axes)
+        lines.append(f"  {key:<24} {values}")
+    thrust = ", ".join(f"{k} {v:.1f}" for k, v in result["max_abs_thrust"].items())
+    lines.append(f"  {'max_abs_thrust (N)':<24} {thrust}")
+    lines.append(f"  {'thrust_limit_violations':<24} {result['thrust_limit_violations']}")
+    lines.append(f"  {'min_alpha':<24} {result['min_alpha']:.4g}")
+    lines.append(f"  {'saturated_fraction':<24} {result['saturated_fraction']:.3f}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(reference_main())

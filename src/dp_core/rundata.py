@@ -1,0 +1,38 @@
+"""Time series of one closed-loop run, the common currency of the reference run, the bags and the metrics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RunData:
+    """Signals of a run with ``N`` control steps at ``t_k = k dt``.
+
+    State arrays have ``N + 1`` rows (``k = 0 .. N``, the final state included);
+    per-step arrays have ``N`` rows (``k = 0 .. N - 1``). Units are SI, angles
+    in radians; per-thruster columns follow ``names``.
+    """
+
+    scenario: str
+    dt: float
+    names: tuple[str, ...]
+    L: np.ndarray            # (n,) lower force limits, N
+    U: np.ndarray            # (n,) upper force limits, N
+    t: np.ndarray            # (N+1,) s
+    eta: np.ndarray          # (N+1, 3) n, e (m), psi (rad)
+    nu: np.ndarray           # (N+1, 3) u, v (m/s), r (rad/s)
+    eta_ref: np.ndarray      # (N, 3) set-point active at t_k
+    nu_ref: np.ndarray       # (N, 3) P e_p, eq. (6)
+    tau_uc: np.ndarray       # (N, 3) unconstrained demand, N and N m
+    tau_d: np.ndarray        # (N, 3) scaled demand alpha tau_uc
+    alpha: np.ndarray        # (N,)
+    u_cmd: np.ndarray        # (N, n) commanded thruster forces, N
+    u_applied: np.ndarray    # (N, n) forces that acted (clipped, failed = 0), N
+    healthy: np.ndarray      # (N, n) bool, the allocator's mask at step k
+
+    @property
+    def steps(self) -> int:
+        return len(self.alpha)

@@ -1,0 +1,104 @@
+"""The in-process reference closed loop: controller, alpha, allocation and vehicle with no ROS.
+
+Step ``k`` runs at ``t_k = k / control_rate`` (the contract the node graph
+reproduces exactly):
+
+1. faults and set-points scheduled for step ``k`` take effect;
+2. the controller sees the state at ``t_k`` and the set-point active at ``t_k``;
+3. alpha, ``tau_d`` and ``u`` are computed from that;
+4. ``u``, clipped to the limits and zeroed for a failed thruster, is held over
+   ``[t_k, t_{k+1})`` while the plant takes ``sim_substeps`` RK4 steps;
+5. the anti-windup filter is updated with ``tau_d(k)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .allocation import Allocator
+from .config import Scenario
+from .controller import MotionController
+from .plant import Plant
+from .rundata import RunData
+
+
+class ClosedLoop:
+    """One scenario's loop, stepped explicitly, so that callers can observe or stop it."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        vehicle = scenario.vehicle
+        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial, scenario.initial_nu)
+        self.controller = MotionController(scenario.controller.gains, scenario.dt)
+        self.allocator: Allocator = vehicle.allocator()
+        self._setpoints = dict(scenario.setpoint_schedule())
+        self._faults: dict[int, list] = {}
+        for k, fault in scenario.fault_schedule():
+            self._faults.setdefault(k, []).append(fault)
+        self.eta_ref = scenario.setpoints[0].eta
+        self.k = 0
+
+    def apply_events(self, k: int) -> None:
+        """Set-points and faults that take effect at step ``k``."""
+        if k in self._setpoints:
+            self.eta_ref = self._setpoints[k]
+        for fault in self._faults.get(k, ()):
+            self.plant.set_failed(fault.index, fault.failed)
+            if fault.accommodate:
+                healthy = list(self.allocator.healthy)
+                healthy[fault.index] = not fault.failed
+                self.allocator.set_healthy(healthy)
+
+    def step(self):
+        """Advance one control step; returns the allocation and the applied forces."""
+        scenario = self.scenario
+        self.apply_events(self.k)
+        tau_uc = self.controller.demand(self.eta_ref, self.plant.eta, self.plant.nu)
+        allocation = self.allocator.allocate(tau_uc, scenario.anti_windup)
+        u_applied = self.plant.step(allocation.u, scenario.dt, scenario.sim_substeps)
+        self.controller.update(allocation.tau_d)
+        self.k += 1
+        return allocation, u_applied
+
+
+def simulate(scenario: Scenario) -> RunData:
+    """Run ``scenario`` to its end and return every signal."""
+    loop = ClosedLoop(scenario)
+    N = scenario.steps
+    states = [loop.plant.x]
+    rows = []
+    for _ in range(N):
+        healthy = loop.allocator.healthy
+        allocation, u_applied = loop.step()
+        rows.append((loop.eta_ref, loop.controller.nu_ref, allocation, u_applied, healthy))
+        states.append(loop.plant.x)
+    return _run_data(scenario, states, rows)
+
+
+def _run_data(scenario: Scenario, states, rows) -> RunData:
+    thrusters = scenario.vehicle.thrusters
+    n = len(thrusters)
+    x = np.array(states, dtype=float)
+    N = len(rows)
+
+    def col(i, width):
+        return np.array([r[i] for r in rows], dtype=float).reshape(N, width)
+
+    return RunData(
+        scenario=scenario.name,
+        dt=scenario.dt,
+        names=thrusters.names,
+        L=thrusters.L,
+        U=thrusters.U,
+        t=np.arange(N + 1) * scenario.dt,
+        eta=x[:, :3],
+        nu=x[:, 3:],
+        eta_ref=col(0, 3),
+        nu_ref=col(1, 3),
+        tau_uc=np.array([r[2].tau_uc for r in rows], dtype=float).reshape(N, 3),
+        tau_d=np.array([r[2].tau_d for r in rows], dtype=float).reshape(N, 3),
+        alpha=np.array([r[2].alpha for r in rows], dtype=float),
+        u_cmd=np.array([r[2].u for r in rows], dtype=float).reshape(N, n),
+        u_applied=col(3, n),
+        healthy=np.array([r[4] for r in rows], dtype=bool).reshape(N, n),
+    )

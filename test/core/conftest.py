@@ -1,0 +1,103 @@
+"""Shared paths, YAML helpers and (cached) reference runs for the dp_core tests.
+
+Nothing here imports rclpy: the core is numpy-only and so are its tests.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, settings
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / "config"
+VEHICLE_YAML = CONFIG / "vehicle.yaml"
+CONTROLLER_YAML = CONFIG / "controller.yaml"
+CONTROLLER_AUTO_YAML = CONFIG / "controller_auto.yaml"
+SCENARIOS = CONFIG / "scenarios"
+PAPER_1 = SCENARIOS / "paper-1-nominal-aw.yaml"
+PAPER_3 = SCENARIOS / "paper-3-fault-aw.yaml"
+
+# Deterministic, fast and without a .hypothesis database in the repository.
+settings.register_profile(
+    "dp_core",
+    max_examples=200,
+    deadline=None,
+    database=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+settings.load_profile("dp_core")
+
+
+def read_yaml(path: Path) -> dict:
+    """A config file as plain data, with its floats as floats.
+
+    PyYAML's YAML 1.1 resolver reads ``1.0e4`` as a string; the project's loader
+    does not, so the one such value in vehicle.yaml is restored here before the
+    data is written back out.
+    """
+    data = yaml.safe_load(Path(path).read_text())
+    alloc = data.get("allocation") if isinstance(data, dict) else None
+    if isinstance(alloc, dict) and isinstance(alloc.get("max_condition"), str):
+        alloc["max_condition"] = float(alloc["max_condition"])
+    return data
+
+
+def write_yaml(path: Path, data) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+@pytest.fixture
+def vehicle_data() -> dict:
+    """A fresh, modifiable copy of config/vehicle.yaml."""
+    return copy.deepcopy(read_yaml(VEHICLE_YAML))
+
+
+@pytest.fixture
+def controller_data() -> dict:
+    """A fresh, modifiable copy of config/controller.yaml."""
+    return copy.deepcopy(read_yaml(CONTROLLER_YAML))
+
+
+@pytest.fixture
+def scenario_data() -> dict:
+    """A fresh copy of paper-1, pointing at the real vehicle and controller by absolute path."""
+    data = copy.deepcopy(read_yaml(PAPER_1))
+    data["vehicle"] = str(VEHICLE_YAML)
+    data["controller"] = str(CONTROLLER_YAML)
+    return data
+
+
+@pytest.fixture(scope="session")
+def paper1():
+    from dp_core.config import load_scenario
+
+    return load_scenario(PAPER_1)
+
+
+@pytest.fixture(scope="session")
+def paper1_run(paper1):
+    from dp_core.simulation import simulate
+
+    return simulate(paper1)
+
+
+@pytest.fixture(scope="session")
+def paper3():
+    from dp_core.config import load_scenario
+
+    return load_scenario(PAPER_3)
+
+
+@pytest.fixture(scope="session")
+def paper3_run(paper3):
+    from dp_core.simulation import simulate
+
+    return simulate(paper3)
