@@ -191,16 +191,10 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
     for item in root.items("thrusters"):
         name = item.string("name")
         direction = math.radians(item.number("direction_deg"))
+        position = (item.number("x"), item.number("y"))
+        lower, upper = item.number("lower"), item.number("upper")
         try:
-            thrusters.append(
-                Thruster(
-                    name,
-                    (item.number("x"), item.number("y")),
-                    (math.cos(direction), math.sin(direction)),
-                    item.number("lower"),
-                    item.number("upper"),
-                )
-            )
+            thrusters.append(Thruster(name, position, (math.cos(direction), math.sin(direction)), lower, upper))
         except ConfigError as exc:
             raise ConfigError(exc.reason, file=str(root.file), key=item.path) from None
         item.done()
@@ -297,7 +291,6 @@ class Scenario:
     vehicle: VehicleConfig
     controller: ControllerConfig
     source: str = ""
-    initial_nu: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def dt(self) -> float:
@@ -338,7 +331,6 @@ def load_scenario(path: Path | str) -> Scenario:
 
     init = root.section("initial", {"n": 0.0, "e": 0.0, "psi_deg": 0.0})
     initial = (init.number("n"), init.number("e"), math.radians(init.number("psi_deg")))
-    initial_nu = (init.number("u", 0.0), init.number("v", 0.0), math.radians(init.number("r_deg_s", 0.0)))
     init.done()
 
     setpoints = []
@@ -386,7 +378,6 @@ def load_scenario(path: Path | str) -> Scenario:
         vehicle=vehicle,
         controller=controller,
         source=str(path),
-        initial_nu=initial_nu,
     )
 
 

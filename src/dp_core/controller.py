@@ -59,7 +59,9 @@ class MotionController:
         self.dt = float(dt)
         self._a = tuple(math.exp(-self.dt / t) for t in gains.T_I)
         self.x = (0.0, 0.0, 0.0)
-        #: The velocity reference of the last :meth:`demand` (m/s, m/s, rad/s).
+        #: The rotated position error and velocity reference of the last
+        #: :meth:`demand` (m, m, rad and m/s, m/s, rad/s).
+        self.e_p = (0.0, 0.0, 0.0)
         self.nu_ref = (0.0, 0.0, 0.0)
 
     def reset(self, x=(0.0, 0.0, 0.0)) -> None:
@@ -68,7 +70,7 @@ class MotionController:
 
     def velocity_reference(self, eta_ref, eta) -> tuple[float, float, float]:
         """``nu_ref = P R^T(psi) (eta_ref - eta)``, the outer loop of Fig. 2, eq. (6)."""
-        e_n, e_e, e_psi = rotated_error(eta_ref, eta)
+        e_n, e_e, e_psi = self.e_p = rotated_error(eta_ref, eta)
         P = self.gains.P
         return (P[0] * e_n, P[1] * e_e, P[2] * e_psi)
 

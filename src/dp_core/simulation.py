@@ -28,7 +28,7 @@ class ClosedLoop:
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         vehicle = scenario.vehicle
-        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial, scenario.initial_nu)
+        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial)
         self.controller = MotionController(scenario.controller.gains, scenario.dt)
         self.allocator: Allocator = vehicle.allocator()
         self._setpoints = dict(scenario.setpoint_schedule())
@@ -50,15 +50,16 @@ class ClosedLoop:
                 self.allocator.set_healthy(healthy)
 
     def step(self):
-        """Advance one control step; returns the allocation and the applied forces."""
+        """Advance one control step; returns the allocation, the applied forces and the health mask used."""
         scenario = self.scenario
         self.apply_events(self.k)
+        healthy = self.allocator.healthy
         tau_uc = self.controller.demand(self.eta_ref, self.plant.eta, self.plant.nu)
         allocation = self.allocator.allocate(tau_uc, scenario.anti_windup)
         u_applied = self.plant.step(allocation.u, scenario.dt, scenario.sim_substeps)
         self.controller.update(allocation.tau_d)
         self.k += 1
-        return allocation, u_applied
+        return allocation, u_applied, healthy
 
 
 def simulate(scenario: Scenario) -> RunData:
@@ -68,8 +69,7 @@ def simulate(scenario: Scenario) -> RunData:
     states = [loop.plant.x]
     rows = []
     for _ in range(N):
-        healthy = loop.allocator.healthy
-        allocation, u_applied = loop.step()
+        allocation, u_applied, healthy = loop.step()
         rows.append((loop.eta_ref, loop.controller.nu_ref, allocation, u_applied, healthy))
         states.append(loop.plant.x)
     return _run_data(scenario, states, rows)

@@ -58,7 +58,8 @@ def check_conditions(vehicle: VehicleModel, gains: ControllerGains, rtol: float 
     (20): ``K_p > 0``, ``T_I > 0``, ``T_I != T_v`` (no pole-zero cancellation);
     (21): ``0 < P < 1/T_v``; (29): ``0 < 1/T_I != d/m``, ``0 < P < d/m``, ``K_p >= 0``.
     With ``d/m = 1/T_v`` (22), (29) restates (20) and (21) in the model's terms;
-    it is checked separately so a caller sees which form failed.
+    it is checked separately so a caller sees which form failed. Equalities are
+    judged to ``rtol``: ``T_v`` is recomputed as ``m/d`` and may round either way.
     """
     for i, dof in enumerate(DOF):
         K_p, T_I, P = gains.K_p[i], gains.T_I[i], gains.P[i]
@@ -70,11 +71,11 @@ def check_conditions(vehicle: VehicleModel, gains: ControllerGains, rtol: float 
             raise TuningError("(20)", f"{dof}: T_I = {T_I:.6g} s must be > 0")
         if math.isclose(T_I, T_v, rel_tol=rtol):
             raise TuningError("(20)", f"{dof}: T_I = {T_I:.6g} s equals T_v = {T_v:.6g} s (pole-zero cancellation)")
-        if not 0.0 < P < 1.0 / T_v:
+        if not 0.0 < P < 1.0 / T_v or math.isclose(P, 1.0 / T_v, rel_tol=rtol):
             raise TuningError("(21)", f"{dof}: P = {P:.6g} 1/s must lie in (0, 1/T_v = {1.0 / T_v:.6g})")
         if math.isclose(1.0 / T_I, d / m, rel_tol=rtol):
             raise TuningError("(29)", f"{dof}: 1/T_I = {1.0 / T_I:.6g} equals d/m = {d / m:.6g}")
-        if not 0.0 < P < d / m:
+        if not 0.0 < P < d / m or math.isclose(P, d / m, rel_tol=rtol):
             raise TuningError("(29)", f"{dof}: P = {P:.6g} must lie in (0, d/m = {d / m:.6g})")
 
 

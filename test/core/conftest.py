@@ -21,16 +21,16 @@ SCENARIOS = CONFIG / "scenarios"
 PAPER_1 = SCENARIOS / "paper-1-nominal-aw.yaml"
 PAPER_3 = SCENARIOS / "paper-3-fault-aw.yaml"
 
-# Deterministic, fast and without a .hypothesis database in the repository.
-settings.register_profile(
-    "dp_core",
+#: Hypothesis settings of this suite: deterministic, fast, and without a
+#: .hypothesis database in the repository. Applied per test (not as a global
+#: profile) so that other test directories keep their own settings.
+HYPOTHESIS = settings(
     max_examples=200,
     deadline=None,
     database=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
-settings.load_profile("dp_core")
 
 
 def read_yaml(path: Path) -> dict:

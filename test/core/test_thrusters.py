@@ -13,7 +13,7 @@ from dp_core.config import load_vehicle
 from dp_core.errors import ConfigError
 from dp_core.thrusters import Thruster, ThrusterConfig, x_configuration
 
-from .conftest import VEHICLE_YAML
+from .conftest import HYPOTHESIS, VEHICLE_YAML
 
 NAMES = ("bow_port", "bow_starboard", "stern_port", "stern_starboard")
 L1, L2 = 0.6, 0.4
@@ -75,6 +75,7 @@ coord = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
 angle = st.floats(-math.pi, math.pi, allow_nan=False, allow_infinity=False)
 
 
+@HYPOTHESIS
 @given(st.lists(st.tuples(coord, coord, angle), min_size=3, max_size=8), st.floats(-200.0, 200.0))
 def test_columns_are_force_and_moment_of_each_thruster(layout, force):
     """tau = B u, with N = x F_y - y F_x for every thruster, in configuration order."""

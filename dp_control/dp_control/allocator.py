@@ -1,0 +1,169 @@
+"""``allocator`` node: alpha scaling (16)-(19) and pseudo-inverse allocation (10).
+
+Subscribes ``/dp/tau_uc``; publishes ``/dp/tau_d`` (fed back to the
+controller's anti-windup filter), ``/dp/thruster_cmd`` and ``/dp/allocation``
+(what was asked for beside what was achieved). Serves
+``/dp/allocator/set_config``, through which the fault manager swaps ``B`` and
+``B†`` among the configurations precomputed at start (§3.5).
+
+Real time: a watchdog commands zero thrust when ``/dp/tau_uc`` is older than
+``watchdog_timeout`` and says so in ``/dp/allocation``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rcl_interfaces.msg import SetParametersResult
+
+from dp_control import ros
+from dp_core.allocation import Allocation
+from dp_core.config import load_vehicle
+from dp_core.errors import InputError, UnderactuatedError
+from dp_interfaces.msg import AllocationStatus, ThrusterCommand
+from dp_interfaces.srv import SetAllocatorConfig
+
+
+class AllocatorNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("allocator", **kwargs)
+        common = ros.declare_common(self)
+        self.rate = common["control_rate"]
+        self.lockstep = common["lockstep"]
+        self.anti_windup = ros.declare(
+            self, "anti_windup", True, "false: alpha forced to 1 (the paper's experiments 2 and 4)", read_only=False
+        )
+        self.watchdog_timeout = ros.declare(
+            self, "watchdog_timeout", 0.5, "real time: zero thrust when /dp/tau_uc is older than this (s)",
+            low=0.01, high=60.0,
+        )
+        vehicle = load_vehicle(common["vehicle_file"])
+        self.names = list(vehicle.thrusters.names)
+        self.allocator = vehicle.allocator()  # precomputes nominal and every single failure
+        self.rejections = ros.Rejections(self)
+        self._last = Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
+        self._last_rx_ns: int | None = None
+        self._watchdog_tripped = False
+        self._step = 0
+        self._b_pinv_for = None   # the configuration _b_pinv was flattened from
+        self._b_pinv: list[float] = []
+
+        self.pub_tau_d = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_D, ros.QOS_STEP)
+        self.pub_cmd = self.create_publisher(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, ros.QOS_STEP)
+        self.pub_status = self.create_publisher(AllocationStatus, ros.TOPIC_ALLOCATION, ros.QOS_STEP)
+        self.create_subscription(WrenchStamped, ros.TOPIC_TAU_UC, self.on_tau_uc, ros.QOS_STEP)
+        self.create_service(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, self.on_set_config)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        if not self.lockstep:
+            self.create_timer(1.0 / self.rate, self._watchdog)
+
+    def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name == "anti_windup":
+                if p.type_ != Parameter.Type.BOOL:
+                    return SetParametersResult(successful=False, reason="anti_windup must be a bool")
+                self.anti_windup = p.value
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------ callbacks
+
+    def on_tau_uc(self, msg: WrenchStamped) -> None:
+        try:
+            tau_uc = ros.tau_of(msg.wrench)
+            allocation = self.allocator.allocate(tau_uc, self.anti_windup)
+        except InputError as exc:
+            # Hold the last safe command: re-issue it for this step.
+            self.rejections.reject("tau_uc", exc)
+            allocation = self._last
+        self._last = allocation
+        self._last_rx_ns = self.get_clock().now().nanoseconds
+        self._watchdog_tripped = False
+        self._step = ros.step_of(msg.header.stamp, self.rate) if self.lockstep else self._step + 1
+        self._publish(allocation, msg.header.stamp)
+
+    def on_set_config(self, request, response):
+        """Adopt a new health mask, or refuse it and change nothing (rank check first)."""
+        response.healthy = list(self.allocator.healthy)
+        response.b_pinv = self.allocator.B_pinv.ravel().tolist()
+        try:
+            configuration = self.allocator.set_healthy(list(request.healthy))
+        except (UnderactuatedError, InputError) as exc:
+            response.success = False
+            response.fully_actuated = isinstance(exc, InputError)
+            response.message = f"refused, allocator unchanged: {exc}"
+            response.condition_number = float(getattr(exc, "condition_number", 0.0))
+            self.get_logger().warning(response.message)
+            return response
+        response.success = True
+        response.healthy = list(configuration.healthy)
+        response.fully_actuated = True
+        response.b_pinv = configuration.B_pinv.ravel().tolist()
+        response.condition_number = configuration.condition_number
+        failed = [n for n, h in zip(self.names, configuration.healthy) if not h]
+        response.message = (
+            f"adopted B ({'nominal' if not failed else 'without ' + ', '.join(failed)}), "
+            f"condition number {configuration.condition_number:.4g}; b_pinv is {len(self.names)} x 3 row-major"
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    def _watchdog(self) -> None:
+        if self._last_rx_ns is None:
+            return
+        age = (self.get_clock().now().nanoseconds - self._last_rx_ns) * 1e-9
+        if age > self.watchdog_timeout:
+            if not self._watchdog_tripped:
+                self.get_logger().error(f"/dp/tau_uc is {age:.2f} s old (> {self.watchdog_timeout} s): commanding zero thrust")
+            self._watchdog_tripped = True
+            zero = Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
+            self._last = zero
+            self._publish(zero, self.get_clock().now().to_msg())
+
+    # ------------------------------------------------------------ output
+
+    def _publish(self, allocation: Allocation, stamp) -> None:
+        tau_d = WrenchStamped()
+        tau_d.header.stamp = stamp
+        tau_d.header.frame_id = ros.BODY_FRAME
+        tau_d.wrench = ros.wrench(allocation.tau_d)
+        self.pub_tau_d.publish(tau_d)
+
+        cmd = ThrusterCommand()
+        cmd.header = tau_d.header
+        cmd.names = self.names
+        cmd.force = list(allocation.u)
+        self.pub_cmd.publish(cmd)
+
+        status = AllocationStatus()
+        status.header = tau_d.header
+        status.step = self._step
+        status.names = self.names
+        status.alpha = allocation.alpha
+        status.tau_uc = ros.wrench(allocation.tau_uc)
+        status.tau_d = tau_d.wrench
+        status.force = cmd.force
+        status.healthy = list(self.allocator.healthy)
+        status.anti_windup = bool(self.anti_windup)
+        status.saturated = allocation.saturated
+        status.rejected_inputs = self.rejections.count
+        status.watchdog_tripped = self._watchdog_tripped
+        status.b_pinv = self._b_pinv_list()
+        self.pub_status.publish(status)
+
+    def _b_pinv_list(self) -> list[float]:
+        configuration = self.allocator.active
+        if self._b_pinv_for is not configuration:
+            self._b_pinv_for = configuration
+            self._b_pinv = configuration.B_pinv.ravel().tolist()
+        return self._b_pinv
+
+
+def main(argv=None) -> int:
+    return ros.main(AllocatorNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""``fault_manager`` node: fault accommodation by swapping ``B`` and ``B†`` at runtime (§3.5).
+
+Serves ``/dp/fault_manager/set_thruster_fault`` (SetThrusterFault) and
+publishes ``/dp/thruster_health`` (transient-local, so late joiners get the
+current state).
+
+How it reaches the allocator: a service call, ``/dp/allocator/set_config``.
+A service gives an acknowledgement (the reply is sent only after the
+allocator has adopted the matrices, so our own reply can promise that) and a
+refusal path with a reason; a parameter update would also acknowledge but
+cannot return the new ``B†``, and a latched topic would need a second topic
+for the acknowledgement. The rank check is done here first, against the same
+precomputed configurations, so a refused request never reaches the allocator,
+and again in the allocator, which owns the matrices.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+
+from dp_control import ros
+from dp_core.config import load_vehicle
+from dp_core.errors import UnderactuatedError
+from dp_interfaces.msg import ThrusterHealth
+from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
+
+
+class FaultManagerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("fault_manager", **kwargs)
+        common = ros.declare_common(self, rate=False, lockstep=False)
+        self.allocator_timeout = ros.declare(
+            self, "allocator_timeout", 5.0, "how long to wait for the allocator to adopt a configuration (s)",
+            low=0.1, high=120.0,
+        )
+        vehicle = load_vehicle(common["vehicle_file"])
+        self.thrusters = vehicle.thrusters
+        self.model = vehicle.allocator()  # the same precomputed configurations the allocator holds
+        self.healthy = [True] * len(self.thrusters)
+        self.pub_health = self.create_publisher(ThrusterHealth, ros.TOPIC_HEALTH, ros.QOS_LATCHED)
+        # The service callback awaits the allocator's reply and its own polling
+        # timers; a callback group holds its callbacks while one is pending, so
+        # the client and the timers get a group of their own.
+        self.wait_group = MutuallyExclusiveCallbackGroup()
+        self.client = self.create_client(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, callback_group=self.wait_group)
+        self.create_service(SetThrusterFault, ros.SRV_FAULT, self.on_set_fault)
+        self._publish_health()
+
+    def _publish_health(self) -> None:
+        msg = ThrusterHealth()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = ros.BODY_FRAME
+        msg.names = list(self.thrusters.names)
+        msg.healthy = list(self.healthy)
+        msg.fully_actuated = True  # only fully actuated sets are ever adopted
+        self.pub_health.publish(msg)
+
+    def _fill(self, response, success: bool, message: str):
+        response.success = success
+        response.message = message
+        response.names = list(self.thrusters.names)
+        response.healthy = list(self.healthy)
+        response.fully_actuated = True
+        response.b_pinv = self.model.B_pinv.ravel().tolist()
+        (self.get_logger().info if success else self.get_logger().warning)(message)
+        return response
+
+    async def on_set_fault(self, request, response):
+        try:
+            index = self.thrusters.index(request.thruster)
+        except KeyError as exc:
+            return self._fill(response, False, f"refused, state unchanged: {exc.args[0]}")
+        name = self.thrusters.names[index]
+        mask = list(self.healthy)
+        mask[index] = not request.failed
+        try:
+            self.model.configuration_for(mask)
+        except UnderactuatedError as exc:
+            return self._fill(response, False, f"refused, state unchanged: {exc}")
+        if not await self._within_timeout(self.client.service_is_ready):
+            return self._fill(response, False, f"refused, state unchanged: allocator service {ros.SRV_ALLOCATOR_CONFIG} is not available")
+        future = self.client.call_async(SetAllocatorConfig.Request(healthy=mask))
+        if not await self._within_timeout(future.done):
+            self.client.remove_pending_request(future)
+            return self._fill(response, False, f"refused, state unchanged: the allocator did not answer within {self.allocator_timeout} s")
+        reply = future.result()
+        if reply is None or not reply.success:
+            why = reply.message if reply is not None else "no reply"
+            return self._fill(response, False, f"refused by the allocator, state unchanged: {why}")
+        self.healthy = list(reply.healthy)
+        self.model.set_healthy(self.healthy)
+        self._publish_health()
+        verb = "failed" if request.failed else "restored"
+        return self._fill(
+            response, True,
+            f"{name} {verb}; allocator adopted B without {self._failed_names() or 'none'} "
+            f"(condition number {reply.condition_number:.4g}); b_pinv is {len(mask)} x 3 row-major",
+        )
+
+    def _failed_names(self) -> str:
+        return ", ".join(n for n, h in zip(self.thrusters.names, self.healthy) if not h)
+
+    async def _within_timeout(self, predicate) -> bool:
+        """Yield to the executor until ``predicate()`` holds or ``allocator_timeout`` passes."""
+        deadline = self.get_clock().now().nanoseconds + int(self.allocator_timeout * 1e9)
+        while not predicate():
+            if self.get_clock().now().nanoseconds >= deadline:
+                return False
+            await _sleep(self, 0.002)
+        return True
+
+
+async def _sleep(node: Node, seconds: float) -> None:
+    """Yield to the executor for ``seconds`` (a one-shot timer completing a future)."""
+    from rclpy.task import Future
+
+    future = Future()
+
+    def done():
+        timer.cancel()
+        future.set_result(None)
+
+    timer = node.create_timer(seconds, done, callback_group=node.wait_group)
+    await future
+    node.destroy_timer(timer)
+
+
+def main(argv=None) -> int:
+    return ros.main(FaultManagerNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

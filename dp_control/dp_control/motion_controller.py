@@ -1,0 +1,156 @@
+"""``motion_controller`` node: P position loop and PI velocity loop in anti-windup form (Fig. 4).
+
+Subscribes ``/dp/nav/odom`` (Odometry), ``/dp/setpoint`` (PoseStamped) and
+``/dp/tau_d`` (WrenchStamped, the scaled demand fed back to the filter);
+publishes ``/dp/tau_uc`` (WrenchStamped), ``/dp/controller/status`` and, on
+each accepted set-point, ``/dp/controller/setpoint`` (transient-local: the
+acknowledgement that scripts wait for).
+
+Lock-step: step ``k`` is computed once both the odometry of ``t_k`` and the
+``tau_d`` of ``t_{k-1}`` are held, so every run is deterministic. Real time:
+each odometry message is a step, with the latest ``tau_d`` received.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+
+from dp_control import ros
+from dp_core.config import load_controller, load_vehicle
+from dp_core.controller import MotionController
+from dp_core.errors import InputError
+from dp_interfaces.msg import ControllerStatus
+
+
+class MotionControllerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("motion_controller", **kwargs)
+        common = ros.declare_common(self)
+        controller_file = ros.controller_file_parameter(self)
+        self.stop_time = ros.declare(
+            self, "stop_time", 0.0,
+            "sim time (s) from which no demand is computed (the run's end in lock-step); 0: never",
+            low=0.0, high=1.0e9,
+        )
+        self.rate = common["control_rate"]
+        self.lockstep = common["lockstep"]
+        config = load_controller(controller_file, load_vehicle(common["vehicle_file"]))
+        self.controller = MotionController(config.gains, 1.0 / self.rate)
+        self.rejections = ros.Rejections(self)
+
+        self.eta_ref: tuple[float, float, float] | None = None
+        self._odom: dict[int, tuple] = {}     # lock-step: step -> (eta, nu) or None (rejected), stamp
+        self._tau_d: dict[int, tuple] = {}    # lock-step: step -> tau_d
+        self._next: int | None = None         # lock-step: next step to compute
+        self._steps = 0                       # steps computed so far
+        self._last_tau_d = (0.0, 0.0, 0.0)
+        self._last_tau_uc = (0.0, 0.0, 0.0)   # the last safe command
+
+        self.pub_tau = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_UC, ros.QOS_STEP)
+        self.pub_status = self.create_publisher(ControllerStatus, ros.TOPIC_CONTROLLER_STATUS, ros.QOS_STEP)
+        self.pub_ack = self.create_publisher(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, ros.QOS_LATCHED)
+        self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.QOS_STEP)
+        self.create_subscription(WrenchStamped, ros.TOPIC_TAU_D, self.on_tau_d, ros.QOS_STEP)
+        self.create_subscription(PoseStamped, ros.TOPIC_SETPOINT, self.on_setpoint, ros.QOS_LATCHED)
+        self.get_logger().info(
+            f"gains K_p={config.gains.K_p} T_I={config.gains.T_I} P={config.gains.P} "
+            f"({'auto-tuned' if config.auto else config.source}); {'lock-step' if self.lockstep else 'real-time'}"
+        )
+
+    # ------------------------------------------------------------ callbacks
+
+    def on_setpoint(self, msg: PoseStamped) -> None:
+        try:
+            if msg.header.frame_id not in ("", ros.WORLD_FRAME):
+                raise InputError(f"set-point frame must be '{ros.WORLD_FRAME}', got '{msg.header.frame_id}'")
+            eta_ref = ros.eta_of_pose(msg.pose)
+        except InputError as exc:
+            self.rejections.reject("set-point", exc)
+            return
+        self.eta_ref = eta_ref
+        self.pub_ack.publish(msg)
+        self.get_logger().info(f"set-point n={eta_ref[0]:.3f} m e={eta_ref[1]:.3f} m psi={eta_ref[2]:.4f} rad")
+
+    def on_odom(self, msg: Odometry) -> None:
+        if self.stop_time > 0.0 and ros.stamp_ns(msg.header.stamp) >= round(self.stop_time * 1e9):
+            return
+        try:
+            state = ros.state_of(msg)
+        except InputError as exc:
+            # The step still happens, with the last safe command held.
+            self.rejections.reject("odometry", exc)
+            state = None
+        if not self.lockstep:
+            self._compute(state, msg.header.stamp, None if self._steps == 0 else self._last_tau_d)
+            return
+        k = ros.step_of(msg.header.stamp, self.rate)
+        if self._next is None:
+            self._next = k
+        if k >= self._next:  # else a duplicate of a step already computed
+            self._odom[k] = (state, msg.header.stamp)
+            self._drain()
+
+    def on_tau_d(self, msg: WrenchStamped) -> None:
+        try:
+            tau_d = ros.tau_of(msg.wrench)
+        except InputError as exc:
+            self.rejections.reject("tau_d", exc)
+            return
+        self._last_tau_d = tau_d
+        if self.lockstep:
+            self._tau_d[ros.step_of(msg.header.stamp, self.rate)] = tau_d
+            self._drain()
+
+    # ------------------------------------------------------------ stepping
+
+    def _drain(self) -> None:
+        """Compute, in order, every step whose inputs are all held."""
+        while self._next in self._odom:
+            k = self._next
+            if self._steps > 0 and (k - 1) not in self._tau_d:
+                return
+            state, stamp = self._odom.pop(k)
+            self._compute(state, stamp, self._tau_d.pop(k - 1) if self._steps > 0 else None)
+            self._next = k + 1
+
+    def _compute(self, state, stamp, tau_d_prev) -> None:
+        """One step: filter update with ``tau_d(k-1)``, then ``tau_uc(k)``; publish both outputs."""
+        if tau_d_prev is not None:
+            self.controller.update(tau_d_prev)
+        x = self.controller.x
+        if state is None:
+            tau_uc = self._last_tau_uc
+        else:
+            eta, nu = state
+            if self.eta_ref is None:
+                self.eta_ref = eta
+                self.get_logger().info("no set-point received: holding the first measured pose")
+            tau_uc = self._last_tau_uc = self.controller.demand(self.eta_ref, eta, nu)
+        out = WrenchStamped()
+        out.header.stamp = stamp
+        out.header.frame_id = ros.BODY_FRAME
+        out.wrench = ros.wrench(tau_uc)
+        self.pub_tau.publish(out)
+        status = ControllerStatus()
+        status.header = out.header
+        status.step = ros.step_of(stamp, self.rate) if self.lockstep else self._steps
+        status.eta_ref = list(self.eta_ref or (0.0, 0.0, 0.0))
+        status.e_p = list(self.controller.e_p)
+        status.nu_ref = list(self.controller.nu_ref)
+        status.x = list(x)
+        status.tau_uc = out.wrench
+        status.rejected_inputs = self.rejections.count
+        self.pub_status.publish(status)
+        self._steps += 1
+
+
+def main(argv=None) -> int:
+    return ros.main(MotionControllerNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

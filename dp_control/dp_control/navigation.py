@@ -1,0 +1,59 @@
+"""``navigation`` node: ``/dp/sim/odom`` to ``/dp/nav/odom``, a pass-through with optional noise.
+
+With every noise level 0 (the default) the serialized message is forwarded
+untouched, so lock-step runs stay bit-identical to the reference simulation.
+With noise, seeded Gaussian measurement noise is added to position, heading
+and velocities (a stand-in for a navigation system's error, Fig. 1).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from dp_control import ros
+from dp_core.errors import InputError
+from dp_core.measurement import MeasurementNoise
+
+
+class NavigationNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("navigation", **kwargs)
+        d = lambda name, desc: ros.declare(self, name, 0.0, desc, low=0.0, high=1.0e3)  # noqa: E731
+        noise = MeasurementNoise(
+            position_std=d("noise.position_std", "std of north/east position noise (m); 0: off"),
+            heading_std=math.radians(d("noise.heading_std_deg", "std of heading noise (deg); 0: off")),
+            velocity_std=d("noise.velocity_std", "std of surge/sway velocity noise (m/s); 0: off"),
+            yaw_rate_std=math.radians(d("noise.yaw_rate_std_deg_s", "std of yaw-rate noise (deg/s); 0: off")),
+            seed=ros.declare(self, "noise.seed", 0, "seed of the noise generator", low=0, high=2**31 - 1),
+        )
+        self.noise = noise if noise.enabled else None
+        self.rejections = ros.Rejections(self)
+        self.pub = self.create_publisher(Odometry, ros.TOPIC_NAV_ODOM, ros.QOS_STEP)
+        self.create_subscription(Odometry, ros.TOPIC_SIM_ODOM, self.on_odom, ros.QOS_STEP, raw=True)
+
+    def on_odom(self, data: bytes) -> None:
+        if self.noise is None:
+            self.pub.publish(data)  # forwarded as serialized: no decode, no re-encode
+            return
+        msg = deserialize_message(data, Odometry)
+        try:
+            eta, nu = ros.state_of(msg)
+        except InputError:
+            self.pub.publish(msg)  # the controller judges and counts bad measurements
+            return
+        eta, nu = self.noise.apply(eta, nu)
+        out = ros.odometry(eta, nu, msg.header.stamp)
+        self.pub.publish(out)
+
+
+def main(argv=None) -> int:
+    return ros.main(NavigationNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,234 @@
+"""rosbag2 bags in MCAP storage: the topics we record, writing, repair and reading back.
+
+No ROS graph is needed here: bags are written and read with ``rosbags``.
+Each MCAP channel's schema embeds the full message definition (``ros2msg``,
+dependencies included), so any MCAP tool decodes every message without
+``dp_interfaces`` installed.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.enums import StoragePlugin
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+ROS_DISTRO = "jazzy"
+CUSTOM_DATA_FILE = "custom_data.json"
+BAG_VERSION = 9
+
+#: Every topic of the graph with its type: what ``dp-run`` records.
+TOPICS = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/dp/sim/odom": "nav_msgs/msg/Odometry",
+    "/dp/sim/thruster_force": "dp_interfaces/msg/ThrusterCommand",
+    "/dp/sim/thruster_failure": "dp_interfaces/msg/ThrusterHealth",
+    "/dp/nav/odom": "nav_msgs/msg/Odometry",
+    "/dp/setpoint": "geometry_msgs/msg/PoseStamped",
+    "/dp/controller/setpoint": "geometry_msgs/msg/PoseStamped",
+    "/dp/controller/status": "dp_interfaces/msg/ControllerStatus",
+    "/dp/tau_uc": "geometry_msgs/msg/WrenchStamped",
+    "/dp/tau_d": "geometry_msgs/msg/WrenchStamped",
+    "/dp/thruster_cmd": "dp_interfaces/msg/ThrusterCommand",
+    "/dp/allocation": "dp_interfaces/msg/AllocationStatus",
+    "/dp/thruster_health": "dp_interfaces/msg/ThrusterHealth",
+}
+
+#: Topics that carry exactly one message per control step in a lock-step run
+#: (``/dp/sim/odom`` and ``/clock`` carry one more: the final state).
+PER_STEP_TOPICS = (
+    "/dp/sim/thruster_force", "/dp/controller/status", "/dp/tau_uc", "/dp/tau_d",
+    "/dp/thruster_cmd", "/dp/allocation",
+)
+PER_STATE_TOPICS = ("/clock", "/dp/sim/odom", "/dp/nav/odom")
+
+
+class BagError(ValueError):
+    """A path is not a readable bag, or lacks what an analysis needs."""
+
+
+def _interface_dirs() -> list[Path]:
+    """Where the dp_interfaces .msg files are: the installed share dir, else the source tree."""
+    here = Path(__file__).resolve()
+    return [Path(sys.prefix) / "share" / "dp_interfaces" / "msg", here.parents[2] / "dp_interfaces" / "msg"]
+
+
+def typestore():
+    """A Jazzy typestore with the dp_interfaces messages registered from their .msg files."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for directory in _interface_dirs():
+        files = sorted(directory.glob("*.msg"))
+        if files:
+            types = {}
+            for f in files:
+                types.update(get_types_from_msg(f.read_text(), f"dp_interfaces/msg/{f.stem}"))
+            store.register(types)
+            return store
+    raise BagError("no dp_interfaces .msg files found; is the project installed?")
+
+
+class BagWriter:
+    """A rosbag2 (version 9, MCAP) writer that keeps complete chunks on disk.
+
+    The MCAP file is flushed every time a chunk is closed, so a recorder killed
+    with SIGKILL leaves every complete chunk readable (``dp-replay --repair``).
+    """
+
+    def __init__(self, path: Path, topics: dict[str, str] | None = None, custom_data: dict[str, str] | None = None):
+        self.path = Path(path)
+        self.store = typestore()
+        self.writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        for key, value in (custom_data or {}).items():
+            self.writer.set_custom_data(key, value)
+        self.writer.open()
+        if custom_data:
+            # Beside the MCAP too, so that a repair after a crash can restore it.
+            (self.path / CUSTOM_DATA_FILE).write_text(json.dumps(custom_data))
+        self.connections = {}
+        self.counts: dict[str, int] = {}
+        self._chunks = 0
+        for topic, msgtype in (topics or {}).items():
+            self.add_topic(topic, msgtype)
+
+    def add_topic(self, topic: str, msgtype: str):
+        if topic not in self.connections:
+            self.connections[topic] = self.writer.add_connection(topic, msgtype, typestore=self.store)
+            self.counts[topic] = 0
+        return self.connections[topic]
+
+    def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
+        self.writer.write(self.connections[topic], timestamp_ns, data)
+        self.counts[topic] += 1
+        storage = self.writer.storage
+        if len(storage.chunks) != self._chunks:
+            self._chunks = len(storage.chunks)
+            storage.bio.flush()
+
+    def close(self) -> None:
+        self.writer.close()
+        set_distro(self.path)
+
+
+def set_distro(path: Path) -> None:
+    """rosbags writes ``ros_distro: rosbags``; these bags are Jazzy's."""
+    meta_path = Path(path) / "metadata.yaml"
+    meta = yaml.safe_load(meta_path.read_text())
+    meta["rosbag2_bagfile_information"]["ros_distro"] = ROS_DISTRO
+    tmp = meta_path.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(meta, sort_keys=False))
+    tmp.replace(meta_path)
+
+
+# ---------------------------------------------------------------- checks and repair
+
+def mcap_files(path: Path) -> list[Path]:
+    return sorted(Path(path).glob("*.mcap"))
+
+
+def check_bag(path: Path) -> None:
+    """Raise BagError naming what is missing: the directory, ``metadata.yaml`` or an MCAP file."""
+    path = Path(path)
+    if not path.is_dir():
+        raise BagError(f"{path} is not a bag: not a directory (a rosbag2 bag is a directory with metadata.yaml and *.mcap)")
+    missing = []
+    if not (path / "metadata.yaml").is_file():
+        missing.append("metadata.yaml")
+    if not mcap_files(path):
+        missing.append("an MCAP file (*.mcap)")
+    if missing:
+        hint = " (a recorder that was killed leaves no metadata.yaml: try --repair)" if mcap_files(path) else ""
+        raise BagError(f"{path} is not a complete bag: missing {' and '.join(missing)}{hint}")
+
+
+@dataclass
+class RepairReport:
+    messages: int
+    per_topic: dict[str, int]
+    truncated_bytes: int
+
+
+def repair(path: Path) -> RepairReport:
+    """Rebuild ``metadata.yaml`` and the MCAP summary and index from the complete chunks.
+
+    Messages are read record by record up to the first incomplete one and
+    written into a fresh bag, which then replaces the damaged one.
+    """
+    from mcap.stream_reader import StreamReader
+    from mcap.records import Channel, Chunk, Message, Schema
+
+    path = Path(path)
+    files = mcap_files(path)
+    if not path.is_dir() or not files:
+        raise BagError(f"{path}: nothing to repair, no MCAP file found")
+    source = files[0]
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    messages: list[tuple[int, int, bytes]] = []
+    good_end = 0
+    with source.open("rb") as f:
+        reader = StreamReader(f, skip_magic=False, emit_chunks=False, validate_crcs=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append((record.channel_id, record.log_time, bytes(record.data)))
+                good_end = f.tell()
+        except Exception:  # noqa: BLE001 - a truncated record ends the readable part, whatever it raises
+            pass
+        size = f.seek(0, 2)
+    tmp = path.with_name(path.name + ".repair")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    writer = Writer(tmp, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+    custom = path / CUSTOM_DATA_FILE
+    custom_data = json.loads(custom.read_text()) if custom.is_file() else {}
+    for key, value in custom_data.items():
+        writer.set_custom_data(key, value)
+    writer.open()
+    if custom_data:
+        (tmp / CUSTOM_DATA_FILE).write_text(json.dumps(custom_data))
+    store = get_typestore(Stores.EMPTY)
+    conns = {}
+    for cid, channel in channels.items():
+        schema = schemas[channel.schema_id]
+        store.register(_types_of_schema(schema))
+        conns[cid] = writer.add_connection(channel.topic, schema.name, typestore=store)
+    per_topic: dict[str, int] = {c.topic: 0 for c in channels.values()}
+    for cid, t, data in messages:
+        writer.write(conns[cid], t, data)
+        per_topic[channels[cid].topic] += 1
+    writer.close()
+    set_distro(tmp)
+    damaged = path.with_name(path.name + ".damaged")
+    if damaged.exists():
+        shutil.rmtree(damaged)
+    path.rename(damaged)
+    tmp.rename(path)
+    (path / f"{tmp.name}.mcap").rename(path / f"{path.name}.mcap")
+    meta_path = path / "metadata.yaml"
+    meta_path.write_text(meta_path.read_text().replace(f"{tmp.name}.mcap", f"{path.name}.mcap"))
+    shutil.rmtree(damaged)
+    return RepairReport(len(messages), per_topic, max(0, size - good_end))
+
+
+def _types_of_schema(schema) -> dict:
+    """Message types of a ``ros2msg`` schema: the main definition and its MSG: sections."""
+    text = schema.data.decode()
+    parts = text.split("=" * 80 + "\n")
+    types = get_types_from_msg(parts[0], schema.name)
+    for part in parts[1:]:
+        header, _, body = part.partition("\n")
+        name = header.removeprefix("MSG: ").strip()
+        if "/msg/" not in name:
+            name = name.replace("/", "/msg/", 1)
+        types.update(get_types_from_msg(body, name))
+    return types

@@ -1,0 +1,129 @@
+"""Start node processes and make sure none outlives us: normal end, Ctrl-C/SIGTERM, or a crash."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
+    # If we are killed outright (SIGKILL), the kernel still ends the children.
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    except OSError:
+        pass
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    popen: subprocess.Popen
+    log_path: Path
+    expected_exit: bool = False
+
+    def tail(self, lines: int = 15) -> str:
+        try:
+            with self.log_path.open("r", errors="replace") as f:
+                return "".join(deque(f, maxlen=lines)).rstrip()
+        except OSError:
+            return ""
+
+
+@dataclass
+class ProcessGroup:
+    """Child processes with their logs; a context manager that always reaps them."""
+
+    log_dir: Path
+    env: dict
+    processes: list[NodeProcess] = field(default_factory=list)
+
+    def start(self, name: str, argv: list[str]) -> NodeProcess:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{name}.log"
+        with log_path.open("wb") as log:
+            popen = subprocess.Popen(
+                argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                env=self.env, start_new_session=True, preexec_fn=_die_with_parent,
+            )
+        proc = NodeProcess(name, popen, log_path)
+        self.processes.append(proc)
+        return proc
+
+    def start_module(self, name: str, module: str, args: list[str]) -> NodeProcess:
+        return self.start(name, [sys.executable, "-m", module, *args])
+
+    def crashed(self) -> NodeProcess | None:
+        """The first process that has exited while it was meant to run."""
+        for proc in self.processes:
+            if not proc.expected_exit and proc.popen.poll() is not None:
+                return proc
+        return None
+
+    def stop(self, proc: NodeProcess, timeout: float = 10.0) -> int | None:
+        """SIGINT, then SIGTERM, then SIGKILL; always reaped."""
+        proc.expected_exit = True
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
+            if proc.popen.poll() is not None:
+                break
+            try:
+                proc.popen.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                proc.popen.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        return proc.popen.wait()
+
+    def stop_all(self, timeout: float = 10.0) -> None:
+        for proc in self.processes:
+            proc.expected_exit = True
+            if proc.popen.poll() is None:
+                try:
+                    proc.popen.send_signal(signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + timeout
+        for proc in self.processes:
+            try:
+                proc.popen.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                self.stop(proc, timeout=0.0)
+
+    @property
+    def pids(self) -> list[int]:
+        return [p.popen.pid for p in self.processes]
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop_all()
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` is a live (not zombie) process."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            state = f.read().rsplit(")", 1)[1].split()[0]
+        return state not in ("Z", "X")
+    except (OSError, IndexError):
+        return False
+
+
+def ros_env(domain_id: int) -> dict:
+    """The environment of every process we start: our domain, loopback-only discovery."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env

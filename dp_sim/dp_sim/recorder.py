@@ -1,0 +1,100 @@
+"""``recorder`` node: every ``/dp/...`` topic and ``/clock`` into a rosbag2 bag in MCAP storage.
+
+Subscriptions are raw (the CDR bytes go to disk untouched), reliable, and as
+deep as a lock-step run can ever fall behind. Counts per topic are published
+on ``/dp/recorder/status`` (diagnostic_msgs/DiagnosticStatus, transient-local)
+so that a runner can wait until everything published has been recorded.
+Topics under ``/dp/`` that appear later are discovered and recorded too.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from dp_control import ros
+from dp_sim.bag import TOPICS, BagWriter
+
+STATUS_TOPIC = "/dp/recorder/status"
+#: Deeper than any backlog a lock-step run builds (a few messages per topic).
+QOS_RECORD = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10000,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: For topics that outside tools may publish volatile (a user's set-point).
+QOS_RECORD_VOLATILE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10000,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+)
+VOLATILE_TOPICS = {ros.TOPIC_SETPOINT}
+
+
+def message_class(msgtype: str):
+    """``pkg/msg/Name`` to its Python class."""
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        output = ros.declare(self, "output", "", "bag directory to create (must not exist)")
+        self.discover = ros.declare(self, "discover", True, "also record /dp/ topics that appear later")
+        run_info = ros.declare(self, "run_info", "", "JSON run description stored as custom data 'dp_run' in metadata.yaml")
+        if not output:
+            raise ValueError("parameter 'output' (bag directory) is required")
+        self.bag = BagWriter(Path(output), custom_data={"dp_run": run_info} if run_info else None)
+        self._subs = {}
+        for topic, msgtype in TOPICS.items():
+            self._record(topic, msgtype)
+        self.pub_status = self.create_publisher(DiagnosticStatus, STATUS_TOPIC, ros.QOS_LATCHED)
+        self.create_timer(0.1, self._publish_status)
+        if self.discover:
+            self.create_timer(0.5, self._discover)
+        self.get_logger().info(f"recording {len(self._subs)} topics to {output}")
+
+    def _record(self, topic: str, msgtype: str) -> None:
+        self.bag.add_topic(topic, msgtype)
+        clock = self.get_clock()
+        write = self.bag.write
+
+        def callback(data: bytes, topic=topic) -> None:
+            write(topic, clock.now().nanoseconds, data)
+
+        qos = QOS_RECORD_VOLATILE if topic in VOLATILE_TOPICS else QOS_RECORD
+        self._subs[topic] = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic.startswith("/dp/") and topic not in self._subs and topic != STATUS_TOPIC and len(types) == 1:
+                try:
+                    self._record(topic, types[0])
+                    self.get_logger().info(f"discovered and recording {topic} ({types[0]})")
+                except (ImportError, AttributeError, ValueError) as exc:
+                    self.get_logger().warning(f"cannot record {topic}: {exc}", throttle_duration_sec=10.0)
+
+    def _publish_status(self) -> None:
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name="recorder", message=str(self.bag.path))
+        status.values = [KeyValue(key=t, value=str(n)) for t, n in self.bag.counts.items()]
+        self.pub_status.publish(status)
+
+    def close(self) -> None:
+        self.bag.close()
+
+    def destroy_node(self):
+        # Drain what is already delivered, then write the index, summary and metadata.yaml.
+        self.close()
+        return super().destroy_node()
+
+
+def main(argv=None) -> int:
+    return ros.main(RecorderNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,351 @@
+"""``dp-run SCENARIO.yaml [--out DIR] [--realtime]``: a scenario through the node graph, recorded.
+
+Every node runs as its own OS process on a fresh ``ROS_DOMAIN_ID`` (unless
+one is given) with loopback-only discovery. The runner waits until every
+node, topic and service is matched, plays the scenario's timeline, stops
+every process, and writes ``DIR/summary.json`` from the recorded bag.
+
+Lock-step (default): the simulator's clock is held at each event's step
+(``/dp/sim/run_until``) while the event is applied, so set-points and faults
+act at exactly the step the reference simulation applies them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import shutil
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import yaml  # noqa: E402
+
+from dp_core.config import Scenario, load_scenario  # noqa: E402
+from dp_core.errors import ConfigError  # noqa: E402
+from dp_core.metrics import summary as metric_summary  # noqa: E402
+from dp_sim.bag import PER_STATE_TOPICS, PER_STEP_TOPICS  # noqa: E402
+from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
+
+#: name -> module of every process of the graph, in start order.
+NODES = {
+    "recorder": "dp_sim.recorder",
+    "vehicle_sim": "dp_sim.vehicle_sim",
+    "navigation": "dp_control.navigation",
+    "motion_controller": "dp_control.motion_controller",
+    "allocator": "dp_control.allocator",
+    "fault_manager": "dp_control.fault_manager",
+}
+
+#: topic -> (publishing node, subscribing nodes) that must be matched before stepping.
+CONNECTIONS = {
+    "/clock": ("vehicle_sim", ["recorder"]),
+    "/dp/sim/odom": ("vehicle_sim", ["navigation", "recorder"]),
+    "/dp/sim/thruster_force": ("vehicle_sim", ["recorder"]),
+    "/dp/sim/thruster_failure": ("vehicle_sim", ["recorder"]),
+    "/dp/nav/odom": ("navigation", ["motion_controller", "recorder"]),
+    "/dp/tau_uc": ("motion_controller", ["allocator", "recorder"]),
+    "/dp/controller/status": ("motion_controller", ["recorder"]),
+    "/dp/controller/setpoint": ("motion_controller", ["recorder", "dp_run"]),
+    "/dp/tau_d": ("allocator", ["motion_controller", "recorder"]),
+    "/dp/thruster_cmd": ("allocator", ["vehicle_sim", "recorder"]),
+    "/dp/allocation": ("allocator", ["recorder"]),
+    "/dp/thruster_health": ("fault_manager", ["recorder"]),
+    "/dp/setpoint": ("dp_run", ["motion_controller", "recorder"]),
+}
+
+
+class RunError(RuntimeError):
+    """The run could not complete; ``exit_code`` says why (3: a node died, 4: a time-out)."""
+
+    def __init__(self, message: str, exit_code: int = 3):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
+    """The ROS parameters file of a run: everything the nodes need from the scenario."""
+    thrusters = scenario.vehicle.thrusters
+    run_info = {
+        "scenario": scenario.name,
+        "source": scenario.source,
+        "control_rate": scenario.control_rate,
+        "duration": scenario.duration,
+        "anti_windup": scenario.anti_windup,
+        "names": list(thrusters.names),
+        "lower": thrusters.L.tolist(),
+        "upper": thrusters.U.tolist(),
+        "setpoints": [{"t": s.t, "eta": list(s.eta)} for s in scenario.setpoints],
+        "faults": [{"t": f.t, "thruster": f.thruster, "accommodate": f.accommodate, "failed": f.failed} for f in scenario.faults],
+        "mode": "realtime" if realtime else "lockstep",
+    }
+    common = {
+        "vehicle_file": str(scenario.vehicle.source),
+        "control_rate": scenario.control_rate,
+        "lockstep": not realtime,
+    }
+    return {
+        "/**": {"ros__parameters": common},
+        "vehicle_sim": {"ros__parameters": {
+            "sim_substeps": scenario.sim_substeps,
+            "current": {"speed": scenario.current.speed, "direction_deg": math.degrees(scenario.current.direction)},
+            "initial": {"n": scenario.initial[0], "e": scenario.initial[1], "psi_deg": math.degrees(scenario.initial[2])},
+            "duration": 0.0 if realtime else scenario.duration,
+        }},
+        "motion_controller": {"ros__parameters": {
+            "controller_file": str(scenario.controller.source),
+            "stop_time": 0.0 if realtime else scenario.duration,
+        }},
+        "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup}},
+        "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
+    }
+
+
+def fresh_domain_id() -> int:
+    """A domain id other than the caller's, so that leftover or parallel graphs never cross-talk."""
+    taken = os.environ.get("ROS_DOMAIN_ID", "")
+    choices = [d for d in range(1, 102) if str(d) != taken]
+    return random.SystemRandom().choice(choices)
+
+
+class Progress:
+    """A one-line progress bar on stderr: sim time / duration and the real-time factor."""
+
+    def __init__(self, duration: float, enabled: bool):
+        self.duration = duration
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self.start = time.monotonic()
+        self._last_print = -1.0
+        self._last_decile = -1
+
+    def show(self, sim_time: float, final: bool = False) -> None:
+        if not self.enabled:
+            return
+        wall = time.monotonic() - self.start
+        frac = min(1.0, sim_time / self.duration) if self.duration > 0 else 1.0
+        rtf = sim_time / wall if wall > 0 else 0.0
+        bar = "#" * int(30 * frac)
+        line = f"[{bar:<30}] {sim_time:7.2f}/{self.duration:.2f} s  x{rtf:5.1f} real time"
+        if self.tty:
+            if final or wall - self._last_print > 0.1:
+                sys.stderr.write("\r" + line + ("\n" if final else ""))
+                sys.stderr.flush()
+                self._last_print = wall
+        elif final or int(frac * 10) > self._last_decile:
+            self._last_decile = int(frac * 10)
+            print(line, file=sys.stderr, flush=True)
+
+
+class Runner:
+    def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float):
+        self.scenario = scenario
+        self.out = out
+        self.bag = out / "bag"
+        self.domain_id = domain_id
+        self.realtime = realtime
+        self.timeout = timeout
+        self.progress = Progress(scenario.duration, progress)
+        self.group = ProcessGroup(out / "logs", ros_env(domain_id))
+
+    # ------------------------------------------------------------ processes
+
+    def start_nodes(self) -> None:
+        params = self.out / "params.yaml"
+        params.write_text(yaml.safe_dump(node_parameters(self.scenario, self.bag, self.realtime), sort_keys=False))
+        for name, module in NODES.items():
+            self.group.start_module(name, module, ["--ros-args", "--params-file", str(params)])
+
+    def check_alive(self) -> None:
+        proc = self.group.crashed()
+        if proc is not None:
+            code = proc.popen.returncode
+            raise RunError(
+                f"node '{proc.name}' exited with code {code} during the run; its last output lines "
+                f"({proc.log_path}):\n{proc.tail()}"
+            )
+
+    def wait_for(self, predicate, what: str, timeout: float | None = None) -> None:
+        """Wait until ``predicate()`` holds, failing fast if a node dies."""
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        event = threading.Event()
+        while not predicate():
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise RunError(f"timed out after {self.timeout:.0f} s waiting for {what}", exit_code=4)
+            event.wait(0.01)
+
+    def call(self, client, request, what: str):
+        future = client.call_async(request)
+        self.wait_for(future.done, what)
+        return future.result()
+
+    # ------------------------------------------------------------ the run
+
+    def run(self) -> int:
+        from dp_sim.runner_node import RunnerNode
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+        node = None
+        try:
+            self.start_nodes()
+            node = RunnerNode(self.scenario, self.domain_id)
+            self.wait_for(lambda: node.graph_ready(CONNECTIONS, self.realtime), "every node, topic and service to be matched")
+            start = time.monotonic()
+            self.play(node)
+            wall = time.monotonic() - start
+        except RunError as exc:
+            print(f"dp-run: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:
+            print("\ndp-run: interrupted; stopping every node", file=sys.stderr)
+            return 130
+        finally:
+            if node is not None:
+                node.close()
+            self.group.stop_all()
+            signal.signal(signal.SIGTERM, previous)
+        return self.finish(wall)
+
+    def play(self, node) -> None:
+        scenario = self.scenario
+        N = scenario.steps
+        events: dict[int, list] = {}
+        for k, setpoint in scenario.setpoint_schedule():
+            events.setdefault(k, []).append(("setpoint", setpoint))
+        for k, fault in scenario.fault_schedule():
+            events.setdefault(k, []).append(("fault", fault))
+        if self.realtime:
+            self._play_realtime(node, events)
+            return
+        self._apply(node, 0, events.get(0, []))
+        for k in sorted(k for k in events if 0 < k < N):
+            self._run_until(node, k)
+            self._apply(node, k, events[k])
+        self._run_until(node, N)
+        expected = {t: N for t in PER_STEP_TOPICS} | {t: N + 1 for t in PER_STATE_TOPICS}
+        self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
+        self.progress.show(scenario.duration, final=True)
+
+    def _run_until(self, node, k: int) -> None:
+        future = node.run_until(k)
+
+        def done():
+            self.progress.show(node.recorded_sim_time())
+            return future.done()
+
+        self.wait_for(done, f"the simulator to reach step {k}", timeout=self.timeout + self.scenario.duration * 10)
+        response = future.result()
+        if response is None or not response.success:
+            raise RunError(f"the simulator refused to run to step {k}: {getattr(response, 'message', 'no response')}")
+
+    def _apply(self, node, k: int, events) -> None:
+        t_k = k / self.scenario.control_rate
+        for kind, value in events:
+            if kind == "setpoint":
+                node.publish_setpoint(value, k)
+                self.wait_for(lambda: node.setpoint_acknowledged(value, k), f"the controller to acknowledge the set-point at t = {t_k} s")
+            else:
+                self._apply_fault(node, value, t_k)
+
+    def _apply_fault(self, node, fault, t_k: float) -> None:
+        from dp_interfaces.srv import SetThrusterFault
+
+        request = SetThrusterFault.Request(thruster=fault.thruster, failed=fault.failed)
+        reply = self.call(node.sim_failure, request, f"the simulator to inject the fault at t = {t_k} s")
+        if not reply.success:
+            raise RunError(f"physical fault at t = {t_k} s refused: {reply.message}")
+        if fault.accommodate:
+            reply = self.call(node.fault_manager, request, f"the fault manager to accommodate the fault at t = {t_k} s")
+            if not reply.success:
+                raise RunError(f"accommodation at t = {t_k} s refused: {reply.message}")
+        print(f"dp-run: t = {t_k:g} s: {fault.thruster} {'failed' if fault.failed else 'restored'}"
+              f"{' and accommodated' if fault.accommodate else ' (not accommodated)'}", file=sys.stderr)
+
+    def _play_realtime(self, node, events) -> None:
+        start = time.monotonic()
+        pending = sorted(events.items())
+        duration = self.scenario.duration
+        while True:
+            elapsed = time.monotonic() - start
+            while pending and pending[0][0] / self.scenario.control_rate <= elapsed:
+                k, evs = pending.pop(0)
+                self._apply(node, k, evs)
+            self.progress.show(min(elapsed, duration))
+            if elapsed >= duration:
+                break
+            self.wait_for(lambda: time.monotonic() - start >= min(duration, elapsed + 0.1), "the next wall-clock tick")
+        self.progress.show(duration, final=True)
+
+    # ------------------------------------------------------------ summary
+
+    def finish(self, wall: float) -> int:
+        from dp_sim.analysis import load_run, read_messages
+
+        try:
+            run = load_run(self.bag)
+            _, counts = read_messages(self.bag, topics=set())
+        except ValueError as exc:
+            print(f"dp-run: the run finished but its bag cannot be analysed: {exc}", file=sys.stderr)
+            return 5
+        result = metric_summary(run)
+        result["sim_time"] = self.scenario.duration if self.realtime else result["sim_time"]
+        result["wall_time"] = wall
+        result["real_time_factor"] = result["sim_time"] / wall if wall > 0 else math.inf
+        result["mode"] = "realtime" if self.realtime else "lockstep"
+        result["domain_id"] = self.domain_id
+        result["bag"] = str(self.bag)
+        result["messages"] = dict(sorted(counts.items()))
+        (self.out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+        from dp_core.cli import format_summary
+
+        print(format_summary(result))
+        print(f"dp-run: wrote {self.out / 'summary.json'} and the bag {self.bag}")
+        return 0
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="dp-run", description="Run a scenario through the ROS 2 node graph and record it.")
+    parser.add_argument("scenario", help="scenario YAML file")
+    parser.add_argument("--out", type=Path, help="output directory (default runs/<scenario name>)")
+    parser.add_argument("--realtime", action="store_true", help="wall-clock timers instead of lock-step")
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID to use (default: a fresh one)")
+    parser.add_argument("--force", action="store_true", help="replace an existing output directory")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for any one graph event (default 60)")
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+    except ConfigError as exc:
+        print(f"dp-run: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or Path("runs") / scenario.name
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        if not args.force:
+            print(f"dp-run: {out} exists; not overwriting it without --force", file=sys.stderr)
+            return 2
+        shutil.rmtree(out) if out.is_dir() else out.unlink()
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        print(f"dp-run: --domain-id must lie in 0..232, got {args.domain_id}", file=sys.stderr)
+        return 2
+    domain_id = args.domain_id if args.domain_id is not None else fresh_domain_id()
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    print(f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id} ({'real time' if args.realtime else 'lock-step'}), output {out}", file=sys.stderr)
+    runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout)
+    return runner.run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

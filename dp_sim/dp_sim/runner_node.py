@@ -1,0 +1,110 @@
+"""The ROS side of ``dp-run``: a node of its own, spun in a background thread.
+
+It checks that the graph is matched, publishes set-points and waits for their
+acknowledgement, calls the simulator and the fault manager, and follows the
+recorder's counts. The waiting itself is done by :class:`dp_sim.run.Runner`.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from dp_control import ros
+from dp_interfaces.srv import RunUntil, SetThrusterFault
+from dp_sim.recorder import STATUS_TOPIC
+
+
+class RunnerNode:
+    def __init__(self, scenario, domain_id: int):
+        self.scenario = scenario
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = Node("dp_run", context=self.context)
+        self.pub_setpoint = self.node.create_publisher(PoseStamped, ros.TOPIC_SETPOINT, ros.QOS_LATCHED)
+        self.ack: PoseStamped | None = None
+        self.counts: dict[str, int] = {}
+        self.node.create_subscription(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, self._on_ack, ros.QOS_LATCHED)
+        self.node.create_subscription(DiagnosticStatus, STATUS_TOPIC, self._on_recorder, ros.QOS_LATCHED)
+        self.run_until_client = self.node.create_client(RunUntil, ros.SRV_RUN_UNTIL)
+        self.sim_failure = self.node.create_client(SetThrusterFault, ros.SRV_SIM_FAILURE)
+        self.fault_manager = self.node.create_client(SetThrusterFault, ros.SRV_FAULT)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, name="dp_run-executor", daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except (rclpy.executors.ExternalShutdownException, KeyboardInterrupt):
+            pass
+
+    def _on_ack(self, msg: PoseStamped) -> None:
+        self.ack = msg
+
+    def _on_recorder(self, msg: DiagnosticStatus) -> None:
+        self.counts = {kv.key: int(kv.value) for kv in msg.values}
+
+    # ------------------------------------------------------------ graph
+
+    def graph_ready(self, connections: dict, realtime: bool) -> bool:
+        """Every node up, every connection matched both ways, every service answering."""
+        node = self.node
+        for topic, (publisher, subscribers) in connections.items():
+            pubs = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
+            subs = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
+            if publisher not in pubs or not set(subscribers) <= subs:
+                return False
+        clients = [self.sim_failure, self.fault_manager] + ([] if realtime else [self.run_until_client])
+        if not all(c.service_is_ready() for c in clients):
+            return False
+        services = {name for name, _ in node.get_service_names_and_types()}
+        if ros.SRV_ALLOCATOR_CONFIG not in services:
+            return False
+        # Our own set-point publisher must be matched with the controller and the recorder.
+        return self.pub_setpoint.get_subscription_count() >= 2 and STATUS_TOPIC in self.counts_topics()
+
+    def counts_topics(self) -> set[str]:
+        return {name for name, _ in self.node.get_topic_names_and_types()}
+
+    # ------------------------------------------------------------ actions
+
+    def publish_setpoint(self, eta, k: int) -> None:
+        msg = PoseStamped()
+        msg.header.stamp = ros.step_stamp(k, self.scenario.control_rate)
+        msg.header.frame_id = ros.WORLD_FRAME
+        msg.pose.position.x = float(eta[0])
+        msg.pose.position.y = float(eta[1])
+        q = msg.pose.orientation
+        q.x, q.y, q.z, q.w = ros.yaw_to_quaternion(float(eta[2]))
+        self._sent = msg
+        self.pub_setpoint.publish(msg)
+
+    def setpoint_acknowledged(self, eta, k: int) -> bool:
+        ack = self.ack
+        return ack is not None and ack.header.stamp == self._sent.header.stamp and ack.pose == self._sent.pose
+
+    def run_until(self, k: int):
+        return self.run_until_client.call_async(RunUntil.Request(step=k))
+
+    def recorded_at_least(self, expected: dict[str, int]) -> bool:
+        counts = self.counts
+        return all(counts.get(topic, 0) >= n for topic, n in expected.items())
+
+    def recorded_sim_time(self) -> float:
+        n = self.counts.get(ros.TOPIC_SIM_ODOM, 0)
+        return max(0, n - 1) / self.scenario.control_rate
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        if self.context.ok():
+            rclpy.shutdown(context=self.context)
+        self.thread.join(timeout=5.0)
