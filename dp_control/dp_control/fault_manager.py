@@ -65,7 +65,10 @@ class FaultManagerNode(Node):
         response.healthy = list(self.healthy)
         response.fully_actuated = True
         response.b_pinv = self.model.B_pinv.ravel().tolist()
-        (self.get_logger().info if success else self.get_logger().warning)(message)
+        if success:
+            self.get_logger().info(message)
+        else:
+            self.get_logger().warning(message)
         return response
 
     async def on_set_fault(self, request, response):
@@ -96,7 +99,7 @@ class FaultManagerNode(Node):
         verb = "failed" if request.failed else "restored"
         return self._fill(
             response, True,
-            f"{name} {verb}; allocator adopted B without {self._failed_names() or 'none'} "
+            f"{name} {verb}; allocator adopted {('B without ' + self._failed_names()) if self._failed_names() else 'the nominal B'} "
             f"(condition number {reply.condition_number:.4g}); b_pinv is {len(mask)} x 3 row-major",
         )
 

@@ -55,7 +55,8 @@ class MotionControllerNode(Node):
         self.pub_ack = self.create_publisher(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, ros.QOS_LATCHED)
         self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.QOS_STEP)
         self.create_subscription(WrenchStamped, ros.TOPIC_TAU_D, self.on_tau_d, ros.QOS_STEP)
-        self.create_subscription(PoseStamped, ros.TOPIC_SETPOINT, self.on_setpoint, ros.QOS_LATCHED)
+        # Volatile, so that any reliable publisher matches; senders wait for the acknowledgement.
+        self.create_subscription(PoseStamped, ros.TOPIC_SETPOINT, self.on_setpoint, ros.QOS_SETPOINT_IN)
         self.get_logger().info(
             f"gains K_p={config.gains.K_p} T_I={config.gains.T_I} P={config.gains.P} "
             f"({'auto-tuned' if config.auto else config.source}); {'lock-step' if self.lockstep else 'real-time'}"

@@ -40,6 +40,13 @@ QOS_LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+#: Incoming set-points: reliable and volatile, so that any reliable publisher
+#: (transient-local or not) matches; senders wait for /dp/controller/setpoint.
+QOS_SETPOINT_IN = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+)
+
 # Topic and service names: a contract that outside checks rely on.
 TOPIC_SIM_ODOM = "/dp/sim/odom"
 TOPIC_SIM_FORCE = "/dp/sim/thruster_force"

@@ -2,6 +2,20 @@
 
 Needs no ROS graph and no ``dp_interfaces`` package: messages are decoded
 from the definitions embedded in the bag.
+
+The reader API, for scripts and notebooks (``dp-replay``, its figures and the
+paper report use exactly these)::
+
+    from dp_sim.analysis import load_run, open_bag
+    run = load_run("runs/paper/paper-1-nominal-aw/bag")   # dp_core.rundata.RunData
+    run.t, run.eta, run.nu          # (N+1,) s; (N+1, 3) n, e [m], psi [rad]; u, v [m/s], r [rad/s]
+    run.eta_ref, run.nu_ref         # (N, 3) set-point and nu_ref = P e_p at t_k
+    run.tau_uc, run.tau_d, run.alpha  # (N, 3) X, Y [N], N [N m]; (N,) scaling factor
+    run.u_cmd, run.u_applied        # (N, n) commanded and applied thruster forces [N]
+    from dp_core.metrics import summary; summary(run)  # the metrics of summary.json
+
+    rec = open_bag(bag)             # the same RunData plus message counts, events and the
+    rec.run, rec.counts, rec.events, rec.missing   # topics missing (NaN-filled signals)
 """
 
 from __future__ import annotations
@@ -9,6 +23,7 @@ from __future__ import annotations
 import json
 import math
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,20 +50,45 @@ def custom_data(bag: Path) -> dict:
     return json.loads(raw) if raw else {}
 
 
-def read_messages(bag: Path, topics=None) -> tuple[dict[str, list], dict[str, int]]:
-    """Decode every message (or those of ``topics``) in recorded order: ``{topic: [msg, ...]}`` and counts."""
+def iter_messages(bag: Path, topics=None):
+    """Yield ``(topic, log_time_ns, msg)`` for every message (or those of ``topics``) in recorded order.
+
+    Raises BagError naming what is missing for a path that is not a bag, and
+    suggesting ``dp-replay --repair`` for a damaged (truncated) one.
+    """
     check_bag(bag)
     try:
         with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
             wanted = [c for c in reader.connections if topics is None or c.topic in topics]
-            counts = {c.topic: c.msgcount for c in reader.connections}
-            out = defaultdict(list)
-            for connection, _t, raw in reader.messages(connections=wanted):
-                out[connection.topic].append(reader.deserialize(raw, connection.msgtype))
+            if not wanted:
+                return
+            for connection, log_time, raw in reader.messages(connections=wanted):
+                yield connection.topic, log_time, reader.deserialize(raw, connection.msgtype)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for a damaged file
         raise BagError(f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run dp-replay --repair {bag}") from None
+
+
+def message_counts(bag: Path) -> dict[str, int]:
+    """``{topic: messages}`` as the bag's index states them (no message is decoded)."""
+    check_bag(bag)
+    try:
+        with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+            counts: dict[str, int] = defaultdict(int)
+            for c in reader.connections:
+                counts[c.topic] += c.msgcount
+            return dict(counts)
+    except Exception as exc:  # noqa: BLE001
+        raise BagError(f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run dp-replay --repair {bag}") from None
+
+
+def read_messages(bag: Path, topics=None) -> tuple[dict[str, list], dict[str, int]]:
+    """Decode every message (or those of ``topics``) in recorded order: ``{topic: [msg, ...]}`` and counts."""
+    out = defaultdict(list)
+    counts = message_counts(bag)
+    for topic, _t, msg in iter_messages(bag, topics):
+        out[topic].append(msg)
     return dict(out), counts
 
 
@@ -69,47 +109,192 @@ def missing_topics(messages: dict, required=REQUIRED) -> list[str]:
     return [t for t in required if not messages.get(t)]
 
 
-def load_run(bag: Path | str) -> RunData:
+def load_run(bag: Path | str, *, allow_missing: bool = False) -> RunData:
     """The run recorded in ``bag`` as a :class:`RunData` of numpy arrays (SI units, radians).
 
-    Raises BagError listing the topics that are missing.
+    The entry point for notebooks and scripts (see the module docstring). Raises
+    BagError listing the topics that are missing; with ``allow_missing`` the
+    signals of missing topics are NaN instead (see :func:`open_bag`).
     """
     bag = Path(bag)
     messages, _ = read_messages(bag, set(REQUIRED))
     missing = missing_topics(messages)
-    if missing:
-        raise BagError(f"{bag}: missing topics needed for the analysis: " + ", ".join(f"{t} ({REQUIRED[t]})" for t in missing))
-    info = custom_data(bag)
-    odom = sorted(messages["/dp/sim/odom"], key=_stamp)
-    status = _by_step(messages["/dp/controller/status"])
-    alloc = _by_step(messages["/dp/allocation"])
-    force = sorted(messages["/dp/sim/thruster_force"], key=_stamp)
-    n_steps = min(len(status), len(alloc), len(force), len(odom) - 1)
-    names = tuple(alloc[0].names) if alloc else tuple(info.get("names", ()))
-    rate = float(info.get("control_rate", 0.0)) or (1.0 / (_stamp(odom[1]) - _stamp(odom[0])))
-    L = np.array(info.get("lower", [-math.inf] * len(names)), dtype=float)
-    U = np.array(info.get("upper", [math.inf] * len(names)), dtype=float)
+    if missing and not allow_missing:
+        raise BagError(missing_message(bag, missing))
+    return _build_run(bag, messages, custom_data(bag))
+
+
+def missing_message(bag: Path, missing) -> str:
+    return f"{bag}: missing topics needed for the analysis: " + ", ".join(f"{t} ({REQUIRED.get(t, 'needed')})" for t in missing)
+
+
+def _build_run(bag: Path, messages: dict, info: dict) -> RunData:
+    """A RunData from decoded messages; signals of absent topics are NaN (``healthy``: all true)."""
+    odom = sorted(messages.get("/dp/sim/odom", []), key=_stamp)
+    status = _by_step(messages.get("/dp/controller/status", []))
+    alloc = _by_step(messages.get("/dp/allocation", []))
+    force = sorted(messages.get("/dp/sim/thruster_force", []), key=_stamp)
+    lengths = [len(x) for x in (status, alloc, force) if x]
+    if odom:
+        lengths.append(len(odom) - 1)
+    n_steps = max(0, min(lengths)) if lengths else 0
+    if alloc:
+        names = tuple(alloc[0].names)
+    elif force:
+        names = tuple(force[0].names)
+    else:
+        names = tuple(info.get("names", ()))
+    n = len(names)
+    rate = float(info.get("control_rate", 0.0))
+    if not rate and len(odom) > 1:
+        rate = 1.0 / (_stamp(odom[1]) - _stamp(odom[0]))
+    if not rate:
+        raise BagError(f"{bag}: no control rate: neither custom data 'dp_run' nor two odometry messages")
+    L = np.array(info.get("lower", [-math.inf] * n), dtype=float)
+    U = np.array(info.get("upper", [math.inf] * n), dtype=float)
 
     def wrench(w):
         return (w.force.x, w.force.y, w.torque.z)
 
-    eta = np.array([(m.pose.pose.position.x, m.pose.pose.position.y, _yaw(m.pose.pose.orientation)) for m in odom])
-    nu = np.array([(m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z) for m in odom])
+    def rows(items, get, width, dtype=float, fill=math.nan):
+        if not items:
+            return np.full((n_steps, width), fill, dtype=dtype)
+        return np.array([get(m) for m in items[:n_steps]], dtype=dtype).reshape(n_steps, width)
+
+    if odom:
+        odom = odom[: n_steps + 1]
+        t = np.array([_stamp(m) for m in odom])
+        eta = np.array([(m.pose.pose.position.x, m.pose.pose.position.y, _yaw(m.pose.pose.orientation)) for m in odom]).reshape(-1, 3)
+        nu = np.array([(m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z) for m in odom]).reshape(-1, 3)
+    else:
+        t = np.arange(n_steps + 1) / rate
+        eta = np.full((n_steps + 1, 3), math.nan)
+        nu = np.full((n_steps + 1, 3), math.nan)
     return RunData(
         scenario=info.get("scenario", bag.name),
         dt=1.0 / rate,
         names=names,
         L=L,
         U=U,
-        t=np.array([_stamp(m) for m in odom[: n_steps + 1]]),
-        eta=eta[: n_steps + 1],
-        nu=nu[: n_steps + 1],
-        eta_ref=np.array([list(m.eta_ref) for m in status[:n_steps]], dtype=float).reshape(n_steps, 3),
-        nu_ref=np.array([list(m.nu_ref) for m in status[:n_steps]], dtype=float).reshape(n_steps, 3),
-        tau_uc=np.array([wrench(m.tau_uc) for m in alloc[:n_steps]], dtype=float).reshape(n_steps, 3),
-        tau_d=np.array([wrench(m.tau_d) for m in alloc[:n_steps]], dtype=float).reshape(n_steps, 3),
-        alpha=np.array([m.alpha for m in alloc[:n_steps]], dtype=float),
-        u_cmd=np.array([list(m.force) for m in alloc[:n_steps]], dtype=float).reshape(n_steps, len(names)),
-        u_applied=np.array([list(m.force) for m in force[:n_steps]], dtype=float).reshape(n_steps, len(names)),
-        healthy=np.array([list(m.healthy) for m in alloc[:n_steps]], dtype=bool).reshape(n_steps, len(names)),
+        t=t,
+        eta=eta,
+        nu=nu,
+        eta_ref=rows(status, lambda m: list(m.eta_ref), 3),
+        nu_ref=rows(status, lambda m: list(m.nu_ref), 3),
+        tau_uc=rows(alloc, lambda m: wrench(m.tau_uc), 3),
+        tau_d=rows(alloc, lambda m: wrench(m.tau_d), 3),
+        alpha=rows(alloc, lambda m: [m.alpha], 1).reshape(n_steps),
+        u_cmd=rows(alloc, lambda m: list(m.force), n),
+        u_applied=rows(force, lambda m: list(m.force), n),
+        healthy=rows(alloc, lambda m: list(m.healthy), n, dtype=bool, fill=True),
     )
+
+
+# ---------------------------------------------------------------- a whole recording
+
+#: Topics that carry events (set-point changes, faults, accommodation), and /clock to time them.
+EVENT_TOPICS = ("/dp/controller/setpoint", "/dp/sim/thruster_failure", "/dp/thruster_health", "/clock")
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened at sim time ``t`` (s): ``kind`` is 'setpoint', 'fault', 'restore' or 'accommodate'."""
+
+    t: float
+    kind: str
+    text: str
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A bag read whole: the run (NaN where topics are missing), counts, events and the run description."""
+
+    bag: Path
+    run: RunData
+    info: dict
+    counts: dict[str, int]
+    missing: tuple[str, ...]
+    events: tuple[Event, ...]
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+
+def open_bag(bag: Path | str) -> Recording:
+    """Read ``bag`` in one pass: :class:`Recording` with the RunData of :func:`load_run`.
+
+    Never raises for missing topics (they are listed in ``missing`` and their
+    signals are NaN); raises BagError for a path that is not a readable bag.
+    """
+    bag = Path(bag)
+    messages: dict[str, list] = defaultdict(list)
+    log_times: dict[str, list] = defaultdict(list)
+    counts = message_counts(bag)
+    for topic, log_time, msg in iter_messages(bag, set(REQUIRED) | set(EVENT_TOPICS)):
+        messages[topic].append(msg)
+        log_times[topic].append(log_time)
+    info = custom_data(bag)
+    run = _build_run(bag, messages, info)
+    missing = tuple(missing_topics(messages))
+    return Recording(bag, run, info, counts, missing, tuple(_events(run, info, messages, log_times, missing)))
+
+
+def _names_mask(msg, names) -> dict[str, bool]:
+    return dict(zip(msg.names, (bool(h) for h in msg.healthy)))
+
+
+def _events(run: RunData, info: dict, messages: dict, log_times: dict, missing) -> list[Event]:
+    """Set-point changes, physical faults and accommodations, in sim time, from the bag (else the run description)."""
+    events: list[Event] = []
+    deg = 180.0 / math.pi
+    # Set-points: the controller's acknowledgements (stamped with the step they apply from).
+    if messages.get("/dp/controller/setpoint"):
+        for m in messages["/dp/controller/setpoint"]:
+            p = m.pose.position
+            events.append(Event(_stamp(m), "setpoint", f"set-point n={p.x:g} m, e={p.y:g} m, psi={_yaw(m.pose.orientation) * deg:g} deg"))
+    elif "/dp/controller/status" not in missing and run.steps:
+        for k in range(run.steps):
+            if k == 0 or np.any(run.eta_ref[k] != run.eta_ref[k - 1]):
+                n_, e_, psi = run.eta_ref[k]
+                events.append(Event(k * run.dt, "setpoint", f"set-point n={n_:g} m, e={e_:g} m, psi={psi * deg:g} deg"))
+    else:
+        for sp in info.get("setpoints", []):
+            n_, e_, psi = sp["eta"]
+            events.append(Event(float(sp["t"]), "setpoint", f"set-point n={n_:g} m, e={e_:g} m, psi={psi * deg:g} deg"))
+    # Physical faults: the simulator's thruster state (stamped in sim time), changes against all-working.
+    faults_seen = False
+    state = {name: True for name in run.names}
+    for m in messages.get("/dp/sim/thruster_failure", []):
+        for name, ok in _names_mask(m, run.names).items():
+            if state.get(name, True) != ok:
+                events.append(Event(_stamp(m), "restore" if ok else "fault", f"{name} {'restored' if ok else 'failed'}"))
+                faults_seen = True
+            state[name] = ok
+    # Accommodation: the allocator's health mask per step is exact; else the fault manager's messages.
+    if "/dp/allocation" not in missing and run.steps:
+        previous = np.ones(len(run.names), dtype=bool)
+        for k in range(run.steps):
+            mask = run.healthy[k]
+            for i in np.flatnonzero(mask != previous):
+                events.append(Event(k * run.dt, "accommodate", f"{run.names[i]} {'back in' if mask[i] else 'out of'} allocation"))
+            previous = mask
+    elif messages.get("/dp/thruster_health"):
+        clock_log = np.array(log_times.get("/clock", []), dtype=float)
+        clock_t = np.array([m.clock.sec + m.clock.nanosec * 1e-9 for m in messages.get("/clock", [])])
+        state = {name: True for name in run.names}
+        for m, log_time in zip(messages["/dp/thruster_health"], log_times["/dp/thruster_health"]):
+            t = _stamp(m)
+            if t > float(info.get("duration", math.inf)) + 1.0:  # stamped with wall time: time it by /clock
+                if not len(clock_log):
+                    continue
+                t = float(clock_t[max(0, int(np.searchsorted(clock_log, log_time, "right")) - 1)])
+            for name, ok in _names_mask(m, run.names).items():
+                if state.get(name, True) != ok:
+                    events.append(Event(t, "accommodate", f"{name} {'back in' if ok else 'out of'} allocation"))
+                state[name] = ok
+    if not faults_seen:
+        for f in info.get("faults", []):
+            failed = f.get("failed", True)
+            events.append(Event(float(f["t"]), "fault" if failed else "restore", f"{f['thruster']} {'failed' if failed else 'restored'}"))
+    return sorted(events, key=lambda e: (e.t, e.kind))

@@ -198,7 +198,8 @@ class Runner:
         try:
             self.start_nodes()
             node = RunnerNode(self.scenario, self.domain_id)
-            self.wait_for(lambda: node.graph_ready(CONNECTIONS, self.realtime), "every node, topic and service to be matched")
+            connections = {t: c for t, c in CONNECTIONS.items() if not (self.realtime and t == "/clock")}
+            self.wait_for(lambda: node.graph_ready(connections, self.realtime), "every node, topic and service to be matched")
             start = time.monotonic()
             self.play(node)
             wall = time.monotonic() - start
@@ -297,7 +298,6 @@ class Runner:
             print(f"dp-run: the run finished but its bag cannot be analysed: {exc}", file=sys.stderr)
             return 5
         result = metric_summary(run)
-        result["sim_time"] = self.scenario.duration if self.realtime else result["sim_time"]
         result["wall_time"] = wall
         result["real_time_factor"] = result["sim_time"] / wall if wall > 0 else math.inf
         result["mode"] = "realtime" if self.realtime else "lockstep"

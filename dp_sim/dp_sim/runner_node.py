@@ -103,8 +103,9 @@ class RunnerNode:
         return max(0, n - 1) / self.scenario.control_rate
 
     def close(self) -> None:
+        # Stop the spin thread before anything it uses is destroyed.
         self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=5.0)
         self.node.destroy_node()
         if self.context.ok():
             rclpy.shutdown(context=self.context)
-        self.thread.join(timeout=5.0)

@@ -1,0 +1,259 @@
+"""The lock-step graph without ``dp-run``: five node processes started here, stepped by ``run_until``.
+
+``dp-run`` always starts the recorder, so the recorder's cost on the step rate
+cannot be seen through it. This script starts the five nodes itself, with the
+parameters ``dp-run`` would give them (``dp_sim.run.node_parameters``, except that
+the simulator and the controller get no end, so the run can go on in
+segments), drives the simulator with ``/dp/sim/run_until`` and publishes the
+set-points with ``dp_sim.runner_node.RunnerNode``, exactly as ``dp-run`` does.
+
+It times segments of ``--steps`` control steps, each ``run_until(k + steps)``
+from the call to the reply. With ``--recorder alternate`` the real recorder
+(``python -m dp_sim.recorder``) is started before every other segment, waited
+for until every topic is matched with it, and stopped after it, in the order
+none, with, with, none, none, with ... so that a drift of the machine over
+time falls on both sides alike.
+
+Each node's executor loop can be chosen (``--loops name=LOOP,...``, LOOP as in
+``bench/node_shim.py``; default ``module``: ``python -m MODULE``, i.e.
+``dp_control.ros.main`` with ``DP_EXECUTOR`` from the environment).
+
+Writes one JSON object to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import threading
+import time
+from pathlib import Path
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import yaml  # noqa: E402
+
+from dp_core.config import load_scenario  # noqa: E402
+from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
+from dp_sim.run import CONNECTIONS, NODES, node_parameters  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+GRAPH_NODES = [n for n in NODES if n != "recorder"]
+
+
+def vm_hwm_mb(pid: int) -> float | None:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """utime + stime of a process, from /proc/PID/stat."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+class Graph:
+    def __init__(self, scenario, workdir: Path, domain_id: int, loops: dict[str, str], timeout: float):
+        self.scenario = scenario
+        self.workdir = workdir
+        self.domain_id = domain_id
+        self.loops = loops
+        self.timeout = timeout
+        self.group = ProcessGroup(workdir / "logs", ros_env(domain_id))
+        self.procs = {}
+        self.recorder = None
+        self.recorder_runs = 0
+        self.params = node_parameters(scenario, workdir / "bag-unused", realtime=False)
+        # No end: the run goes on in as many segments as asked for.
+        self.params["vehicle_sim"]["ros__parameters"]["duration"] = 1.0e6
+        self.params["motion_controller"]["ros__parameters"]["stop_time"] = 0.0
+        self.params_file = workdir / "params.yaml"
+        self.params_file.write_text(yaml.safe_dump(self.params, sort_keys=False))
+
+    def argv(self, name: str, module: str, params_file: Path) -> list[str]:
+        loop = self.loops.get(name, "module")
+        ros_args = ["--ros-args", "--params-file", str(params_file)]
+        if loop == "module":
+            return [sys.executable, "-m", module, *ros_args]
+        return [sys.executable, str(HERE / "node_shim.py"), loop, module, *ros_args]
+
+    def start(self) -> None:
+        for name in GRAPH_NODES:
+            self.procs[name] = self.group.start(name, self.argv(name, NODES[name], self.params_file))
+
+    def start_recorder(self) -> Path:
+        self.recorder_runs += 1
+        bag = self.workdir / f"bag-{self.recorder_runs}"
+        params = json.loads(json.dumps(self.params))
+        params["recorder"]["ros__parameters"]["output"] = str(bag)
+        pfile = self.workdir / f"params-recorder-{self.recorder_runs}.yaml"
+        pfile.write_text(yaml.safe_dump(params, sort_keys=False))
+        self.recorder = self.group.start(f"recorder-{self.recorder_runs}", self.argv("recorder", NODES["recorder"], pfile))
+        return bag
+
+    def stop_recorder(self) -> None:
+        if self.recorder is not None:
+            self.group.stop(self.recorder)
+            self.recorder = None
+
+    def check_alive(self) -> None:
+        proc = self.group.crashed()
+        if proc is not None:
+            raise RuntimeError(f"node '{proc.name}' exited with code {proc.popen.returncode}:\n{proc.tail()}")
+
+    def wait_for(self, predicate, what: str, timeout: float | None = None) -> None:
+        deadline = time.monotonic() + (timeout or self.timeout)
+        while not predicate():
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"timed out waiting for {what}")
+            time.sleep(0.005)
+
+    def stop(self) -> None:
+        self.group.stop_all()
+
+
+def ready(runner, with_recorder: bool) -> bool:
+    node = runner.node
+    for topic, (publisher, subscribers) in CONNECTIONS.items():
+        subs = set(subscribers) if with_recorder else set(subscribers) - {"recorder"}
+        pubs = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
+        have = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
+        if publisher not in pubs or not subs <= have:
+            return False
+    if not runner.run_until_client.service_is_ready():
+        return False
+    return runner.pub_setpoint.get_subscription_count() >= (2 if with_recorder else 1)
+
+
+def run_until(graph: Graph, runner, k: int) -> float:
+    """``run_until(k)``; the seconds from the call to the reply."""
+    done = threading.Event()
+    t0 = time.perf_counter()
+    future = runner.run_until(k)
+    future.add_done_callback(lambda _f: done.set())
+    deadline = time.monotonic() + graph.timeout + 60.0
+    while not done.wait(0.05):
+        graph.check_alive()
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out running to step {k}")
+    dt = time.perf_counter() - t0
+    reply = future.result()
+    if reply is None or not reply.success:
+        raise RuntimeError(f"run_until({k}) refused: {getattr(reply, 'message', None)}")
+    return dt
+
+
+def apply_setpoint(graph: Graph, runner, eta, k: int) -> None:
+    runner.publish_setpoint(eta, k)
+    graph.wait_for(lambda: runner.setpoint_acknowledged(eta, k), f"the set-point at step {k} to be acknowledged")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--scenario", required=True)
+    p.add_argument("--workdir", type=Path, required=True)
+    p.add_argument("--domain-id", type=int, required=True)
+    p.add_argument("--steps", type=int, default=1000, help="control steps per timed segment")
+    p.add_argument("--segments", type=int, default=4, help="timed segments (alternate: pairs x 2)")
+    p.add_argument("--warmup", type=int, default=400, help="untimed steps first (the paper's step set-point comes at 400)")
+    p.add_argument("--recorder", choices=["none", "alternate"], default="none")
+    p.add_argument("--loops", default="", help="name=LOOP,... (LOOP: module, single, events, events_once)")
+    p.add_argument("--timeout", type=float, default=60.0)
+    p.add_argument("--out", type=Path, required=True)
+    args = p.parse_args(argv)
+
+    from dp_sim.runner_node import RunnerNode
+
+    scenario = load_scenario(args.scenario)
+    loops = dict(item.split("=", 1) for item in args.loops.split(",") if item)
+    args.workdir.mkdir(parents=True, exist_ok=True)
+    graph = Graph(scenario, args.workdir, args.domain_id, loops, args.timeout)
+    runner = None
+    result: dict = {"loops": loops, "steps_per_segment": args.steps}
+    try:
+        t_start = time.monotonic()
+        graph.start()
+        runner = RunnerNode(scenario, args.domain_id)
+        graph.wait_for(lambda: ready(runner, False), "the five nodes to be matched")
+        result["startup_s"] = time.monotonic() - t_start
+        schedule = dict(scenario.setpoint_schedule())
+        apply_setpoint(graph, runner, schedule[0], 0)
+        k = 0
+        later = sorted(kk for kk in schedule if kk > 0)
+        if args.warmup > 0:
+            target = later[0] if later and later[0] <= args.warmup else args.warmup
+            run_until(graph, runner, target)
+            k = target
+            if target in schedule:
+                apply_setpoint(graph, runner, schedule[target], target)
+            if k < args.warmup:
+                run_until(graph, runner, args.warmup)
+                k = args.warmup
+        cpu0 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
+        if args.recorder == "alternate":
+            order = []
+            for i in range(args.segments // 2):
+                order += ["none", "with"] if i % 2 == 0 else ["with", "none"]
+        else:
+            order = ["none"] * args.segments
+        rates = {"none": [], "with": []}
+        drain = []
+        busy = 0.0
+        for mode in order:
+            if mode == "with":
+                bag = graph.start_recorder()
+                graph.wait_for(lambda: ready(runner, True) and graph.recorder is not None, "the recorder to be matched")
+                time.sleep(0.5)  # the publishers' side of the matching, and the transient-local replay
+            dt = run_until(graph, runner, k + args.steps)
+            busy += dt
+            k += args.steps
+            rates[mode].append(args.steps / dt)
+            if mode == "with":
+                t0 = time.perf_counter()
+                graph.wait_for(
+                    lambda: runner.counts.get("/dp/allocation", 0) >= args.steps
+                    and runner.counts.get("/dp/sim/odom", 0) >= args.steps,
+                    "the recorder to hold the segment",
+                )
+                drain.append(time.perf_counter() - t0)
+                graph.stop_recorder()
+                runner.counts = {}
+        cpu1 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
+        result["rss_mb"] = {name: vm_hwm_mb(proc.popen.pid) for name, proc in graph.procs.items()}
+        result["cpu_per_step_us"] = {
+            name: (cpu1[name] - cpu0[name]) * 1e6 / (len(order) * args.steps)
+            for name in graph.procs if cpu0[name] is not None and cpu1[name] is not None
+        }
+        result["steps_per_s_none"] = rates["none"]
+        result["steps_per_s_with"] = rates["with"]
+        result["median_none"] = statistics.median(rates["none"]) if rates["none"] else None
+        result["median_with"] = statistics.median(rates["with"]) if rates["with"] else None
+        result["recorder_drain_s"] = drain
+        result["ok"] = True
+    except RuntimeError as exc:
+        result["ok"] = False
+        result["error"] = str(exc)
+    finally:
+        if runner is not None:
+            runner.close()
+        graph.stop()
+    args.out.write_text(json.dumps(result, indent=2))
+    return 0 if result["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

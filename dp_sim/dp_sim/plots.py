@@ -1,0 +1,213 @@
+"""Figures of a recorded run, modelled on the paper's Figs. 7-14 (matplotlib, Agg backend).
+
+One set per bag, each a PNG of fixed size (:data:`FIGSIZE` at :data:`DPI`,
+i.e. :data:`PIXELS`):
+
+- ``positions.png``: n, e, psi demanded and actual (Figs. 7, 9, 11, 13, top);
+- ``velocities.png``: u, v, r demanded (nu_ref = P e_p) and actual (middle);
+- ``forces.png``: X, Y, N, the unconstrained tau_uc against tau_d (bottom);
+- ``thrusters.png``: every thruster's commanded and applied force with the
+  +-limit lines (Figs. 8, 10, 12, 14);
+- ``alpha.png``: the scaling factor alpha with the fault and set-point events.
+
+Angles are drawn in degrees (psi unwrapped), everything else in SI units.
+Every figure is drawn from a :class:`dp_core.rundata.RunData` (``load_run``);
+a figure whose topics are missing from the bag is skipped, not faked.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from dp_core.metrics import tracking_error  # noqa: E402
+from dp_core.rundata import RunData  # noqa: E402
+
+FIGSIZE = (10.0, 7.5)  # inches
+DPI = 100
+PIXELS = (int(FIGSIZE[0] * DPI), int(FIGSIZE[1] * DPI))  # (width, height) of every PNG
+
+#: figure name -> the topics it is drawn from (all of them needed).
+FIGURES = {
+    "positions": ("/dp/sim/odom", "/dp/controller/status"),
+    "velocities": ("/dp/sim/odom", "/dp/controller/status"),
+    "forces": ("/dp/allocation",),
+    "thrusters": ("/dp/allocation",),
+    "alpha": ("/dp/allocation",),
+}
+
+DEG = 180.0 / math.pi
+#: Above this multiple of the limit, a commanded force is drawn off-scale (noted in the panel).
+OFF_SCALE = 4.0
+EVENT_STYLE = {
+    "setpoint": dict(color="tab:green", linestyle="--"),
+    "fault": dict(color="tab:red", linestyle="-"),
+    "restore": dict(color="tab:purple", linestyle="-"),
+    "accommodate": dict(color="tab:orange", linestyle=":"),
+}
+
+
+def _figure(nrows: int, ncols: int = 1):
+    fig, axes = plt.subplots(nrows, ncols, figsize=FIGSIZE, dpi=DPI, sharex=True, squeeze=False)
+    return fig, axes.ravel()
+
+
+def _save(fig, path: Path, title: str) -> Path:
+    fig.suptitle(title)
+    # A fixed canvas: no bbox_inches="tight", which would change the pixel size.
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.savefig(path, dpi=DPI, format="png")
+    plt.close(fig)
+    return path
+
+
+def _step_times(run: RunData) -> np.ndarray:
+    return run.t[: run.steps]
+
+
+def psi_unwrapped(run: RunData) -> tuple[np.ndarray, np.ndarray]:
+    """Actual heading unwrapped (N+1,) and demanded heading on the same branch (N,), in degrees."""
+    psi = np.unwrap(run.eta[:, 2])
+    ref = psi[: run.steps] + tracking_error(run.eta_ref, run.eta[: run.steps])[:, 2]
+    return psi * DEG, ref * DEG
+
+
+def plot_positions(run: RunData, path: Path, title: str) -> Path:
+    fig, axes = _figure(3)
+    psi, psi_ref = psi_unwrapped(run)
+    ts = _step_times(run)
+    rows = [
+        ("n [m]", run.eta[:, 0], run.eta_ref[:, 0]),
+        ("e [m]", run.eta[:, 1], run.eta_ref[:, 1]),
+        ("ψ [deg]", psi, psi_ref),
+    ]
+    for ax, (label, actual, demanded) in zip(axes, rows):
+        ax.step(ts, demanded, where="post", color="tab:gray", linestyle="--", label="demanded η_ref")
+        ax.plot(run.t, actual, color="tab:blue", label="actual η")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time t [s]")
+    return _save(fig, path, title)
+
+
+def plot_velocities(run: RunData, path: Path, title: str) -> Path:
+    fig, axes = _figure(3)
+    ts = _step_times(run)
+    scale = (1.0, 1.0, DEG)
+    for i, (ax, label) in enumerate(zip(axes, ("u [m/s]", "v [m/s]", "r [deg/s]"))):
+        ax.plot(ts, run.nu_ref[:, i] * scale[i], color="tab:gray", linestyle="--", label="demanded ν_ref = P e_p")
+        ax.plot(run.t, run.nu[:, i] * scale[i], color="tab:blue", label="actual ν")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time t [s]")
+    return _save(fig, path, title)
+
+
+def plot_forces(run: RunData, path: Path, title: str) -> Path:
+    fig, axes = _figure(3)
+    ts = _step_times(run)
+    for i, (ax, label) in enumerate(zip(axes, ("X [N]", "Y [N]", "N [N m]"))):
+        ax.plot(ts, run.tau_uc[:, i], color="tab:gray", linestyle="--", label="unconstrained τ_uc")
+        ax.plot(ts, run.tau_d[:, i], color="tab:red", label="demanded τ_d = α τ_uc")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time t [s]")
+    return _save(fig, path, title)
+
+
+def plot_thrusters(run: RunData, path: Path, title: str) -> Path:
+    n = len(run.names)
+    ncols = 2 if n > 1 else 1
+    fig, axes = _figure(math.ceil(n / ncols), ncols)
+    ts = _step_times(run)
+    for i, ax in enumerate(axes):
+        if i >= n:
+            ax.set_visible(False)
+            continue
+        lo, hi = float(run.L[i]), float(run.U[i])
+        ax.plot(ts, run.u_cmd[:, i], color="tab:blue", label="commanded u")
+        if np.isfinite(run.u_applied[:, i]).any():
+            ax.plot(ts, run.u_applied[:, i], color="tab:orange", linestyle="--", label="applied (clipped, failed = 0)")
+        if math.isfinite(lo) and math.isfinite(hi):
+            ax.axhline(hi, color="tab:red", linestyle=":", label=f"limits {lo:g} / +{hi:g} N")
+            ax.axhline(lo, color="tab:red", linestyle=":")
+            peak = float(np.nanmax(np.abs(run.u_cmd[:, i]), initial=0.0))
+            bound = OFF_SCALE * max(abs(lo), abs(hi))
+            if peak > bound:
+                ax.set_ylim(-bound, bound)
+                ax.text(0.01, 0.03, f"off-scale: max |u| = {peak:,.0f} N", transform=ax.transAxes, fontsize="small", color="tab:red")
+        ax.set_title(run.names[i], fontsize="medium")
+        ax.set_ylabel("force [N]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="x-small")
+    for ax in axes[-ncols:]:
+        ax.set_xlabel("time t [s]")
+    return _save(fig, path, title)
+
+
+def plot_alpha(run: RunData, path: Path, title: str, events=()) -> Path:
+    fig, axes = _figure(1)
+    ax = axes[0]
+    ax.step(_step_times(run), run.alpha, where="post", color="tab:blue", label="α (τ_d = α τ_uc)")
+    seen = set()
+    for event in events:
+        style = EVENT_STYLE.get(event.kind, dict(color="black", linestyle="-."))
+        label = f"{event.text} (t = {event.t:g} s)"
+        if label in seen:
+            continue
+        seen.add(label)
+        ax.axvline(event.t, linewidth=1.5, label=label, **style)
+    ax.set_ylim(-0.05, 1.1)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("scaling factor α [-]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right", fontsize="small")
+    return _save(fig, path, title)
+
+
+def plot_run(run: RunData, out_dir: Path, events=(), missing=(), scenario: str | None = None) -> tuple[dict[str, Path], dict[str, list[str]]]:
+    """Write every figure whose topics are present; ``({name: path}, {skipped name: [missing topics]})``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = scenario or run.scenario
+    titles = {
+        "positions": f"{name}: positions, demanded and actual",
+        "velocities": f"{name}: velocities, demanded ν_ref and actual",
+        "forces": f"{name}: generalised forces, τ_uc and τ_d",
+        "thrusters": f"{name}: thruster forces and limits",
+        "alpha": f"{name}: scaling factor α and events",
+    }
+    drawers = {
+        "positions": plot_positions,
+        "velocities": plot_velocities,
+        "forces": plot_forces,
+        "thrusters": plot_thrusters,
+        "alpha": lambda r, p, t: plot_alpha(r, p, t, events),
+    }
+    written: dict[str, Path] = {}
+    skipped: dict[str, list[str]] = {}
+    for fig_name, topics in FIGURES.items():
+        lacking = [t for t in topics if t in missing]
+        if lacking or run.steps == 0:
+            skipped[fig_name] = lacking or ["(no control steps recorded)"]
+            continue
+        written[fig_name] = drawers[fig_name](run, out_dir / f"{fig_name}.png", titles[fig_name])
+    return written, skipped
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """``(width, height)`` from a PNG's IHDR; raises ValueError if it is not a PNG."""
+    head = Path(path).read_bytes()[:24]
+    if head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        raise ValueError(f"{path} is not a PNG file")
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")

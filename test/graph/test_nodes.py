@@ -1,0 +1,196 @@
+"""Node-level tests: real node classes in this process, on an executor spun in a thread."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import threading
+
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from dp_control import ros
+from dp_control.allocator import AllocatorNode
+from dp_control.motion_controller import MotionControllerNode
+from dp_interfaces.msg import AllocationStatus, ControllerStatus, ThrusterCommand
+from dp_interfaces.srv import SetAllocatorConfig
+
+from .helpers import wait_until
+
+
+class Harness:
+    """One context with the node under test and a test node, spun in a thread."""
+
+    def __init__(self, domain_id, node_class, overrides):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = node_class(context=self.context, parameter_overrides=overrides)
+        self.test = rclpy.create_node("tester", context=self.context)
+        self.got: dict[str, list] = {}
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.test)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def listen(self, topic, msg_type, qos=ros.QOS_STEP):
+        self.got[topic] = []
+        self.test.create_subscription(msg_type, topic, self.got[topic].append, qos)
+
+    def publisher(self, topic, msg_type, qos=ros.QOS_STEP):
+        pub = self.test.create_publisher(msg_type, topic, qos)
+        wait_until(lambda: pub.get_subscription_count() > 0, 10, f"a subscriber on {topic}")
+        return pub
+
+    def call(self, srv_type, name, request):
+        client = self.test.create_client(srv_type, name)
+        wait_until(client.service_is_ready, 10, f"service {name}")
+        future = client.call_async(request)
+        wait_until(future.done, 10, f"a reply from {name}")
+        return future.result()
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()
+        self.test.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def allocator(domain_id):
+    h = Harness(domain_id, AllocatorNode, [Parameter("lockstep", value=True), Parameter("control_rate", value=20.0)])
+    h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
+    h.listen(ros.TOPIC_THRUSTER_CMD, ThrusterCommand)
+    yield h
+    h.close()
+
+
+def _wrench(k, X, Y, N):
+    msg = WrenchStamped()
+    msg.header.stamp = ros.step_stamp(k, 20.0)
+    msg.wrench = ros.wrench((X, Y, N))
+    return msg
+
+
+def test_allocator_holds_last_safe_command_on_nan(allocator):
+    pub = allocator.publisher(ros.TOPIC_TAU_UC, WrenchStamped)
+    status = allocator.got[ros.TOPIC_ALLOCATION]
+    pub.publish(_wrench(0, float("nan"), 0.0, 0.0))
+    wait_until(lambda: len(status) == 1, 10, "a status for the bad input")
+    assert status[0].rejected_inputs == 1 and list(status[0].force) == [0.0] * 4  # none yet: zero thrust
+    pub.publish(_wrench(1, 100.0, -50.0, 10.0))
+    wait_until(lambda: len(status) == 2, 10, "a status for the good input")
+    good = list(status[1].force)
+    assert status[1].alpha == 1.0 and any(abs(f) > 1 for f in good)
+    pub.publish(_wrench(2, 1.0, float("inf"), 0.0))
+    wait_until(lambda: len(status) == 3, 10, "a status for the second bad input")
+    assert status[2].rejected_inputs == 2 and list(status[2].force) == good  # the last safe command, held
+    assert all(math.isfinite(f) for m in allocator.got[ros.TOPIC_THRUSTER_CMD] for f in m.force)
+    # A saturating demand is scaled, and reported as such.
+    pub.publish(_wrench(3, 2000.0, 0.0, 0.0))
+    wait_until(lambda: len(status) == 4, 10, "a status for a saturating input")
+    assert status[3].saturated and 0.0 < status[3].alpha < 1.0
+    assert max(abs(f) for f in status[3].force) == pytest.approx(150.0)
+
+
+def test_allocator_config_service_refuses_underactuated(allocator):
+    refused = allocator.call(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[False, True, False, True]))
+    assert not refused.success and "rank(B) = 2" in refused.message and list(refused.healthy) == [True] * 4
+    wrong = allocator.call(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[True, False]))
+    assert not wrong.success and list(wrong.healthy) == [True] * 4
+    ok = allocator.call(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[True, True, False, True]))
+    assert ok.success and list(ok.healthy) == [True, True, False, True]
+    assert list(ok.b_pinv[6:9]) == [0.0, 0.0, 0.0] and ok.condition_number == pytest.approx(7.1443, rel=1e-4)
+    pub = allocator.publisher(ros.TOPIC_TAU_UC, WrenchStamped)
+    pub.publish(_wrench(0, 100.0, 100.0, 10.0))
+    wait_until(lambda: allocator.got[ros.TOPIC_THRUSTER_CMD], 10, "a command")
+    assert allocator.got[ros.TOPIC_THRUSTER_CMD][0].force[2] == 0.0
+
+
+@pytest.fixture
+def controller(domain_id):
+    h = Harness(domain_id, MotionControllerNode, [Parameter("lockstep", value=False)])
+    h.listen(ros.TOPIC_CONTROLLER_STATUS, ControllerStatus)
+    h.listen(ros.TOPIC_SETPOINT_ACTIVE, PoseStamped, ros.QOS_LATCHED)
+    yield h
+    h.close()
+
+
+def _odom(psi=0.0, quaternion=None, x=0.0):
+    msg = ros.odometry((x, 0.0, psi), (0.0, 0.0, 0.0), ros.step_stamp(0, 20.0))
+    if quaternion is not None:
+        q = msg.pose.pose.orientation
+        q.x, q.y, q.z, q.w = quaternion
+    return msg
+
+
+def test_controller_rejects_bad_odometry_and_setpoints(controller):
+    odom = controller.publisher(ros.TOPIC_NAV_ODOM, Odometry)
+    setpoint = controller.publisher(ros.TOPIC_SETPOINT, PoseStamped, ros.QOS_LATCHED)
+    status = controller.got[ros.TOPIC_CONTROLLER_STATUS]
+    acks = controller.got[ros.TOPIC_SETPOINT_ACTIVE]
+
+    sp = PoseStamped()
+    sp.header.frame_id = "ned"
+    sp.pose.position.x = 5.0
+    sp.pose.orientation.w = 1.0
+    setpoint.publish(sp)
+    wait_until(lambda: acks, 10, "the set-point acknowledgement")
+
+    odom.publish(_odom(x=1.0))
+    wait_until(lambda: len(status) == 1, 10, "a demand")
+    good = status[0].tau_uc.force.x
+    assert good > 0 and status[0].rejected_inputs == 0 and list(status[0].eta_ref) == [5.0, 0.0, 0.0]
+
+    odom.publish(_odom(quaternion=(0.0, 0.0, 0.0, 0.0)))        # zero quaternion
+    odom.publish(_odom(quaternion=(0.0, 0.0, 0.5, 0.5)))        # not unit length
+    odom.publish(_odom(x=float("nan")))
+    wait_until(lambda: len(status) == 4, 10, "three held demands")
+    assert [m.rejected_inputs for m in status[1:]] == [1, 2, 3]
+    assert all(m.tau_uc.force.x == good for m in status[1:])  # the last safe command, held
+
+    for bad in ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.9, 0.9)):
+        sp = PoseStamped()
+        sp.header.frame_id = "ned"
+        sp.pose.position.x = 9.0
+        sp.pose.orientation.x, sp.pose.orientation.y, sp.pose.orientation.z, sp.pose.orientation.w = bad
+        setpoint.publish(sp)
+    nan = PoseStamped()
+    nan.pose.position.y = float("nan")
+    nan.pose.orientation.w = 1.0
+    setpoint.publish(nan)
+    # A good one after them on the same topic: once it is acknowledged, the bad ones were judged.
+    sp = PoseStamped()
+    sp.header.frame_id = "ned"
+    sp.pose.position.x = 7.0
+    sp.pose.orientation.w = 1.0
+    setpoint.publish(sp)
+    wait_until(lambda: len(acks) == 2, 10, "the second good set-point's acknowledgement")
+    assert [a.pose.position.x for a in acks] == [5.0, 7.0]  # the bad ones were never taken
+    odom.publish(_odom(x=1.0))
+    wait_until(lambda: len(status) == 5, 10, "a demand after the bad set-points")
+    assert status[4].rejected_inputs == 6 and list(status[4].eta_ref) == [7.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    "module, parameter, value, range_text",
+    [
+        ("dp_control.allocator", "watchdog_timeout", "100.0", "60"),
+        ("dp_control.motion_controller", "control_rate", "0.0", "0.1"),
+        ("dp_sim.vehicle_sim", "sim_substeps", "0", "1"),
+    ],
+)
+def test_out_of_range_parameter_exits_nonzero(domain_id, module, parameter, value, range_text):
+    done = subprocess.run(
+        [sys.executable, "-m", module, "--ros-args", "-p", f"{parameter}:={value}"],
+        capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL,
+    )
+    assert done.returncode == 2, done.stderr
+    assert parameter in done.stderr and range_text in done.stderr
