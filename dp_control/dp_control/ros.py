@@ -27,25 +27,23 @@ from dp_core.errors import InputError  # noqa: E402
 WORLD_FRAME = "ned"
 BODY_FRAME = "base_link"
 
+def reliable_qos(depth: int, transient_local: bool) -> QoSProfile:
+    """A reliable keep-last profile; transient-local gives late joiners the last ``depth`` messages."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE,
+    )
+
+
 #: Per-step topics: reliable, and deep enough that a lock-step run never drops
 #: (at most a couple of messages are in flight per topic). Transient-local so
 #: that a reader matched a moment late still gets the first steps.
-QOS_STEP = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-#: State topics (health, set-points): the last value reaches late joiners.
-QOS_LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-
-#: Incoming set-points: reliable and volatile, so that any reliable publisher
-#: (transient-local or not) matches; senders wait for /dp/controller/setpoint.
-QOS_SETPOINT_IN = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-)
+QOS_STEP = reliable_qos(100, transient_local=True)
+#: State topics (health, set-point acknowledgements): the last value reaches late joiners.
+QOS_LATCHED = reliable_qos(1, transient_local=True)
+#: Incoming set-points: volatile, so that any reliable publisher (transient-local
+#: or not) matches; senders wait for the acknowledgement on /dp/controller/setpoint.
+QOS_SETPOINT_IN = reliable_qos(10, transient_local=False)
 
 # Topic and service names: a contract that outside checks rely on.
 TOPIC_SIM_ODOM = "/dp/sim/odom"

@@ -15,22 +15,15 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from dp_control import ros
 from dp_sim.bag import TOPICS, BagWriter
 
 STATUS_TOPIC = "/dp/recorder/status"
 #: Deeper than any backlog a lock-step run builds (a few messages per topic).
-QOS_RECORD = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10000,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+QOS_RECORD = ros.reliable_qos(10000, transient_local=True)
 #: For topics that outside tools may publish volatile (a user's set-point).
-QOS_RECORD_VOLATILE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10000,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-)
+QOS_RECORD_VOLATILE = ros.reliable_qos(10000, transient_local=False)
 VOLATILE_TOPICS = {ros.TOPIC_SETPOINT}
 
 

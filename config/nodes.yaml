@@ -1,0 +1,44 @@
+# ROS 2 parameters of every node, for running them by hand:
+#   dp-vehicle-sim --ros-args --params-file config/nodes.yaml   (and likewise each node)
+# dp-run writes its own file of this shape from a scenario (DIR/params.yaml).
+# Paths are relative to the directory the node is started in.
+/**:
+  ros__parameters:
+    vehicle_file: config/vehicle.yaml   # vehicle model, thrusters and allocation weights (YAML, see the file)
+    control_rate: 20.0                  # Hz, control step rate; t_k = k / control_rate
+    lockstep: false                     # true: the simulator owns time (dp-run drives it); false: wall-clock timers
+
+vehicle_sim:
+  ros__parameters:
+    sim_substeps: 10                    # RK4 steps of the plant per control step
+    current:
+      speed: 0.3                        # m/s, current speed V_c
+      direction_deg: 30.0               # deg, NED direction the water flows toward
+    initial:
+      n: 0.0                            # m, initial north position
+      e: 0.0                            # m, initial east position
+      psi_deg: 0.0                      # deg, initial heading
+    duration: 0.0                       # s, lock-step run length (the state at t_N is the last); 0: no end
+
+navigation:
+  ros__parameters:
+    noise:
+      position_std: 0.0                 # m, std of north/east measurement noise; 0: pass-through
+      heading_std_deg: 0.0              # deg, std of heading noise
+      velocity_std: 0.0                 # m/s, std of surge/sway velocity noise
+      yaw_rate_std_deg_s: 0.0           # deg/s, std of yaw-rate noise
+      seed: 0                           # seed of the noise generator (runs are repeatable)
+
+motion_controller:
+  ros__parameters:
+    controller_file: config/controller.yaml   # gains (Table 1), or auto: true for rules (22)-(25)
+    stop_time: 0.0                      # s of sim time from which no demand is computed; 0: never
+
+allocator:
+  ros__parameters:
+    anti_windup: true                   # false: alpha forced to 1 (paper experiments 2 and 4); settable at runtime
+    watchdog_timeout: 0.5               # s, real time: zero thrust when /dp/tau_uc is older than this
+
+fault_manager:
+  ros__parameters:
+    allocator_timeout: 5.0              # s, how long to wait for the allocator to adopt a configuration

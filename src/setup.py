@@ -1,0 +1,23 @@
+"""colcon (ament_python) build of dp_core; the repository's pyproject.toml is the pip route."""
+
+from setuptools import setup
+
+setup(
+    name="dp_core",
+    version="0.1.0",
+    packages=["dp_core"],
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/dp_core"]),
+        ("share/dp_core", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="DP control developers",
+    maintainer_email="dev@dp-control.example.org",
+    description="Numpy-only core of constrained dynamic positioning: model, allocation, alpha scaling, controller, tuning, reference simulation.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": [
+        "dp-tune = dp_core.cli:tune_main",
+        "dp-reference = dp_core.cli:reference_main",
+    ]},
+)
