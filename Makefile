@@ -44,8 +44,10 @@ $(STAMP_INTERFACES): $(STAMP_MEND) $(IFACE_SOURCES)
 test: setup
 	$(PY) -m pytest -q test
 
+# The paper's four experiments through the node graph: runs/paper/ (bags,
+# summaries, figures, report.md). Re-running replaces the previous results.
 run: setup
-	$(VENV)/bin/dp-reference config/scenarios/paper-1-nominal-aw.yaml
+	$(PY) -m dp_sim.paper --out runs/paper --force
 
 bench: setup
 	$(PY) bench/run_bench.py

@@ -125,17 +125,18 @@ class AllocatorNode(Node):
     # ------------------------------------------------------------ output
 
     def _publish(self, allocation: Allocation, stamp) -> None:
-        tau_d = WrenchStamped()
-        tau_d.header.stamp = stamp
-        tau_d.header.frame_id = ros.BODY_FRAME
-        tau_d.wrench = ros.wrench(allocation.tau_d)
-        self.pub_tau_d.publish(tau_d)
-
+        # The command first: it is the next hop of the lock-step critical path.
         cmd = ThrusterCommand()
-        cmd.header = tau_d.header
+        cmd.header.stamp = stamp
+        cmd.header.frame_id = ros.BODY_FRAME
         cmd.names = self.names
         cmd.force = list(allocation.u)
         self.pub_cmd.publish(cmd)
+
+        tau_d = WrenchStamped()
+        tau_d.header = cmd.header
+        tau_d.wrench = ros.wrench(allocation.tau_d)
+        self.pub_tau_d.publish(tau_d)
 
         status = AllocationStatus()
         status.header = tau_d.header

@@ -19,6 +19,7 @@ from __future__ import annotations
 import sys
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from dp_control import ros
@@ -45,6 +46,9 @@ class FaultManagerNode(Node):
         # timers; a callback group holds its callbacks while one is pending, so
         # the client and the timers get a group of their own.
         self.wait_group = MutuallyExclusiveCallbackGroup()
+        # Time-outs run on a steady clock: with use_sim_time the node's clock
+        # stands still while a lock-step run is held for this very call.
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.client = self.create_client(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, callback_group=self.wait_group)
         self.create_service(SetThrusterFault, ros.SRV_FAULT, self.on_set_fault)
         self._publish_health()
@@ -108,9 +112,9 @@ class FaultManagerNode(Node):
 
     async def _within_timeout(self, predicate) -> bool:
         """Yield to the executor until ``predicate()`` holds or ``allocator_timeout`` passes."""
-        deadline = self.get_clock().now().nanoseconds + int(self.allocator_timeout * 1e9)
+        deadline = self.steady.now().nanoseconds + int(self.allocator_timeout * 1e9)
         while not predicate():
-            if self.get_clock().now().nanoseconds >= deadline:
+            if self.steady.now().nanoseconds >= deadline:
                 return False
             await _sleep(self, 0.002)
         return True
@@ -126,7 +130,7 @@ async def _sleep(node: Node, seconds: float) -> None:
         timer.cancel()
         future.set_result(None)
 
-    timer = node.create_timer(seconds, done, callback_group=node.wait_group)
+    timer = node.create_timer(seconds, done, callback_group=node.wait_group, clock=node.steady)
     await future
     node.destroy_timer(timer)
 

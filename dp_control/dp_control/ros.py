@@ -23,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from dp_core.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE  # noqa: E402
 from dp_core.errors import InputError  # noqa: E402
+from dp_core.kinematics import quaternion_of_yaw, yaw_of_quaternion  # noqa: E402
 
 WORLD_FRAME = "ned"
 BODY_FRAME = "base_link"
@@ -133,19 +134,9 @@ def step_of(stamp: Time, rate: float) -> int:
 
 # ---------------------------------------------------------------- conversions
 
-def yaw_to_quaternion(psi: float) -> tuple[float, float, float, float]:
-    """``(x, y, z, w)`` of a rotation ``psi`` about the body z (down) axis."""
-    return 0.0, 0.0, math.sin(0.5 * psi), math.cos(0.5 * psi)
-
-
-def quaternion_to_yaw(x: float, y: float, z: float, w: float, *, tolerance: float = 1e-6) -> float:
-    """Heading of a quaternion; raises InputError for a non-finite, zero or non-unit one."""
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if not math.isfinite(norm):
-        raise InputError("orientation quaternion is not finite")
-    if abs(norm - 1.0) > tolerance:
-        raise InputError(f"orientation quaternion must be unit length, |q| = {norm:.6g}")
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+#: Quaternion <-> heading, shared with the reference simulation (see as_transmitted).
+yaw_to_quaternion = quaternion_of_yaw
+quaternion_to_yaw = yaw_of_quaternion
 
 
 def odometry(eta, nu, stamp: Time) -> Odometry:

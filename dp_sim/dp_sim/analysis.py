@@ -240,6 +240,36 @@ def open_bag(bag: Path | str) -> Recording:
     return Recording(bag, run, info, counts, missing, tuple(_events(run, info, messages, log_times, missing)))
 
 
+def configuration_matrix(info: dict, names=None) -> np.ndarray | None:
+    """The thruster configuration matrix B (3 x n) of the run's vehicle.
+
+    dp-run stores it in the bag (custom data 'dp_run' 'B', row-major); older
+    bags only name their scenario file, which is read if it still exists.
+    None when neither gives a B for ``names``.
+    """
+    if info.get("B") is not None:
+        B = np.asarray(info["B"], dtype=float).reshape(3, -1)
+        return B if names is None or B.shape[1] == len(names) else None
+    from dp_core.config import load_scenario
+
+    source = info.get("source")
+    if not source:
+        return None
+    candidates = [Path(source)]
+    if not Path(source).is_absolute():
+        candidates.append(Path(__file__).resolve().parents[2] / source)
+    for path in candidates:
+        if path.is_file():
+            try:
+                thrusters = load_scenario(path).vehicle.thrusters
+            except Exception:  # noqa: BLE001 - any unreadable file just means no B
+                return None
+            if names is not None and tuple(thrusters.names) != tuple(names):
+                return None
+            return np.asarray(thrusters.B, dtype=float)
+    return None
+
+
 def _names_mask(msg, names) -> dict[str, bool]:
     return dict(zip(msg.names, (bool(h) for h in msg.healthy)))
 

@@ -112,12 +112,18 @@ def plot_velocities(run: RunData, path: Path, title: str) -> Path:
     return _save(fig, path, title)
 
 
-def plot_forces(run: RunData, path: Path, title: str) -> Path:
+def plot_forces(run: RunData, path: Path, title: str, B: np.ndarray | None = None) -> Path:
+    """tau_uc and tau_d; with the configuration matrix B also the actual B u_applied."""
     fig, axes = _figure(3)
     ts = _step_times(run)
+    actual = None
+    if B is not None and np.isfinite(run.u_applied).all():
+        actual = run.u_applied @ np.asarray(B).T
     for i, (ax, label) in enumerate(zip(axes, ("X [N]", "Y [N]", "N [N m]"))):
         ax.plot(ts, run.tau_uc[:, i], color="tab:gray", linestyle="--", label="unconstrained τ_uc")
         ax.plot(ts, run.tau_d[:, i], color="tab:red", label="demanded τ_d = α τ_uc")
+        if actual is not None:
+            ax.plot(ts, actual[:, i], color="tab:blue", linestyle=":", linewidth=1.5, label="actual τ = B u_applied")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
@@ -175,22 +181,26 @@ def plot_alpha(run: RunData, path: Path, title: str, events=()) -> Path:
     return _save(fig, path, title)
 
 
-def plot_run(run: RunData, out_dir: Path, events=(), missing=(), scenario: str | None = None) -> tuple[dict[str, Path], dict[str, list[str]]]:
-    """Write every figure whose topics are present; ``({name: path}, {skipped name: [missing topics]})``."""
+def plot_run(run: RunData, out_dir: Path, events=(), missing=(), scenario: str | None = None,
+             B: np.ndarray | None = None) -> tuple[dict[str, Path], dict[str, list[str]]]:
+    """Write every figure whose topics are present; ``({name: path}, {skipped name: [missing topics]})``.
+
+    ``B``: the thruster configuration matrix, for the actual generalised force in ``forces.png``.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     name = scenario or run.scenario
     titles = {
         "positions": f"{name}: positions, demanded and actual",
         "velocities": f"{name}: velocities, demanded ν_ref and actual",
-        "forces": f"{name}: generalised forces, τ_uc and τ_d",
+        "forces": f"{name}: generalised forces, τ_uc, τ_d" + (" and actual B u" if B is not None else ""),
         "thrusters": f"{name}: thruster forces and limits",
         "alpha": f"{name}: scaling factor α and events",
     }
     drawers = {
         "positions": plot_positions,
         "velocities": plot_velocities,
-        "forces": plot_forces,
+        "forces": lambda r, p, t: plot_forces(r, p, t, B),
         "thrusters": plot_thrusters,
         "alpha": lambda r, p, t: plot_alpha(r, p, t, events),
     }

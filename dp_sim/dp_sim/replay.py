@@ -79,9 +79,11 @@ def analyse(bag: Path, plot_dir: Path | None, as_json: bool, force: bool) -> int
         return _fail(str(exc))
     code = 0
     if plot_dir is not None:
+        from dp_sim.analysis import configuration_matrix
         from dp_sim.plots import plot_run
 
-        written, skipped = plot_run(recording.run, plot_dir, recording.events, recording.missing)
+        B = configuration_matrix(recording.info, recording.run.names)
+        written, skipped = plot_run(recording.run, plot_dir, recording.events, recording.missing, B=B)
         for name, path in written.items():
             print(f"{PROG}: wrote {path}", file=sys.stderr)
         for name, lacking in skipped.items():

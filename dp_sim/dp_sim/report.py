@@ -81,19 +81,24 @@ class RunResult:
     error: str | None = None
     wall_time: float | None = None         # s, the dp-run process, start to exit
     reference: dict | None = None          # summary() of the in-process reference simulation
+    reference_diff: dict | None = None     # compare() of the graph run against it
 
     @property
     def ok(self) -> bool:
         return self.error is None and self.summary is not None and self.run is not None
 
 
+def setpoint_changes(run: RunData) -> np.ndarray:
+    """The steps ``k >= 1`` at which the set-point changes."""
+    return np.flatnonzero(np.any(np.diff(run.eta_ref, axis=0) != 0, axis=1)) + 1
+
+
 def steps_of(run: RunData) -> np.ndarray:
     """Per DOF, the largest set-point change in the run (n, e in m; psi in rad)."""
-    out = np.zeros(3)
-    for k in range(1, run.steps):
-        if np.any(run.eta_ref[k] != run.eta_ref[k - 1]):
-            out = np.maximum(out, np.abs(tracking_error(run.eta_ref[k], run.eta_ref[k - 1])))
-    return out
+    k = setpoint_changes(run)
+    if not len(k):
+        return np.zeros(3)
+    return np.abs(tracking_error(run.eta_ref[k], run.eta_ref[k - 1])).max(axis=0)
 
 
 def is_settled(final_error: dict) -> bool:
@@ -144,8 +149,8 @@ def stability(run: RunData) -> Stability:
         return Stability("diverged", math.nan, math.nan, math.nan, nan, nan, None, horizon)
     err = np.abs(tracking_error(run.eta_ref, run.eta[:-1]))
     final = dict(zip(AXES, np.abs(tracking_error(run.eta_ref[-1], run.eta[-1])).tolist()))
-    changes = [k for k in range(1, run.steps) if np.any(run.eta_ref[k] != run.eta_ref[k - 1])]
-    k0 = changes[-1] if changes else 0
+    changes = setpoint_changes(run)
+    k0 = int(changes[-1]) if len(changes) else 0
     steps = steps_of(run)
     scale = np.where(steps > 1e-12, steps, np.array([1.0, 1.0, 1.0]))  # no step: m and rad
     tail = err[k0:]
@@ -176,11 +181,34 @@ def stability(run: RunData) -> Stability:
     return Stability(kind, middle, last, r, per_dof, final, settle_time, horizon)
 
 
-def reference_summary(scenario) -> dict:
-    """summary() of the in-process reference simulation of ``scenario`` (no ROS)."""
+def reference_run(scenario) -> RunData:
+    """The in-process reference simulation of ``scenario`` (no ROS)."""
     from dp_core.simulation import simulate
 
-    return summary(simulate(scenario))
+    return simulate(scenario)
+
+
+def compare(graph: RunData, ref: RunData) -> dict:
+    """Where a graph run departs from the reference: first differing step, its relative size, the largest |delta eta|."""
+    if graph.steps != ref.steps:
+        return {"same_length": False, "first_step": 0, "first_time": 0.0, "first_rel": math.inf, "max_eta": math.inf}
+    signals = ("eta_ref", "tau_uc", "tau_d", "alpha", "u_cmd", "eta", "nu")
+    first, rel = None, 0.0
+    for name in signals:
+        a = getattr(graph, name)[: graph.steps].reshape(graph.steps, -1)
+        b = getattr(ref, name)[: ref.steps].reshape(ref.steps, -1)
+        diff = np.abs(a - b).max(axis=1)
+        idx = np.flatnonzero(diff > 0)
+        if len(idx) and (first is None or idx[0] < first):
+            first = int(idx[0])
+            rel = float(diff[first] / max(np.abs(b[first]).max(), 1e-300))
+    return {
+        "same_length": True,
+        "first_step": first,
+        "first_time": None if first is None else first * ref.dt,
+        "first_rel": rel,
+        "max_eta": float(np.abs(tracking_error(graph.eta, ref.eta)).max()),
+    }
 
 
 @dataclass
@@ -196,8 +224,11 @@ def extended_reference(scenario, factor: float = EXTENDED_FACTOR) -> Stability:
     return stability(simulate(dataclasses.replace(scenario, duration=scenario.duration * factor)))
 
 
-def sensitivity(scenario, factor: float = EXTENDED_FACTOR) -> list[Sensitivity]:
-    """Experiment 4's end state in the reference simulation for other step sizes and currents."""
+def sensitivity(scenario, factor: float = EXTENDED_FACTOR, own: Stability | None = None) -> list[Sensitivity]:
+    """Experiment 4's end state in the reference simulation for other step sizes and currents.
+
+    ``own``: the extended reference of the scenario itself, reused for its own step and current.
+    """
     from dp_core.config import Setpoint
     from dp_core.simulation import simulate
     from dp_core.vehicle import Current
@@ -210,6 +241,9 @@ def sensitivity(scenario, factor: float = EXTENDED_FACTOR) -> list[Sensitivity]:
         for scale in SENSITIVITY_STEP_SCALES:
             eta = (first[0] + scale * (last.eta[0] - first[0]), first[1] + scale * (last.eta[1] - first[1]), last.eta[2])
             setpoints = scenario.setpoints[:-1] + (Setpoint(last.t, eta),)
+            if own is not None and scale == 1.0 and speed is None:
+                out.append(Sensitivity(current.speed, (eta[0], eta[1], eta[2] * DEG), own))
+                continue
             variant = dataclasses.replace(scenario, duration=scenario.duration * factor, setpoints=setpoints, current=current)
             out.append(Sensitivity(current.speed, (eta[0], eta[1], eta[2] * DEG), stability(simulate(variant))))
     return out
@@ -245,8 +279,9 @@ def _ratios_text(r: dict) -> str:
     return ", ".join(f"{ax} {v:.2f}" for ax, v in zip(("n", "e", "ψ"), r.values()))
 
 
-def verdicts(results: dict[int, RunResult], extended: Stability | None) -> list[Verdict]:
-    """One verdict per claim of §4, from the runs (``results[1..4]``) and the extended reference of run 4."""
+def verdicts(results: dict[int, RunResult], extended: Stability | None, sens: list[Sensitivity] | None = None) -> list[Verdict]:
+    """One verdict per claim of §4, from the runs (``results[1..4]``), the extended reference of run 4
+    and (for the wording only) its sensitivity to the step and the current."""
     out = []
     ok = {k: r for k, r in results.items() if r.ok}
 
@@ -323,6 +358,16 @@ def verdicts(results: dict[int, RunResult], extended: Stability | None) -> list[
                     " Neither is unstable by the criterion (envelope last/middle third < "
                     f"{DECAY_RATIO:g} or settled): with this step and current the reproduction differs from the "
                     "paper — the loop is badly degraded (a large, slowly decaying oscillation) but converges.")
+        if sens:
+            unstable = [x for x in sens if x.stability.unstable]
+            if unstable and outcome != "agrees":
+                tail += (" The reference simulation does not settle (unstable by the same criterion) for "
+                         + "; ".join(f"a step to n {x.step[0]:g} m, e {x.step[1]:g} m with a {x.current:g} m/s current "
+                                     f"('{x.stability.kind}', last/middle {x.stability.ratio:.2f})" for x in unstable)
+                         + ": the paper's instability is reproduced for larger steps, so claim 4 depends on the step "
+                           "and the current (see the evidence table).")
+            elif not unstable:
+                tail += " None of the step and current variants of the reference simulation is unstable either."
         out.append(Verdict(4, paper4, outcome, graph + tail))
     else:
         out.append(missing(4, paper4, [4]))
@@ -394,18 +439,26 @@ def _reference_table(results: dict[int, RunResult]) -> list[str]:
             continue
         diffs = [abs(res.summary["iae"][a] - res.reference["iae"][a]) for a in AXES]
         diffs += [abs(res.summary["final_error"][a] - res.reference["final_error"][a]) for a in AXES]
+        d = res.reference_diff or {}
+        if d.get("first_step") is None:
+            first = "none: identical" if d else "–"
+        else:
+            first = f"step {d['first_step']} (t = {d['first_time']:g} s), relative {d['first_rel']:.1e}"
         rows.append(f"| {k} `{res.name}` | {_fmt(res.reference['iae']['n'])} | {_fmt(res.reference['iae']['e'])} | "
                     f"{_fmt(res.reference['iae']['psi'] * DEG)} | {max(diffs):.1e} | "
+                    f"{_fmt(d.get('max_eta')) if d else '–'} | {first} | "
                     f"{res.summary['thrust_limit_violations'] - res.reference['thrust_limit_violations']} |")
     if not rows:
         return []
     return [
         "The same scenarios simulated in-process (`dp_core.simulation.simulate`, no ROS): the graph runs are "
-        "meant to reproduce it step for step.",
+        "meant to reproduce it step for step. Where the two depart, the first difference is given with its size "
+        "relative to the signal: a relative size near 1e-16 is floating-point round-off (for example the heading "
+        "set-point's round trip through a quaternion), which a sensitive run can then amplify.",
         "",
         "| run | reference IAE n [m s] | e [m s] | ψ [deg s] | max \\|graph − reference\\| of IAE and final error | "
-        "Δ limit violations |",
-        "|---|---|---|---|---|---|",
+        "max \\|Δη\\| over the run | first difference | Δ limit violations |",
+        "|---|---|---|---|---|---|---|---|",
         *rows,
     ]
 

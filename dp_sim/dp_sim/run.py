@@ -82,6 +82,7 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
         "names": list(thrusters.names),
         "lower": thrusters.L.tolist(),
         "upper": thrusters.U.tolist(),
+        "B": thrusters.B.ravel().tolist(),
         "setpoints": [{"t": s.t, "eta": list(s.eta)} for s in scenario.setpoints],
         "faults": [{"t": f.t, "thruster": f.thruster, "accommodate": f.accommodate, "failed": f.failed} for f in scenario.faults],
         "mode": "realtime" if realtime else "lockstep",
@@ -95,8 +96,8 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
         "/**": {"ros__parameters": common},
         "vehicle_sim": {"ros__parameters": {
             "sim_substeps": scenario.sim_substeps,
-            "current": {"speed": scenario.current.speed, "direction_deg": math.degrees(scenario.current.direction)},
-            "initial": {"n": scenario.initial[0], "e": scenario.initial[1], "psi_deg": math.degrees(scenario.initial[2])},
+            "current": {"speed": scenario.current.speed, "direction_deg": scenario.degrees["current.direction_deg"]},
+            "initial": {"n": scenario.initial[0], "e": scenario.initial[1], "psi_deg": scenario.degrees["initial.psi_deg"]},
             "duration": 0.0 if realtime else scenario.duration,
         }},
         "motion_controller": {"ros__parameters": {
@@ -104,6 +105,8 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
             "stop_time": 0.0 if realtime else scenario.duration,
         }},
         "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup}},
+        # Lock-step: the health topic is stamped with sim time, like every other topic.
+        "fault_manager": {"ros__parameters": {"use_sim_time": not realtime}},
         "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
     }
 

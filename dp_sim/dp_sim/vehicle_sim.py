@@ -130,18 +130,21 @@ class VehicleSimNode(Node):
             if k > self.k:
                 self.get_logger().warning(f"command for step {k} while at step {self.k}: ignored")
             return  # else a late duplicate of a finished step
-        self._step(self._held if forces is None else tuple(msg.force), msg.header.stamp)
-        self._advance()
+        applied = self._step(self._held if forces is None else tuple(msg.force), msg.header.stamp)
+        self._advance()  # the next state first: it is the lock-step critical path
+        self.pub_force.publish(applied)
 
     # ------------------------------------------------------------ real time
 
     def _tick(self) -> None:
-        self._step(self._held, self.get_clock().now().to_msg())
+        applied = self._step(self._held, self.get_clock().now().to_msg())
         self._publish_state()
+        self.pub_force.publish(applied)
 
     # ------------------------------------------------------------ shared
 
-    def _step(self, u_cmd, stamp) -> None:
+    def _step(self, u_cmd, stamp) -> ThrusterCommand:
+        """Integrate one step with ``u_cmd`` held; returns the applied-force message to publish."""
         applied = self.plant.step(u_cmd, self.dt, self.substeps)
         if self.lockstep:
             self._held = tuple(u_cmd)
@@ -150,15 +153,15 @@ class VehicleSimNode(Node):
         out.header.frame_id = ros.BODY_FRAME
         out.names = self.names
         out.force = list(applied)
-        self.pub_force.publish(out)
         self.k += 1
         self._published = False
+        return out
 
     def _publish_state(self) -> None:
         stamp = ros.step_stamp(self.k, self.rate) if self.lockstep else self.get_clock().now().to_msg()
+        self.pub_odom.publish(ros.odometry(self.plant.eta, self.plant.nu, stamp))
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=stamp))
-        self.pub_odom.publish(ros.odometry(self.plant.eta, self.plant.nu, stamp))
         self._published = True
 
     def _publish_health(self) -> None:

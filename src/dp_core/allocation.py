@@ -223,7 +223,7 @@ class Allocator:
             return np.ones(len(tau)), f_uc
         L = np.asarray(self._L)
         U = np.asarray(self._U)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             ratio = np.where(f_uc > U, U / f_uc, np.where(f_uc < L, L / f_uc, 1.0))
         alpha = np.minimum(ratio.min(axis=1), 1.0)
         return alpha, f_uc * alpha[:, None]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +17,7 @@ import yaml
 from .allocation import DEFAULT_MAX_CONDITION, Allocator
 from .controller import ControllerGains
 from .errors import ConfigError, TuningError, UnderactuatedError
+from .kinematics import as_transmitted
 from .thrusters import Thruster, ThrusterConfig
 from .tuning import check_conditions, tune
 from .vehicle import DOF, Current, VehicleModel
@@ -291,6 +292,9 @@ class Scenario:
     vehicle: VehicleConfig
     controller: ControllerConfig
     source: str = ""
+    #: The angles as the file gives them, in degrees: handed to the nodes
+    #: verbatim so that they convert to radians exactly as the loader did.
+    degrees: dict = field(default_factory=dict, compare=False)
 
     @property
     def dt(self) -> float:
@@ -326,16 +330,20 @@ def load_scenario(path: Path | str) -> Scenario:
     anti_windup = root.boolean("anti_windup", True)
 
     cur = root.section("current", {"speed": 0.0, "direction_deg": 0.0})
-    current = Current(cur.number("speed", minimum=0.0), math.radians(cur.number("direction_deg")))
+    direction_deg = cur.number("direction_deg")
+    current = Current(cur.number("speed", minimum=0.0), math.radians(direction_deg))
     cur.done()
 
     init = root.section("initial", {"n": 0.0, "e": 0.0, "psi_deg": 0.0})
-    initial = (init.number("n"), init.number("e"), math.radians(init.number("psi_deg")))
+    psi_deg = init.number("psi_deg")
+    initial = (init.number("n"), init.number("e"), math.radians(psi_deg))
     init.done()
 
     setpoints = []
     for item in root.items("setpoints", [{"t": 0.0, **dict(zip(("n", "e"), initial[:2])), "psi_deg": math.degrees(initial[2])}]):
-        sp = Setpoint(item.number("t", minimum=0.0), (item.number("n"), item.number("e"), math.radians(item.number("psi_deg"))))
+        # The heading as the controller will receive it (a quaternion): see as_transmitted.
+        eta_ref = (item.number("n"), item.number("e"), as_transmitted(math.radians(item.number("psi_deg"))))
+        sp = Setpoint(item.number("t", minimum=0.0), eta_ref)
         item.done()
         if setpoints and sp.t <= setpoints[-1].t:
             raise item.error("t", f"set-point times must increase, {sp.t} follows {setpoints[-1].t}")
@@ -373,6 +381,7 @@ def load_scenario(path: Path | str) -> Scenario:
         anti_windup=anti_windup,
         current=current,
         initial=initial,
+        degrees={"current.direction_deg": direction_deg, "initial.psi_deg": psi_deg},
         setpoints=tuple(setpoints),
         faults=tuple(f for f, _ in sorted(faults, key=lambda fi: fi[0].t)),
         vehicle=vehicle,

@@ -4,7 +4,9 @@ Step ``k`` runs at ``t_k = k / control_rate`` (the contract the node graph
 reproduces exactly):
 
 1. faults and set-points scheduled for step ``k`` take effect;
-2. the controller sees the state at ``t_k`` and the set-point active at ``t_k``;
+2. the controller sees the state at ``t_k`` (its heading as a quaternion
+   carries it, :func:`dp_core.kinematics.as_transmitted`) and the set-point
+   active at ``t_k``;
 3. alpha, ``tau_d`` and ``u`` are computed from that;
 4. ``u``, clipped to the limits and zeroed for a failed thruster, is held over
    ``[t_k, t_{k+1})`` while the plant takes ``sim_substeps`` RK4 steps;
@@ -18,6 +20,7 @@ import numpy as np
 from .allocation import Allocator
 from .config import Scenario
 from .controller import MotionController
+from .kinematics import as_transmitted
 from .plant import Plant
 from .rundata import RunData
 
@@ -54,7 +57,9 @@ class ClosedLoop:
         scenario = self.scenario
         self.apply_events(self.k)
         healthy = self.allocator.healthy
-        tau_uc = self.controller.demand(self.eta_ref, self.plant.eta, self.plant.nu)
+        n, e, psi = self.plant.eta
+        # The controller sees the heading as the navigation message carries it.
+        tau_uc = self.controller.demand(self.eta_ref, (n, e, as_transmitted(psi)), self.plant.nu)
         allocation = self.allocator.allocate(tau_uc, scenario.anti_windup)
         u_applied = self.plant.step(allocation.u, scenario.dt, scenario.sim_substeps)
         self.controller.update(allocation.tau_d)

@@ -53,7 +53,7 @@ def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup)
     assert np.max(np.abs(dpsi)) < 1e-9
     assert np.max(np.abs(graph.nu - reference.nu)) < 1e-9
     # The commands, the scaling and the accommodation match step by step too.
-    assert np.max(np.abs(graph.u_cmd - reference.u_cmd)) < 1e-6
+    assert np.max(np.abs(graph.u_cmd - reference.u_cmd)) < 1e-9
     assert np.max(np.abs(graph.alpha - reference.alpha)) < 1e-9
     assert np.array_equal(graph.healthy, reference.healthy)
     assert np.array_equal(graph.u_applied == 0.0, reference.u_applied == 0.0)

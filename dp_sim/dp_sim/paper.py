@@ -1,0 +1,157 @@
+"""``python -m dp_sim.paper [--out runs/paper] [--force]``: the paper's four experiments, reported.
+
+Runs ``config/scenarios/paper-{1-nominal-aw,2-nominal-no-aw,3-fault-aw,4-fault-no-aw}.yaml``
+through the node graph (``dp-run`` as subprocesses, one after another, each on
+its own fresh ``ROS_DOMAIN_ID``), so that ``OUT/<scenario>/`` holds each run's
+``summary.json``, ``bag``, ``figures/`` and ``dp-run.log``; then writes
+``OUT/report.md`` (see :mod:`dp_sim.report`) and prints the verdicts and the
+total wall time. Exit codes: 0 ok, 1 a run failed (the report says which),
+2 bad input (a scenario file, or the output directory exists without --force).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from dp_core.config import load_scenario
+from dp_core.errors import ConfigError
+from dp_core.metrics import summary
+
+PROG = "dp-paper"
+SCENARIO_FILES = (
+    "paper-1-nominal-aw.yaml",
+    "paper-2-nominal-no-aw.yaml",
+    "paper-3-fault-aw.yaml",
+    "paper-4-fault-no-aw.yaml",
+)
+DEFAULT_SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+
+
+def _domain_ids(given: str | None, count: int) -> list[int | None]:
+    if given:
+        ids = [int(x) for x in given.replace(",", " ").split()]
+        if len(ids) != count or len(set(ids)) != count or not all(0 <= i <= 232 for i in ids):
+            raise ValueError(f"--domain-ids needs {count} distinct ids in 0..232, got {given!r}")
+        return ids
+    from dp_sim.run import fresh_domain_id
+
+    chosen: list[int] = []
+    while len(chosen) < count:
+        d = fresh_domain_id()
+        if d not in chosen:
+            chosen.append(d)
+    return chosen
+
+
+def run_graph(scenario_file: Path, out: Path, domain_id: int | None, timeout: float) -> tuple[int, str, float]:
+    """One ``dp-run`` subprocess: ``(exit code, its output, wall time)``; always reaped."""
+    argv = [sys.executable, "-m", "dp_sim.run", str(scenario_file), "--out", str(out), "--no-progress", "--timeout", str(timeout)]
+    if domain_id is not None:
+        argv += ["--domain-id", str(domain_id)]
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    start = time.monotonic()
+    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+    try:
+        output, _ = proc.communicate()
+    finally:
+        if proc.poll() is None:  # interrupted: let dp-run stop its nodes, then make sure
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    return proc.returncode, output.decode(errors="replace"), time.monotonic() - start
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m dp_sim.paper", description="Run the paper's four experiments through the node graph and write report.md.")
+    parser.add_argument("--out", type=Path, default=Path("runs/paper"), help="output directory (default runs/paper)")
+    parser.add_argument("--force", action="store_true", help="replace an existing output directory")
+    parser.add_argument("--scenario-dir", type=Path, default=DEFAULT_SCENARIO_DIR, help="where the four paper-*.yaml files are")
+    parser.add_argument("--domain-ids", help="four ROS_DOMAIN_IDs, comma-separated (default: a fresh one per run)")
+    parser.add_argument("--timeout", type=float, default=60.0, help="dp-run's --timeout per graph event (s)")
+    args = parser.parse_args(argv)
+    start = time.monotonic()
+
+    from dp_sim import report
+
+    files = [args.scenario_dir / f for f in SCENARIO_FILES]
+    try:
+        scenarios = {k: load_scenario(f) for k, f in enumerate(files, start=1)}
+        domain_ids = _domain_ids(args.domain_ids, len(files))
+    except (ConfigError, ValueError) as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return 2
+    out: Path = args.out
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        if not args.force:
+            print(f"{PROG}: {out} exists; not overwriting it without --force", file=sys.stderr)
+            return 2
+        shutil.rmtree(out) if out.is_dir() else out.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+
+    from dp_sim.analysis import open_bag
+    from dp_sim.bag import BagError
+    from dp_sim.plots import plot_run
+
+    results: dict[int, report.RunResult] = {}
+    for k, scenario in scenarios.items():
+        run_dir = out / scenario.name
+        res = report.RunResult(k, scenario.name, files[k - 1], run_dir)
+        results[k] = res
+        print(f"{PROG}: run {k}/{len(scenarios)}: {scenario.name} (ROS_DOMAIN_ID={domain_ids[k - 1]})", file=sys.stderr, flush=True)
+        code, output, wall = run_graph(files[k - 1], run_dir, domain_ids[k - 1], args.timeout)
+        res.wall_time = wall
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "dp-run.log").write_text(output)
+        if code != 0:
+            tail = "\n".join(output.strip().splitlines()[-5:])
+            res.error = f"dp-run exited with code {code} ({run_dir / 'dp-run.log'}): {tail}"
+            print(f"{PROG}: {scenario.name} FAILED: {res.error}", file=sys.stderr)
+            continue
+        try:
+            import json
+
+            res.summary = json.loads((run_dir / "summary.json").read_text())
+            recording = open_bag(run_dir / "bag")
+            if recording.missing:
+                raise BagError(f"bag lacks {', '.join(recording.missing)}")
+            res.run = recording.run
+            B = scenario.vehicle.thrusters.B
+            res.figures, _ = plot_run(recording.run, run_dir / "figures", recording.events, recording.missing, B=B)
+        except (OSError, ValueError) as exc:
+            res.error = f"cannot analyse the run: {exc}"
+            print(f"{PROG}: {scenario.name} FAILED: {res.error}", file=sys.stderr)
+            continue
+        reference = report.reference_run(scenario)
+        res.reference = summary(reference)
+        res.reference_diff = report.compare(res.run, reference)
+        print(f"{PROG}: {scenario.name} done in {wall:.1f} s (x{res.summary.get('real_time_factor', 0):.1f} real time)", file=sys.stderr, flush=True)
+
+    run4_graph = report.stability(results[4].run) if results[4].ok else None
+    extended = report.extended_reference(scenarios[4])
+    sens = report.sensitivity(scenarios[4], own=extended)
+    verdict_list = report.verdicts(results, extended, sens)
+    wall_time = time.monotonic() - start
+    text = report.render(results, scenarios, verdict_list, out_dir=out, wall_time=wall_time,
+                         run4_graph=run4_graph, extended=extended, sens=sens)
+    path = report.write_report(out / "report.md", text)
+    for v in verdict_list:
+        print(f"claim {v.claim} ({v.paper}): {v.outcome}")
+    failed = [r.name for r in results.values() if not r.ok]
+    print(f"{PROG}: wrote {path}; total wall time {time.monotonic() - start:.1f} s"
+          + (f"; FAILED: {', '.join(failed)}" if failed else ""))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,493 @@
+"""Recording, replay and analysis of real runs: completeness, decoding without
+dp_interfaces, crash repair, metrics from a bag, figures, republish, bad input.
+
+Every graph here runs lock-step on its own ROS_DOMAIN_ID (71..79) with
+loopback-only discovery, and every process started is reaped, even on failure.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+from dp_core.config import load_scenario  # noqa: E402
+from dp_core.metrics import summary  # noqa: E402
+from dp_core.simulation import simulate  # noqa: E402
+from dp_sim.analysis import load_run, message_counts, open_bag, read_messages  # noqa: E402
+from dp_sim.bag import PER_STATE_TOPICS, PER_STEP_TOPICS, TOPICS, BagWriter  # noqa: E402
+from dp_sim.plots import FIGURES, PIXELS, png_size  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config"
+PY = sys.executable
+
+DOMAIN_SHORT_RUN = 71
+DOMAIN_CRASH = 72
+DOMAIN_REPUBLISH = 73
+
+
+def scenario_file(path: Path, *, name: str, duration: float, anti_windup: bool = True, faults=()) -> Path:
+    """A scenario like the paper's, shortened: a set-point step at t = 2 s."""
+    data = {
+        "name": name,
+        "duration": duration,
+        "control_rate": 20.0,
+        "sim_substeps": 10,
+        "anti_windup": anti_windup,
+        "current": {"speed": 0.5, "direction_deg": 20.0},
+        "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
+        "setpoints": [{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 2.0, "e": 1.0, "psi_deg": 30.0}],
+        "faults": list(faults),
+        "vehicle": str(CONFIG / "vehicle.yaml"),
+        "controller": str(CONFIG / "controller.yaml"),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def env_for(domain_id: int) -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return env
+
+
+def reap(proc: subprocess.Popen, timeout: float = 20.0) -> None:
+    """SIGINT, then SIGKILL: the process is gone when this returns (dp-run's nodes die with it)."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def dp_run(scenario: Path, out: Path, domain_id: int, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    argv = [PY, "-m", "dp_sim.run", str(scenario), "--out", str(out), "--domain-id", str(domain_id), "--force", "--no-progress"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env_for(domain_id), text=True)
+    try:
+        out_text, err_text = proc.communicate(timeout=timeout)
+    finally:
+        reap(proc)
+    return subprocess.CompletedProcess(argv, proc.returncode, out_text, err_text)
+
+
+def replay(*args, domain_id: int = DOMAIN_SHORT_RUN, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "dp_sim.replay", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, env=env_for(domain_id))
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """A 10 s lock-step run with a set-point step at 2 s and a fault at 5 s (accommodated)."""
+    root = tmp_path_factory.mktemp("short")
+    scenario = scenario_file(root / "short.yaml", name="short-fault", duration=10.0,
+                             faults=[{"t": 5.0, "thruster": "stern_port", "accommodate": True}])
+    out = root / "run"
+    result = dp_run(scenario, out, DOMAIN_SHORT_RUN)
+    assert result.returncode == 0, result.stderr
+    return {"scenario": scenario, "out": out, "bag": out / "bag", "summary": json.loads((out / "summary.json").read_text())}
+
+
+# ---------------------------------------------------------------- recording
+
+def test_recorder_completeness(short_run):
+    s = short_run["summary"]
+    N = s["steps"]
+    sc = load_scenario(short_run["scenario"])
+    assert N == sc.steps == 200
+    expected = {t: N for t in PER_STEP_TOPICS} | {t: N + 1 for t in PER_STATE_TOPICS}
+    for topic, count in expected.items():
+        assert s["messages"][topic] == count, topic
+    counts = message_counts(short_run["bag"])
+    assert counts == s["messages"]
+    assert set(counts) == set(TOPICS)
+    # Decoded, not just indexed: one message per step, every step once.
+    messages, _ = read_messages(short_run["bag"], set(PER_STEP_TOPICS) | set(PER_STATE_TOPICS))
+    for topic, count in expected.items():
+        assert len(messages[topic]) == count, topic
+    assert [m.step for m in messages["/dp/allocation"]] == list(range(N))
+    assert [m.step for m in messages["/dp/controller/status"]] == list(range(N))
+    meta = yaml.safe_load((short_run["bag"] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["ros_distro"] == "jazzy"
+    assert meta["storage_identifier"] == "mcap"
+
+
+DECODE_WITHOUT_DP_INTERFACES = textwrap.dedent(r'''
+    import importlib.abc, json, sys
+    from pathlib import Path
+
+    class Blocker(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name == "dp_interfaces" or name.startswith("dp_interfaces."):
+                raise ImportError(f"{name} is blocked in this test")
+            return None
+
+    sys.meta_path.insert(0, Blocker())
+    try:
+        import dp_interfaces  # noqa: F401
+        raise SystemExit("dp_interfaces is still importable")
+    except ImportError:
+        pass
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    bag = Path(sys.argv[1])
+    out = {"anyreader": {}, "mcap": {}, "alpha": [], "mcap_alpha": []}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        for conn, _t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            out["anyreader"][conn.topic] = out["anyreader"].get(conn.topic, 0) + 1
+            if conn.topic == "/dp/allocation":
+                out["alpha"].append(float(msg.alpha))
+
+    # The mcap library's reader, with rosbags' CDR deserializer fed only the schema text.
+    from mcap.reader import make_reader
+
+    store = get_typestore(Stores.EMPTY)
+    registered = set()
+
+    def register(schema):
+        parts = schema.data.decode().split("=" * 80 + "\n")
+        types = get_types_from_msg(parts[0], schema.name)
+        for part in parts[1:]:
+            header, _, body = part.partition("\n")
+            name = header.removeprefix("MSG: ").strip()
+            if "/msg/" not in name:
+                name = name.replace("/", "/msg/", 1)
+            types.update(get_types_from_msg(body, name))
+        store.register(types)
+        registered.add(schema.name)
+
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            assert schema.encoding == "ros2msg", schema.encoding
+            if schema.name not in registered:
+                register(schema)
+            msg = store.deserialize_cdr(message.data, schema.name)
+            out["mcap"][channel.topic] = out["mcap"].get(channel.topic, 0) + 1
+            if channel.topic == "/dp/allocation":
+                out["mcap_alpha"].append(float(msg.alpha))
+    out["dp_modules"] = sorted(m for m in sys.modules if m.startswith("dp_"))
+    print(json.dumps(out))
+''')
+
+
+def test_decoding_without_dp_interfaces(short_run):
+    env = env_for(DOMAIN_SHORT_RUN)
+    env.pop("PYTHONPATH", None)
+    result = subprocess.run([PY, "-I", "-c", DECODE_WITHOUT_DP_INTERFACES, str(short_run["bag"])],
+                            capture_output=True, text=True, timeout=60, env=env, cwd="/")
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out["dp_modules"] == []
+    assert out["anyreader"] == short_run["summary"]["messages"]
+    assert out["mcap"] == short_run["summary"]["messages"]
+    run = load_run(short_run["bag"])
+    np.testing.assert_array_equal(out["alpha"], run.alpha)
+    np.testing.assert_array_equal(out["mcap_alpha"], run.alpha)
+
+
+# ---------------------------------------------------------------- metrics
+
+def test_metrics_from_bag_agree_with_reference(short_run):
+    """The graph run, read back from its bag, against the in-process reference simulation."""
+    run = load_run(short_run["bag"])
+    ref = simulate(load_scenario(short_run["scenario"]))
+    assert run.steps == ref.steps and run.names == ref.names
+    for name in ("t", "eta", "nu", "eta_ref", "nu_ref", "tau_uc", "tau_d", "alpha", "u_cmd", "u_applied"):
+        np.testing.assert_allclose(getattr(run, name), getattr(ref, name), rtol=0, atol=1e-9, err_msg=name)
+    np.testing.assert_array_equal(run.healthy, ref.healthy)
+    got, want = summary(run), summary(ref)
+
+    def flat(d, prefix=""):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from flat(v, f"{prefix}{k}.")
+            else:
+                yield f"{prefix}{k}", v
+
+    got_f, want_f = dict(flat(got)), dict(flat(want))
+    assert got_f.keys() == want_f.keys()
+    for key, value in want_f.items():
+        if isinstance(value, str):
+            continue
+        assert abs(got_f[key] - value) <= 1e-9, (key, got_f[key], value)
+    assert want["thrust_limit_violations"] == 0 and want["min_alpha"] < 1.0  # the short run does saturate
+
+
+def test_replay_json_recomputes_summary(short_run):
+    result = replay(short_run["bag"], "--json")
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.strip()]
+    assert len(lines) == 1
+    out = json.loads(lines[0])
+    recorded = short_run["summary"]
+    for key in ("steps", "sim_time", "iae", "final_error", "max_overshoot", "max_abs_thrust",
+                "thrust_limit_violations", "min_alpha", "saturated_fraction", "messages"):
+        assert out[key] == recorded[key], key
+    table = replay(short_run["bag"])
+    assert table.returncode == 0, table.stderr
+    assert "messages per topic" in table.stdout and "/dp/allocation" in table.stdout and "iae" in table.stdout
+
+
+# ---------------------------------------------------------------- figures
+
+def _check_pngs(directory: Path, names) -> None:
+    for name in names:
+        path = directory / f"{name}.png"
+        assert path.is_file(), path
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert png_size(path) == PIXELS, path
+        assert path.stat().st_size > 10_000, path  # something was drawn
+
+
+def test_figures(short_run, tmp_path):
+    figs = tmp_path / "figs"
+    result = replay(short_run["bag"], "--plot", figs)
+    assert result.returncode == 0, result.stderr
+    _check_pngs(figs, FIGURES)
+    assert PIXELS == (1000, 750)
+    before = {p.name: p.stat().st_mtime_ns for p in figs.iterdir()}
+    again = replay(short_run["bag"], "--plot", figs)
+    assert again.returncode == 2 and "--force" in again.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in figs.iterdir()} == before
+    forced = replay(short_run["bag"], "--plot", figs, "--force")
+    assert forced.returncode == 0, forced.stderr
+    _check_pngs(figs, FIGURES)
+
+
+def test_events_from_the_bag(short_run):
+    rec = open_bag(short_run["bag"])
+    kinds = {(e.kind, round(e.t, 6)) for e in rec.events}
+    assert ("setpoint", 2.0) in kinds
+    assert ("fault", 5.0) in kinds          # the simulator's thruster state
+    assert ("accommodate", 5.0) in kinds    # the allocator's health mask
+
+
+# ---------------------------------------------------------------- bad input
+
+def test_not_a_bag(tmp_path):
+    missing = replay(tmp_path / "nothing")
+    assert missing.returncode == 2 and "not a bag" in missing.stderr
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    result = replay(empty)
+    assert result.returncode == 2
+    assert "metadata.yaml" in result.stderr and "MCAP" in result.stderr
+    (empty / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    result = replay(empty, "--json")
+    assert result.returncode == 2 and "MCAP" in result.stderr and "metadata.yaml" not in result.stderr.split("missing")[-1]
+
+
+def test_missing_topics_draw_what_can_be_drawn(short_run, tmp_path):
+    """A bag with only the odometry and the controller status: positions and velocities only."""
+    source = short_run["bag"]
+    keep = {"/clock", "/dp/sim/odom", "/dp/controller/status", "/dp/controller/setpoint"}
+    meta = yaml.safe_load((source / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    partial = tmp_path / "partial"
+    writer = BagWriter(partial, {t: TOPICS[t] for t in keep}, custom_data=meta["custom_data"])
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([source], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        for conn, t, raw in reader.messages([c for c in reader.connections if c.topic in keep]):
+            writer.write(conn.topic, t, raw)
+    writer.close()
+    figs = tmp_path / "figs"
+    result = replay(partial, "--plot", figs)
+    assert result.returncode == 2
+    for topic in ("/dp/allocation", "/dp/sim/thruster_force"):
+        assert topic in result.stderr
+    _check_pngs(figs, ["positions", "velocities"])
+    assert not (figs / "forces.png").exists() and not (figs / "alpha.png").exists()
+    as_json = replay(partial, "--json")
+    assert as_json.returncode == 2
+    assert set(json.loads(as_json.stdout)["missing_topics"]) == {"/dp/allocation", "/dp/sim/thruster_force"}
+
+
+def test_truncated_mcap_suggests_repair(short_run, tmp_path):
+    bag = tmp_path / "bag"
+    shutil.copytree(short_run["bag"], bag)
+    mcap = next(bag.glob("*.mcap"))
+    with mcap.open("r+b") as f:
+        f.truncate(mcap.stat().st_size // 2)
+    result = replay(bag)
+    assert result.returncode == 2 and "--repair" in result.stderr
+    fixed = replay("--repair", bag, "--json")
+    assert fixed.returncode == 0, fixed.stderr
+    assert json.loads(fixed.stdout)["recovered"] >= 0
+
+
+# ---------------------------------------------------------------- crash safety
+
+def _children(parent: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+                if int(stat.rsplit(")", 1)[1].split()[1]) == parent:
+                    out.append(int(entry.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    return out
+
+
+def _recorder_pid(parent: int, out: Path) -> int | None:
+    for pid in _children(parent):
+        try:
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        args = [a.decode(errors="replace") for a in argv]
+        if "dp_sim.recorder" in args and "--params-file" in args:
+            params = args[args.index("--params-file") + 1]
+            if Path(params).resolve().is_relative_to(out.resolve()):
+                return pid
+    return None
+
+
+def _wait(predicate, timeout: float, what: str, proc: subprocess.Popen | None = None):
+    deadline = time.monotonic() + timeout
+    event = threading.Event()
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"dp-run exited (code {proc.returncode}) while waiting for {what}")
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        event.wait(0.02)  # polling a file size and /proc: nothing to wait on
+
+
+def test_recorder_killed_mid_run_is_repaired(tmp_path):
+    scenario = scenario_file(tmp_path / "crash.yaml", name="crash", duration=80.0)
+    out = tmp_path / "run"
+    mcap = out / "bag" / "bag.mcap"
+    argv = [PY, "-m", "dp_sim.run", str(scenario), "--out", str(out), "--domain-id", str(DOMAIN_CRASH), "--no-progress"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env_for(DOMAIN_CRASH), text=True)
+    children: list[int] = []
+    try:
+        recorder = _wait(lambda: _recorder_pid(proc.pid, out), 60, "the recorder process", proc)
+        children = _children(proc.pid)
+        # Complete 1 MiB chunks only reach the disk: wait for more than one (past ~45 % of the run).
+        _wait(lambda: mcap.is_file() and mcap.stat().st_size > 1_200_000, 90, "bag.mcap > 1.2 MB", proc)
+        os.kill(recorder, signal.SIGKILL)
+        _, stderr = proc.communicate(timeout=60)
+        assert proc.returncode != 0, "dp-run must fail when a node dies"
+        assert "recorder" in stderr
+    finally:
+        reap(proc)
+        for pid in children:  # dp-run's nodes die with it (PDEATHSIG); make sure of it
+            try:
+                if Path(f"/proc/{pid}/cmdline").read_bytes().find(str(out).encode()) >= 0:
+                    os.kill(pid, signal.SIGKILL)
+            except (OSError, ProcessLookupError):
+                pass
+    bag = out / "bag"
+    assert not (out / "summary.json").exists()
+    broken = replay(bag)
+    assert broken.returncode == 2 and "--repair" in broken.stderr, broken.stderr
+    fixed = replay("--repair", bag)
+    assert fixed.returncode == 0, fixed.stderr
+    assert "recovered" in fixed.stdout
+    recovered = int(fixed.stdout.split("recovered")[1].split()[0])
+    assert recovered > 0, fixed.stdout
+    run = load_run(bag)
+    counts = message_counts(bag)
+    assert sum(counts.values()) == recovered
+    # Whole steps only: every per-step topic holds the steps 0 .. k of a prefix of the run.
+    assert run.steps > 0, counts
+    np.testing.assert_allclose(run.t, np.arange(run.steps + 1) / 20.0, rtol=0, atol=1e-9)
+    assert run.steps == min(min(counts[t] for t in PER_STEP_TOPICS), counts["/dp/sim/odom"] - 1), counts
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["ros_distro"] == "jazzy"
+    assert meta["custom_data"]["dp_run"]  # the run description survives
+    ok = replay(bag, "--json")
+    assert ok.returncode == 0, ok.stderr
+
+
+# ---------------------------------------------------------------- republish
+
+def test_republish_feeds_a_live_subscriber(short_run):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from dp_sim.recorder import message_class
+
+    topics = ("/dp/sim/odom", "/dp/allocation")
+    recorded: dict[str, list[bytes]] = {t: [] for t in topics}
+    with AnyReader([short_run["bag"]], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        for conn, _t, raw in reader.messages([c for c in reader.connections if c.topic in topics]):
+            recorded[conn.topic].append(bytes(raw))
+        store = reader  # for deserialize below
+        types = {c.topic: c.msgtype for c in reader.connections}
+        received: dict[str, list[bytes]] = {t: [] for t in topics}
+        done = {t: threading.Event() for t in topics}
+        context = Context()
+        rclpy.init(context=context, domain_id=DOMAIN_REPUBLISH)
+        node = rclpy.create_node("test_republish_subscriber", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        for topic in topics:
+            def callback(data, topic=topic):
+                received[topic].append(bytes(data))
+                if len(received[topic]) >= len(recorded[topic]):
+                    done[topic].set()
+            node.create_subscription(message_class(types[topic]), topic, callback, qos, raw=True)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        proc = subprocess.Popen([PY, "-m", "dp_sim.replay", str(short_run["bag"]), "--republish", "--rate", "0",
+                                 "--wait-subscribers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=env_for(DOMAIN_REPUBLISH))
+        try:
+            for topic in topics:
+                assert done[topic].wait(60), f"{topic}: {len(received[topic])} of {len(recorded[topic])} received"
+            _, stderr = proc.communicate(timeout=60)
+            assert proc.returncode == 0, stderr
+        finally:
+            reap(proc)
+            executor.shutdown()
+            spinner.join(10)
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+        for topic in topics:
+            assert len(received[topic]) == len(recorded[topic]), topic
+            assert received[topic] == recorded[topic], topic  # same bytes, same order
+        stamps = [store.deserialize(raw, types["/dp/sim/odom"]).header.stamp for raw in received["/dp/sim/odom"]]
+        ns = [s.sec * 1_000_000_000 + s.nanosec for s in stamps]
+        assert ns == sorted(ns) and len(set(ns)) == len(ns)
+        steps = [store.deserialize(raw, types["/dp/allocation"]).step for raw in received["/dp/allocation"]]
+        assert steps == list(range(len(steps)))
+
+
+def test_republish_bad_input(tmp_path):
+    result = replay(tmp_path / "missing", "--republish", domain_id=DOMAIN_REPUBLISH)
+    assert result.returncode == 2 and "not a bag" in result.stderr
+    result = replay(tmp_path, "--republish", "--rate", "-1", domain_id=DOMAIN_REPUBLISH)
+    assert result.returncode == 2 and "--rate" in result.stderr

@@ -1,0 +1,177 @@
+"""The paper report: verdict logic on synthetic runs, and ``python -m dp_sim.paper``
+end to end on four short runs (not the 200 s paper set) on ROS_DOMAIN_IDs 80..83.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from dp_core.rundata import RunData
+from dp_sim import report
+from dp_sim.plots import FIGURES, PIXELS, png_size
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config"
+PY = sys.executable
+DOMAINS = (80, 81, 82, 83)
+
+
+# ---------------------------------------------------------------- synthetic runs
+
+def synthetic(error_n, dt: float = 0.05, step_at: int = 20) -> RunData:
+    """A run whose n error (after a 10 m step at ``step_at``) is ``error_n``; e and psi track perfectly."""
+    err = np.asarray(error_n, dtype=float)
+    N = len(err)
+    eta_ref = np.zeros((N, 3))
+    eta_ref[step_at:, 0] = 10.0
+    eta = np.zeros((N + 1, 3))
+    eta[:N, 0] = eta_ref[:, 0] - np.where(np.arange(N) >= step_at, err, 0.0)
+    eta[N, 0] = eta[N - 1, 0]
+    z3, z4 = np.zeros((N, 3)), np.zeros((N, 4))
+    return RunData("synthetic", dt, ("a", "b", "c", "d"), np.full(4, -150.0), np.full(4, 150.0),
+                   np.arange(N + 1) * dt, eta, np.zeros((N + 1, 3)), eta_ref, z3, z3, z3, np.ones(N), z4, z4,
+                   np.ones((N, 4), dtype=bool))
+
+
+def test_stability_classes():
+    t = np.arange(3000) * 0.05
+    settled = report.stability(synthetic(10.0 * np.exp(-t / 5.0)))
+    assert settled.kind == "settled" and not settled.unstable and settled.settle_time is not None
+    decaying = report.stability(synthetic(10.0 * np.exp(-t / 60.0) * np.cos(t)))
+    assert decaying.kind == "decaying" and not decaying.unstable and decaying.ratio < report.DECAY_RATIO
+    sustained = report.stability(synthetic(5.0 * np.cos(t)))
+    assert sustained.kind == "sustained" and sustained.unstable
+    growing = report.stability(synthetic(0.5 * np.exp(t / 60.0) * np.cos(t)))
+    assert growing.kind == "growing" and growing.unstable and growing.ratio > report.GROWTH_RATIO
+    diverged = synthetic(np.zeros(100))
+    diverged.eta[50, 0] = math.nan
+    assert report.stability(diverged).kind == "diverged"
+
+
+def _summary(iae=(100.0, 100.0, 1.0), final=(0.0, 0.0, 0.0), over=(0.0, 0.0, 0.0), violations=0, min_alpha=0.5, umax=150.0):
+    axes = ("n", "e", "psi")
+    return {"iae": dict(zip(axes, iae)), "final_error": dict(zip(axes, final)), "max_overshoot": dict(zip(axes, over)),
+            "thrust_limit_violations": violations, "min_alpha": min_alpha, "saturated_fraction": 0.1,
+            "max_abs_thrust": {"a": umax}, "real_time_factor": 10.0}
+
+
+def _result(k, s, run):
+    return report.RunResult(k, f"run-{k}", Path(f"run-{k}.yaml"), Path(f"out/run-{k}"), summary=s, run=run)
+
+
+def test_verdicts_follow_the_numbers():
+    t = np.arange(3000) * 0.05
+    good_run = synthetic(10.0 * np.exp(-t / 5.0))
+    bad_run = synthetic(5.0 * np.cos(t))
+    ok = {1: _result(1, _summary(), good_run), 2: _result(2, _summary(iae=(300, 300, 3), violations=5, umax=9e4), good_run),
+          3: _result(3, _summary(iae=(120, 110, 1.2)), good_run), 4: _result(4, _summary(final=(5, 0, 0), violations=9), bad_run)}
+    extended_unstable = report.stability(bad_run)
+    verdicts = report.verdicts(ok, extended_unstable)
+    assert [v.outcome for v in verdicts] == ["agrees", "agrees", "agrees", "agrees"]
+    # The same claims judged on other numbers give other verdicts: nothing is written in by hand.
+    changed = dict(ok)
+    changed[1] = _result(1, _summary(violations=3), good_run)
+    changed[2] = _result(2, _summary(iae=(150, 150, 1.5), violations=5), good_run)
+    changed[3] = _result(3, _summary(iae=(200, 110, 1.2)), good_run)
+    verdicts = report.verdicts(changed, report.stability(good_run))
+    assert [v.outcome for v in verdicts] == ["does not agree", "does not agree", "does not agree", "partly agrees"]
+    converging = dict(ok)
+    converging[4] = _result(4, _summary(final=(5, 0, 0), violations=9), synthetic(10.0 * np.exp(-t / 60.0) * np.cos(t)))
+    assert report.verdicts(converging, report.stability(good_run))[3].outcome == "does not agree"
+    failed = dict(ok)
+    failed[2] = report.RunResult(2, "run-2", Path("x"), Path("y"), error="dp-run exited with code 3")
+    assert report.verdicts(failed, None)[1].outcome == "not evaluated"
+
+
+# ---------------------------------------------------------------- end to end, short
+
+def write_short_scenarios(directory: Path) -> None:
+    directory.mkdir(parents=True, exist_ok=True)
+    for number, name, aw, fault in ((1, "paper-1-nominal-aw", True, False), (2, "paper-2-nominal-no-aw", False, False),
+                                    (3, "paper-3-fault-aw", True, True), (4, "paper-4-fault-no-aw", False, True)):
+        data = {
+            "name": f"short-{number}", "duration": 12.0, "control_rate": 20.0, "sim_substeps": 10, "anti_windup": aw,
+            "current": {"speed": 0.5, "direction_deg": 20.0}, "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
+            "setpoints": [{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 3.0, "e": 2.0, "psi_deg": 30.0}],
+            "faults": [{"t": 0.0, "thruster": "stern_port", "accommodate": True}] if fault else [],
+            "vehicle": str(CONFIG / "vehicle.yaml"), "controller": str(CONFIG / "controller.yaml"),
+        }
+        (directory / f"{name}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+def run_paper(*args, timeout: float = 240.0) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    proc = subprocess.Popen([PY, "-m", "dp_sim.paper", *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+@pytest.fixture(scope="module")
+def paper_out(tmp_path_factory):
+    root = tmp_path_factory.mktemp("paper")
+    write_short_scenarios(root / "scenarios")
+    out = root / "out"
+    result = run_paper("--out", out, "--scenario-dir", root / "scenarios", "--domain-ids", ",".join(map(str, DOMAINS)))
+    assert result.returncode == 0, result.stdout + result.stderr
+    return {"out": out, "result": result, "root": root}
+
+
+def test_report_names_all_four_runs(paper_out):
+    out = paper_out["out"]
+    text = (out / "report.md").read_text()
+    for k in range(1, 5):
+        assert f"short-{k}" in text
+        run_dir = out / f"short-{k}"
+        assert (run_dir / "summary.json").is_file() and (run_dir / "bag" / "metadata.yaml").is_file()
+        for name in FIGURES:
+            assert png_size(run_dir / "figures" / f"{name}.png") == PIXELS
+    # One table row per run, every figure linked relatively, one verdict per claim.
+    assert len(re.findall(r"^\| [1-4] `short-[1-4]` \|", text, flags=re.M)) >= 4
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert len(links) == 4 * len(FIGURES)
+    for link in links:
+        assert not Path(link).is_absolute() and (out / link).is_file(), link
+    verdicts = re.findall(r"Verdict: (agrees|does not agree|partly agrees|not evaluated)\.", text)
+    assert len(verdicts) == 4
+    assert "Current (from the scenario files): 0.5 m/s" in text and "n 3 m, e 2 m, ψ 30°" in text
+    assert re.search(r"Total wall time .*\*\*\d+\.\d s\*\*", text)
+    for column in ("IAE n", "final error", "overshoot", "max commanded force", "limit violations", "min α",
+                   "saturated fraction", "real-time factor"):
+        assert column in text
+    stdout = paper_out["result"].stdout
+    assert len(re.findall(r"^claim [1-4] ", stdout, flags=re.M)) == 4 and "total wall time" in stdout
+
+
+def test_existing_output_is_not_overwritten(paper_out):
+    out = paper_out["out"]
+    before = (out / "report.md").stat().st_mtime_ns
+    result = run_paper("--out", out, "--scenario-dir", paper_out["root"] / "scenarios", "--domain-ids", "84,85,86,87")
+    assert result.returncode == 2 and "--force" in result.stderr
+    assert (out / "report.md").stat().st_mtime_ns == before
+
+
+def test_bad_scenario_dir(tmp_path):
+    result = run_paper("--out", tmp_path / "out", "--scenario-dir", tmp_path / "none", "--domain-ids", "84,85,86,87")
+    assert result.returncode == 2 and "paper-1-nominal-aw.yaml" in result.stderr
+    assert not (tmp_path / "out").exists()
