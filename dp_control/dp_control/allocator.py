@@ -163,7 +163,7 @@ class AllocatorNode(Node):
 
 
 def main(argv=None) -> int:
-    return ros.main(AllocatorNode, argv)
+    return ros.main(AllocatorNode, argv, loop="events")
 
 
 if __name__ == "__main__":

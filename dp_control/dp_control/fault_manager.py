@@ -136,7 +136,7 @@ async def _sleep(node: Node, seconds: float) -> None:
 
 
 def main(argv=None) -> int:
-    return ros.main(FaultManagerNode, argv)
+    return ros.main(FaultManagerNode, argv, coroutines=True)  # async def service callbacks
 
 
 if __name__ == "__main__":

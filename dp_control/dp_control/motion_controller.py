@@ -150,7 +150,7 @@ class MotionControllerNode(Node):
 
 
 def main(argv=None) -> int:
-    return ros.main(MotionControllerNode, argv)
+    return ros.main(MotionControllerNode, argv, loop="events")
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ class NavigationNode(Node):
 
 
 def main(argv=None) -> int:
-    return ros.main(NavigationNode, argv)
+    return ros.main(NavigationNode, argv, loop="events")
 
 
 if __name__ == "__main__":

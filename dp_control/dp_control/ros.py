@@ -212,25 +212,50 @@ class Rejections:
 
 # ---------------------------------------------------------------- main
 
-def executor_for(name: str | None = None):
-    """The executor named by ``DP_EXECUTOR`` (``single``, the default, or ``events``)."""
-    name = name or os.environ.get("DP_EXECUTOR", "single")
-    if name == "events":
+#: How a node's process waits for work. ``events``: rclpy's EventsExecutor,
+#: driven by ``spin_once`` (its ``spin()`` busy-loops and delivers nothing in
+#: rclpy 7.1.6, and it cannot run ``async def`` service callbacks); several
+#: times cheaper per wake-up than ``single``, the SingleThreadedExecutor, which
+#: rebuilds its wait set in Python every time (bench/README.md).
+LOOPS = ("single", "events")
+
+
+def executor_for(loop: str):
+    """A fresh executor for ``loop`` (see LOOPS)."""
+    if loop == "events":
         from rclpy.experimental import EventsExecutor
 
         return EventsExecutor()
-    if name == "single":
+    if loop == "single":
         return rclpy.executors.SingleThreadedExecutor()
-    raise ValueError(f"DP_EXECUTOR must be 'single' or 'events', got {name!r}")
+    raise ValueError(f"executor loop must be one of {', '.join(LOOPS)}, got {loop!r}")
 
 
-def main(node_factory: Callable[[], object], argv: list[str] | None = None) -> int:
+def spin(executor, loop: str) -> None:
+    """Process work until the context shuts down (Ctrl-C, SIGTERM)."""
+    if loop == "events":
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
+    else:
+        executor.spin()
+
+
+def main(node_factory: Callable[[], object], argv: list[str] | None = None, *,
+         loop: str = "single", coroutines: bool = False) -> int:
     """Run one node until Ctrl-C or SIGTERM; exit 2 on a bad parameter or config at start.
 
-    rclpy's own signal handlers are kept: they wake the executor's wait, which
-    a plain Python handler cannot do while rcl_wait blocks.
+    ``loop`` is the node's executor loop; ``DP_EXECUTOR`` overrides it, except
+    for nodes with ``async def`` service callbacks (``coroutines``), which only
+    the SingleThreadedExecutor runs. rclpy's own signal handlers are kept:
+    they wake the executor's wait, which a plain Python handler cannot do while
+    rcl_wait blocks.
     """
     argv = sys.argv if argv is None else argv
+    if not coroutines:
+        loop = os.environ.get("DP_EXECUTOR", loop)
+    if loop not in LOOPS:
+        print(f"DP_EXECUTOR must be one of {', '.join(LOOPS)}, got {loop!r}", file=sys.stderr)
+        return 2
     rclpy.init(args=argv)
     node = None
     try:
@@ -239,10 +264,10 @@ def main(node_factory: Callable[[], object], argv: list[str] | None = None) -> i
         except (ParameterRangeError, ValueError, OSError) as exc:
             print(f"{Path(argv[0]).name}: {exc}", file=sys.stderr, flush=True)
             return 2
-        executor = executor_for()
+        executor = executor_for(loop)
         executor.add_node(node)
         try:
-            executor.spin()
+            spin(executor, loop)
         except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
             pass
         return 0

@@ -86,7 +86,7 @@ class RecorderNode(Node):
 
 
 def main(argv=None) -> int:
-    return ros.main(RecorderNode, argv)
+    return ros.main(RecorderNode, argv, loop="events")
 
 
 if __name__ == "__main__":

@@ -105,8 +105,6 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
             "stop_time": 0.0 if realtime else scenario.duration,
         }},
         "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup}},
-        # Lock-step: the health topic is stamped with sim time, like every other topic.
-        "fault_manager": {"ros__parameters": {"use_sim_time": not realtime}},
         "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
     }
 

@@ -202,7 +202,7 @@ class VehicleSimNode(Node):
 
 
 def main(argv=None) -> int:
-    return ros.main(VehicleSimNode, argv)
+    return ros.main(VehicleSimNode, argv, coroutines=True)  # async def service callbacks
 
 
 if __name__ == "__main__":
