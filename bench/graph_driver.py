@@ -37,6 +37,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import yaml  # noqa: E402
 
 from dp_core.config import load_scenario  # noqa: E402
+from dp_sim.bag import PER_STEP_TOPICS  # noqa: E402
 from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
 from dp_sim.run import CONNECTIONS, NODES, node_parameters  # noqa: E402
 
@@ -66,7 +67,8 @@ def cpu_seconds(pid: int) -> float | None:
 
 
 class Graph:
-    def __init__(self, scenario, workdir: Path, domain_id: int, loops: dict[str, str], timeout: float):
+    def __init__(self, scenario, workdir: Path, domain_id: int, loops: dict[str, str], timeout: float,
+                 overrides: dict[str, dict] | None = None):
         self.scenario = scenario
         self.workdir = workdir
         self.domain_id = domain_id
@@ -76,19 +78,23 @@ class Graph:
         self.procs = {}
         self.recorder = None
         self.recorder_runs = 0
+        self.nice: dict[str, int] = {}
         self.params = node_parameters(scenario, workdir / "bag-unused", realtime=False)
         # No end: the run goes on in as many segments as asked for.
         self.params["vehicle_sim"]["ros__parameters"]["duration"] = 1.0e6
         self.params["motion_controller"]["ros__parameters"]["stop_time"] = 0.0
+        for node, values in (overrides or {}).items():
+            self.params.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(values)
         self.params_file = workdir / "params.yaml"
         self.params_file.write_text(yaml.safe_dump(self.params, sort_keys=False))
 
     def argv(self, name: str, module: str, params_file: Path) -> list[str]:
         loop = self.loops.get(name, "module")
         ros_args = ["--ros-args", "--params-file", str(params_file)]
+        nice = ["nice", "-n", str(self.nice[name])] if name in self.nice else []
         if loop == "module":
-            return [sys.executable, "-m", module, *ros_args]
-        return [sys.executable, str(HERE / "node_shim.py"), loop, module, *ros_args]
+            return [*nice, sys.executable, "-m", module, *ros_args]
+        return [*nice, sys.executable, str(HERE / "node_shim.py"), loop, module, *ros_args]
 
     def start(self) -> None:
         for name in GRAPH_NODES:
@@ -139,8 +145,48 @@ def ready(runner, with_recorder: bool) -> bool:
     return runner.pub_setpoint.get_subscription_count() >= (2 if with_recorder else 1)
 
 
-def run_until(graph: Graph, runner, k: int) -> float:
+class TopicStepper:
+    """``run_until`` over the topics of ``node_shim.py``'s ``events_topic_run_until`` simulator."""
+
+    def __init__(self, runner):
+        from std_msgs.msg import UInt64
+
+        from dp_control import ros
+
+        sys.path.insert(0, str(HERE))
+        from node_shim import PAUSED_TOPIC, RUN_UNTIL_TOPIC
+
+        self.msg = UInt64
+        self.at = -1
+        self.event = threading.Event()
+        self.pub = runner.node.create_publisher(UInt64, RUN_UNTIL_TOPIC, ros.QOS_LATCHED)
+        self.sub = runner.node.create_subscription(UInt64, PAUSED_TOPIC, self._on_paused, ros.QOS_LATCHED)
+
+    def _on_paused(self, msg) -> None:
+        self.at = int(msg.data)
+        self.event.set()
+
+    def ready(self) -> bool:
+        return self.pub.get_subscription_count() >= 1 and self.sub.get_publisher_count() >= 1
+
+    def request(self, k: int):
+        self.event.clear()
+        self.pub.publish(self.msg(data=k))
+
+
+def run_until(graph: Graph, runner, k: int, stepper: TopicStepper | None = None) -> float:
     """``run_until(k)``; the seconds from the call to the reply."""
+    if stepper is not None:
+        t0 = time.perf_counter()
+        stepper.request(k)
+        deadline = time.monotonic() + graph.timeout + 60.0
+        while stepper.at < k:
+            stepper.event.wait(0.05)
+            stepper.event.clear()
+            graph.check_alive()
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"timed out running to step {k} (topic)")
+        return time.perf_counter() - t0
     done = threading.Event()
     t0 = time.perf_counter()
     future = runner.run_until(k)
@@ -172,6 +218,9 @@ def main(argv=None) -> int:
     p.add_argument("--warmup", type=int, default=400, help="untimed steps first (the paper's step set-point comes at 400)")
     p.add_argument("--recorder", choices=["none", "alternate"], default="none")
     p.add_argument("--loops", default="", help="name=LOOP,... (LOOP: module, single, events, events_once)")
+    p.add_argument("--param", action="append", default=[],
+                   help="node.name=VALUE (YAML value) over dp-run's parameters, e.g. fault_manager.use_sim_time=false")
+    p.add_argument("--nice", default="", help="name=N,...: start these nodes under nice -n N")
     p.add_argument("--timeout", type=float, default=60.0)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
@@ -181,14 +230,25 @@ def main(argv=None) -> int:
     scenario = load_scenario(args.scenario)
     loops = dict(item.split("=", 1) for item in args.loops.split(",") if item)
     args.workdir.mkdir(parents=True, exist_ok=True)
-    graph = Graph(scenario, args.workdir, args.domain_id, loops, args.timeout)
+    overrides: dict[str, dict] = {}
+    for item in args.param:
+        key, _, value = item.partition("=")
+        node, _, name = key.partition(".")
+        overrides.setdefault(node, {})[name] = yaml.safe_load(value)
+    graph = Graph(scenario, args.workdir, args.domain_id, loops, args.timeout, overrides)
+    graph.nice = {k: int(v) for k, v in (item.split("=", 1) for item in args.nice.split(",") if item)}
+    topic_stepping = loops.get("vehicle_sim") == "events_topic_run_until"
     runner = None
-    result: dict = {"loops": loops, "steps_per_segment": args.steps}
+    result: dict = {"loops": loops, "steps_per_segment": args.steps, "param_overrides": overrides, "nice": args.nice}
     try:
         t_start = time.monotonic()
         graph.start()
         runner = RunnerNode(scenario, args.domain_id)
         graph.wait_for(lambda: ready(runner, False), "the five nodes to be matched")
+        stepper = None
+        if topic_stepping:
+            stepper = TopicStepper(runner)
+            graph.wait_for(stepper.ready, "the simulator's run_until topics to be matched")
         result["startup_s"] = time.monotonic() - t_start
         schedule = dict(scenario.setpoint_schedule())
         apply_setpoint(graph, runner, schedule[0], 0)
@@ -196,12 +256,12 @@ def main(argv=None) -> int:
         later = sorted(kk for kk in schedule if kk > 0)
         if args.warmup > 0:
             target = later[0] if later and later[0] <= args.warmup else args.warmup
-            run_until(graph, runner, target)
+            run_until(graph, runner, target, stepper)
             k = target
             if target in schedule:
                 apply_setpoint(graph, runner, schedule[target], target)
             if k < args.warmup:
-                run_until(graph, runner, args.warmup)
+                run_until(graph, runner, args.warmup, stepper)
                 k = args.warmup
         cpu0 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
         if args.recorder == "alternate":
@@ -212,26 +272,48 @@ def main(argv=None) -> int:
             order = ["none"] * args.segments
         rates = {"none": [], "with": []}
         drain = []
-        busy = 0.0
+        lost = []
+        recorder_cpu = []
+        seg_cpu: dict[str, dict[str, list[float]]] = {"none": {}, "with": {}}
         for mode in order:
             if mode == "with":
-                bag = graph.start_recorder()
-                graph.wait_for(lambda: ready(runner, True) and graph.recorder is not None, "the recorder to be matched")
-                time.sleep(0.5)  # the publishers' side of the matching, and the transient-local replay
-            dt = run_until(graph, runner, k + args.steps)
-            busy += dt
+                runner.counts = {}
+                graph.start_recorder()
+                graph.wait_for(lambda: ready(runner, True), "the recorder to be matched")
+                # A late-joining recorder first gets the transient-local replay (the
+                # last 100 messages of each per-step topic); time only once it is
+                # consumed, so the segment starts with no backlog, as a dp-run does.
+                replay = min(100, k)
+                graph.wait_for(
+                    lambda: all(runner.counts.get(t, 0) >= replay for t in PER_STEP_TOPICS),
+                    "the recorder to take the transient-local replay",
+                )
+                time.sleep(0.3)  # counts are published every 0.1 s; none move while paused
+                base = {t: runner.counts.get(t, 0) for t in PER_STEP_TOPICS}
+            rec_cpu0 = cpu_seconds(graph.recorder.popen.pid) if mode == "with" else None
+            seg0 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
+            dt = run_until(graph, runner, k + args.steps, stepper)
+            seg1 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
+            for name in seg1:
+                if seg0.get(name) is not None and seg1[name] is not None:
+                    seg_cpu[mode].setdefault(name, []).append((seg1[name] - seg0[name]) * 1e6 / args.steps)
+            if rec_cpu0 is not None:
+                rec_cpu1 = cpu_seconds(graph.recorder.popen.pid)
+                if rec_cpu1 is not None:
+                    recorder_cpu.append((rec_cpu1 - rec_cpu0) * 1e6 / args.steps)
             k += args.steps
             rates[mode].append(args.steps / dt)
             if mode == "with":
                 t0 = time.perf_counter()
-                graph.wait_for(
-                    lambda: runner.counts.get("/dp/allocation", 0) >= args.steps
-                    and runner.counts.get("/dp/sim/odom", 0) >= args.steps,
-                    "the recorder to hold the segment",
-                )
+                want = {t: base[t] + args.steps for t in PER_STEP_TOPICS}
+                try:
+                    graph.wait_for(lambda: all(runner.counts.get(t, 0) >= n for t, n in want.items()),
+                                   "the recorder to hold the segment", timeout=15.0)
+                except RuntimeError:
+                    pass
                 drain.append(time.perf_counter() - t0)
+                lost.append(sum(max(0, n - runner.counts.get(t, 0)) for t, n in want.items()))
                 graph.stop_recorder()
-                runner.counts = {}
         cpu1 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
         result["rss_mb"] = {name: vm_hwm_mb(proc.popen.pid) for name, proc in graph.procs.items()}
         result["cpu_per_step_us"] = {
@@ -243,6 +325,13 @@ def main(argv=None) -> int:
         result["median_none"] = statistics.median(rates["none"]) if rates["none"] else None
         result["median_with"] = statistics.median(rates["with"]) if rates["with"] else None
         result["recorder_drain_s"] = drain
+        result["recorder_lost"] = lost
+        result["recorder_cpu_per_step_us"] = statistics.median(recorder_cpu) if recorder_cpu else None
+        # Each node's CPU per step in the segments without and with the recorder: what
+        # the recorder's extra readers cost the publishers.
+        result["cpu_per_step_us_by_mode"] = {
+            mode: {name: statistics.median(v) for name, v in per.items()} for mode, per in seg_cpu.items() if per
+        }
         result["ok"] = True
     except RuntimeError as exc:
         result["ok"] = False

@@ -8,6 +8,13 @@
   loop. rclpy 7.1.6's ``EventsExecutor.spin()`` busy-waits (a full core per idle
   node, measured by ``run_bench.py``); its ``spin_once`` with a timeout blocks.
 
+- ``events_topic_run_until`` (``dp_sim.vehicle_sim`` only): ``events_once``, with
+  the simulator's lock-step pause driven by a topic instead of the
+  ``async def`` ``/dp/sim/run_until`` service, which rclpy 7.1.6's
+  EventsExecutor cannot run: ``/bench/sim/run_until`` (std_msgs/UInt64, the
+  target step) in, ``/bench/sim/paused`` (the step reached) out, both
+  transient-local. A subclass adds these; the stepping itself is the node's own.
+
 The node classes are imported and constructed as they are; nothing of theirs is
 changed. This exists only so that the benchmark can measure what a different
 executor loop in ``dp_control.ros.main`` would give, before anyone changes it.
@@ -33,9 +40,44 @@ CLASSES = {
 }
 
 
+RUN_UNTIL_TOPIC = "/bench/sim/run_until"
+PAUSED_TOPIC = "/bench/sim/paused"
+
+
+def topic_run_until(cls):
+    """``VehicleSimNode`` with a synchronous, topic-driven ``run_until`` beside its service."""
+    from rclpy.task import Future
+    from std_msgs.msg import UInt64
+
+    from dp_control import ros
+
+    class TopicRunUntil(cls):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self._bench_paused = self.create_publisher(UInt64, PAUSED_TOPIC, ros.QOS_LATCHED)
+            self.create_subscription(UInt64, RUN_UNTIL_TOPIC, self._bench_run_until, ros.QOS_LATCHED)
+
+        def _bench_run_until(self, msg) -> None:
+            target = int(msg.data)
+            if target < self.k or (self.final_step is not None and target > self.final_step):
+                return
+            future = Future()
+            future.add_done_callback(lambda _f: self._bench_paused.publish(UInt64(data=self.k)))
+            self._waiters.append((target, future))
+            self._limit = target
+            self._advance()
+
+    return TopicRunUntil
+
+
 def main(argv: list[str]) -> int:
     loop, module = argv[1], argv[2]
     cls = getattr(importlib.import_module(module), CLASSES[module])
+    if loop == "events_topic_run_until":
+        if module != "dp_sim.vehicle_sim":
+            raise SystemExit("events_topic_run_until is for dp_sim.vehicle_sim only")
+        cls = topic_run_until(cls)
+        loop = "events_once"
     rclpy.init(args=[argv[0], *argv[3:]])
     node = cls()
     if loop == "single":

@@ -5,7 +5,8 @@ ping --count N --out FILE`` the pinging side, which writes the one-way hop
 latencies (µs) as JSON. Both sides use the graph's per-step QoS
 (``dp_control.ros.QOS_STEP``: reliable, transient-local, depth 100), a real
 per-step message type (``geometry_msgs/WrenchStamped``) and the executor named
-by ``DP_EXECUTOR`` (``single`` or ``events``), like the nodes.
+by ``DP_EXECUTOR`` (``single``: SingleThreadedExecutor, ``events``:
+EventsExecutor), both driven by ``spin_once(timeout_sec=0.1)`` in a loop.
 
 Each ping carries ``time.monotonic_ns()`` taken just before ``publish()``
 (CLOCK_MONOTONIC is one clock for every process of the machine); the echo's
@@ -106,7 +107,12 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path)
     args = p.parse_args(argv)
     rclpy.init()
-    executor = ros.executor_for()
+    if os.environ.get("DP_EXECUTOR", "single") == "events":
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor()
+    else:
+        executor = rclpy.executors.SingleThreadedExecutor()
     try:
         if args.role == "echo":
             node = Echo()

@@ -36,10 +36,11 @@ def reliable_qos(depth: int, transient_local: bool) -> QoSProfile:
     )
 
 
-#: Per-step topics: reliable, and deep enough that a lock-step run never drops
-#: (at most a couple of messages are in flight per topic). Transient-local so
-#: that a reader matched a moment late still gets the first steps.
-QOS_STEP = reliable_qos(100, transient_local=True)
+#: Per-step topics: reliable, transient-local (a reader matched a moment late
+#: still gets the first steps). Keep-last on the writer side is what bounds a
+#: slow reader's backlog before samples are overwritten: 1000 steps leaves the
+#: recorder seconds of slack where the critical path needs only a few.
+QOS_STEP = reliable_qos(1000, transient_local=True)
 #: State topics (health, set-point acknowledgements): the last value reaches late joiners.
 QOS_LATCHED = reliable_qos(1, transient_local=True)
 #: Incoming set-points: volatile, so that any reliable publisher (transient-local
