@@ -194,3 +194,28 @@ def test_out_of_range_parameter_exits_nonzero(domain_id, module, parameter, valu
     )
     assert done.returncode == 2, done.stderr
     assert parameter in done.stderr and range_text in done.stderr
+
+
+def test_realtime_watchdog_commands_zero_thrust(domain_id):
+    h = Harness(domain_id, AllocatorNode, [
+        Parameter("lockstep", value=False), Parameter("control_rate", value=50.0), Parameter("watchdog_timeout", value=0.1),
+    ])
+    try:
+        h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
+        h.listen(ros.TOPIC_THRUSTER_CMD, ThrusterCommand)
+        pub = h.publisher(ros.TOPIC_TAU_UC, WrenchStamped)
+        pub.publish(_wrench(0, 200.0, 0.0, 0.0))
+        status = h.got[ros.TOPIC_ALLOCATION]
+        wait_until(lambda: status and not status[0].watchdog_tripped, 10, "the first allocation")
+        assert any(abs(f) > 1 for f in status[0].force)
+        # No fresh demand: within a few periods the watchdog takes over and says so.
+        wait_until(lambda: any(m.watchdog_tripped for m in status), 10, "the watchdog")
+        tripped = next(m for m in status if m.watchdog_tripped)
+        assert list(tripped.force) == [0.0] * 4
+        assert list(h.got[ros.TOPIC_THRUSTER_CMD][-1].force) == [0.0] * 4
+        # A fresh demand ends it.
+        mark = len(status)
+        pub.publish(_wrench(1, 200.0, 0.0, 0.0))
+        wait_until(lambda: any(not m.watchdog_tripped and any(abs(f) > 1 for f in m.force) for m in status[mark:]), 10, "recovery")
+    finally:
+        h.close()
