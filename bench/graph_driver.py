@@ -40,30 +40,10 @@ from dp_core.config import load_scenario  # noqa: E402
 from dp_sim.bag import PER_STEP_TOPICS  # noqa: E402
 from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
 from dp_sim.run import CONNECTIONS, NODES, node_parameters  # noqa: E402
+from procfs import cpu_seconds, vm_hwm_mb  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 GRAPH_NODES = [n for n in NODES if n != "recorder"]
-
-
-def vm_hwm_mb(pid: int) -> float | None:
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        return None
-    return None
-
-
-def cpu_seconds(pid: int) -> float | None:
-    """utime + stime of a process, from /proc/PID/stat."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return None
 
 
 class Graph:

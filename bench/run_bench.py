@@ -68,6 +68,8 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import numpy as np  # noqa: E402
 
+from procfs import cpu_seconds, status_kb  # noqa: E402  (bench/ is on sys.path: this script's own directory)
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 PY = sys.executable
@@ -410,26 +412,6 @@ def _proc_children(ppid: int) -> dict[int, str]:
     return found
 
 
-def _status_kb(pid: int, key: str) -> int | None:
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            for line in f:
-                if line.startswith(key + ":"):
-                    return int(line.split()[1])
-    except OSError:
-        return None
-    return None
-
-
-def _cpu_s(pid: int) -> float | None:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return None
-
-
 def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str, node_timeout: float, wall_timeout: float) -> dict:
     """``dp-run`` with RSS and CPU of every child polled from /proc every 0.5 s."""
     env = child_env(domain_id, DP_EXECUTOR=executor)
@@ -447,7 +429,7 @@ def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str, node_ti
     def cpu_snapshot() -> dict:
         with lock:
             pids = dict(names)
-        return {name: _cpu_s(pid) for pid, name in pids.items()}
+        return {name: cpu_seconds(pid) for pid, name in pids.items()}
 
     def read_stderr():
         for line in proc.stderr:
@@ -467,7 +449,7 @@ def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str, node_ti
         with lock:
             names.update(found)
         for pid, name in found.items():
-            hwm = _status_kb(pid, "VmHWM")
+            hwm = status_kb(pid, "VmHWM")
             if hwm is not None:
                 rss[name] = max(rss.get(name, 0.0), hwm / 1024.0)
         if time.monotonic() - t_start > wall_timeout:

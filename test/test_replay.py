@@ -164,6 +164,7 @@ DECODE_WITHOUT_DP_INTERFACES = textwrap.dedent(r'''
     store = get_typestore(Stores.EMPTY)
     registered = set()
 
+    # Deliberately not dp_sim.bag.types_of_schema: this reader must know nothing of our packages.
     def register(schema):
         parts = schema.data.decode().split("=" * 80 + "\n")
         types = get_types_from_msg(parts[0], schema.name)

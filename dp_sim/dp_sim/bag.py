@@ -200,7 +200,7 @@ def repair(path: Path) -> RepairReport:
     conns = {}
     for cid, channel in channels.items():
         schema = schemas[channel.schema_id]
-        store.register(_types_of_schema(schema))
+        store.register(types_of_schema(schema))
         conns[cid] = writer.add_connection(channel.topic, schema.name, typestore=store)
     per_topic: dict[str, int] = {c.topic: 0 for c in channels.values()}
     for cid, t, data in messages:
@@ -220,7 +220,7 @@ def repair(path: Path) -> RepairReport:
     return RepairReport(len(messages), per_topic, max(0, size - good_end))
 
 
-def _types_of_schema(schema) -> dict:
+def types_of_schema(schema) -> dict:
     """Message types of a ``ros2msg`` schema: the main definition and its MSG: sections."""
     text = schema.data.decode()
     parts = text.split("=" * 80 + "\n")
