@@ -68,11 +68,9 @@ class RunnerNode:
         services = {name for name, _ in node.get_service_names_and_types()}
         if ros.SRV_ALLOCATOR_CONFIG not in services:
             return False
-        # Our own set-point publisher must be matched with the controller and the recorder.
-        return self.pub_setpoint.get_subscription_count() >= 2 and STATUS_TOPIC in self.counts_topics()
-
-    def counts_topics(self) -> set[str]:
-        return {name for name, _ in self.node.get_topic_names_and_types()}
+        # Our own set-point publisher matched with the controller and the recorder,
+        # and the recorder's counts reaching us (they are what the run's end waits on).
+        return self.pub_setpoint.get_subscription_count() >= 2 and bool(self.counts)
 
     # ------------------------------------------------------------ actions
 
