@@ -43,6 +43,14 @@ def make_executor(loop: str):
     return EventsExecutor()
 
 
+
+def _spin(executor, loop: str) -> None:
+    """Spin until the report thread ends the process; events_once is spin_once in a loop."""
+    if loop == "events_once":
+        while True:
+            executor.spin_once(timeout_sec=0.5)
+    executor.spin()
+
 def idle(loop: str, seconds: float) -> int:
     rclpy.init()
     node = Node("bench_idle_probe")
@@ -57,10 +65,7 @@ def idle(loop: str, seconds: float) -> int:
         os._exit(0)
 
     threading.Thread(target=report, daemon=True).start()
-    if loop == "events_once":
-        while True:
-            executor.spin_once(timeout_sec=0.5)
-    executor.spin()
+    _spin(executor, loop)
     return 0
 
 
@@ -82,10 +87,7 @@ def deliver_sub(loop: str, seconds: float) -> int:
         os._exit(0)
 
     threading.Thread(target=report, daemon=True).start()
-    if loop == "events_once":
-        while True:
-            executor.spin_once(timeout_sec=0.5)
-    executor.spin()
+    _spin(executor, loop)
     return 0
 
 

@@ -79,6 +79,13 @@ def psi_unwrapped(run: RunData) -> tuple[np.ndarray, np.ndarray]:
     return psi * DEG, ref * DEG
 
 
+
+def _finish(ax, ylabel: str, legend_loc: str = "best", legend_size: str = "small") -> None:
+    """The y label, grid and legend every panel has."""
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc=legend_loc, fontsize=legend_size)
+
 def plot_positions(run: RunData, path: Path, title: str) -> Path:
     fig, axes = _figure(3)
     psi, psi_ref = psi_unwrapped(run)
@@ -91,9 +98,7 @@ def plot_positions(run: RunData, path: Path, title: str) -> Path:
     for ax, (label, actual, demanded) in zip(axes, rows):
         ax.step(ts, demanded, where="post", color="tab:gray", linestyle="--", label="demanded η_ref")
         ax.plot(run.t, actual, color="tab:blue", label="actual η")
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        _finish(ax, label)
     axes[-1].set_xlabel("time t [s]")
     return _save(fig, path, title)
 
@@ -105,9 +110,7 @@ def plot_velocities(run: RunData, path: Path, title: str) -> Path:
     for i, (ax, label) in enumerate(zip(axes, ("u [m/s]", "v [m/s]", "r [deg/s]"))):
         ax.plot(ts, run.nu_ref[:, i] * scale[i], color="tab:gray", linestyle="--", label="demanded ν_ref = P e_p")
         ax.plot(run.t, run.nu[:, i] * scale[i], color="tab:blue", label="actual ν")
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        _finish(ax, label)
     axes[-1].set_xlabel("time t [s]")
     return _save(fig, path, title)
 
@@ -124,9 +127,7 @@ def plot_forces(run: RunData, path: Path, title: str, B: np.ndarray | None = Non
         ax.plot(ts, run.tau_d[:, i], color="tab:red", label="demanded τ_d = α τ_uc")
         if actual is not None:
             ax.plot(ts, actual[:, i], color="tab:blue", linestyle=":", linewidth=1.5, label="actual τ = B u_applied")
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        _finish(ax, label)
     axes[-1].set_xlabel("time t [s]")
     return _save(fig, path, title)
 
@@ -153,9 +154,7 @@ def plot_thrusters(run: RunData, path: Path, title: str) -> Path:
                 ax.set_ylim(-bound, bound)
                 ax.text(0.01, 0.03, f"off-scale: max |u| = {peak:,.0f} N", transform=ax.transAxes, fontsize="small", color="tab:red")
         ax.set_title(run.names[i], fontsize="medium")
-        ax.set_ylabel("force [N]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="x-small")
+        _finish(ax, "force [N]", legend_loc="upper right", legend_size="x-small")
     for ax in axes[-ncols:]:
         ax.set_xlabel("time t [s]")
     return _save(fig, path, title)
@@ -175,9 +174,7 @@ def plot_alpha(run: RunData, path: Path, title: str, events=()) -> Path:
         ax.axvline(event.t, linewidth=1.5, label=label, **style)
     ax.set_ylim(-0.05, 1.1)
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel("scaling factor α [-]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right", fontsize="small")
+    _finish(ax, "scaling factor α [-]", legend_loc="lower right")
     return _save(fig, path, title)
 
 
