@@ -44,5 +44,9 @@ thrusters:
     upper: 150.0            # N, upper force limit U
 
 allocation:
-  weights: [1.0, 1.0, 1.0, 1.0]   # diagonal of W in (9), one per thruster, > 0 (the paper uses W = I)
+  method: scaled                  # allocation strategy: scaled (the paper's alpha, eqs. (16)-(19)), clipped, qp or direct
+  weights: [1.0, 1.0, 1.0, 1.0]   # diagonal of W in (9), one per thruster, > 0 (the paper uses W = I); also the qp's |u|_W and direct's minimum-norm choice
   max_condition: 1.0e4            # largest condition number of B accepted as fully actuated (nominal 5.0, one failed 7.1)
+  qp:                             # the qp method: min |B u - tau_uc|_Q^2 + epsilon |u|_W^2 subject to L <= u <= U
+    Q: [1.0, 1.0, 1.0]            # weights of the surge (1/N^2), sway (1/N^2) and yaw (1/(N m)^2) errors, > 0
+    epsilon: 1.0e-6               # weight of |u|_W^2 (1/N^2), > 0: picks the smallest u among equal fits

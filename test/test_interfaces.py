@@ -119,6 +119,8 @@ def test_field_types_match_spec() -> None:
     assert t["force"] == "sequence<double>" and t["b_pinv"] == "sequence<double>"
     assert t["healthy"] == "sequence<boolean>" and t["names"] == "sequence<string>"
     assert t["step"] == "uint64" and t["rejected_inputs"] == "uint32"
+    assert t["method"] == "string" and t["direction_error"] == "double"
+    assert t["effectiveness"] == "sequence<double>"
     assert ThrusterCommand.get_fields_and_field_types() == {
         "header": "std_msgs/Header",
         "names": "sequence<string>",
@@ -126,8 +128,9 @@ def test_field_types_match_spec() -> None:
     }
     assert set(SetThrusterFault.Request.get_fields_and_field_types()) == {"thruster", "failed"}
     assert set(SetAllocatorConfig.Response.get_fields_and_field_types()) == {
-        "success", "message", "healthy", "fully_actuated", "b_pinv", "condition_number",
+        "success", "message", "healthy", "effectiveness", "fully_actuated", "b_pinv", "condition_number",
     }
+    assert set(SetAllocatorConfig.Request.get_fields_and_field_types()) == {"healthy", "effectiveness"}
 
 
 _CHILD = textwrap.dedent(

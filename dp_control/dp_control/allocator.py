@@ -1,4 +1,4 @@
-"""``allocator`` node: alpha scaling (16)-(19) and pseudo-inverse allocation (10).
+"""``allocator`` node: the allocation strategy of the vehicle file (default: alpha scaling (16)-(19) and B† (10)).
 
 Subscribes ``/dp/tau_uc``; publishes ``/dp/tau_d`` (fed back to the
 controller's anti-windup filter), ``/dp/thruster_cmd`` and ``/dp/allocation``
@@ -21,7 +21,7 @@ from rcl_interfaces.msg import SetParametersResult
 
 from dp_control import ros
 from dp_core.allocation import Allocation
-from dp_core.config import load_vehicle
+from dp_core.config import load_vehicle, with_method
 from dp_core.errors import InputError, UnderactuatedError
 from dp_interfaces.msg import AllocationStatus, ThrusterCommand
 from dp_interfaces.srv import SetAllocatorConfig
@@ -40,9 +40,15 @@ class AllocatorNode(Node):
             self, "watchdog_timeout", 0.5, "real time: zero thrust when /dp/tau_uc is older than this (s)",
             low=0.01, high=60.0,
         )
+        method = ros.declare(
+            self, "method", "", "allocation method: scaled, clipped, qp or direct; empty: the vehicle file's allocation.method",
+        )
         vehicle = load_vehicle(common["vehicle_file"])
+        if method:
+            vehicle = with_method(vehicle, method)
         self.names = list(vehicle.thrusters.names)
         self.allocator = vehicle.allocator()  # precomputes nominal and every single failure
+        self.method = self.allocator.method
         self.rejections = ros.Rejections(self)
         self._last = Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
         self._last_rx_ns: int | None = None
@@ -87,9 +93,13 @@ class AllocatorNode(Node):
     def on_set_config(self, request, response):
         """Adopt a new health mask, or refuse it and change nothing (rank check first)."""
         response.healthy = list(self.allocator.healthy)
+        response.effectiveness = list(self.allocator.effectiveness)
         response.b_pinv = self.allocator.B_pinv.ravel().tolist()
         try:
-            configuration = self.allocator.set_healthy(list(request.healthy))
+            if len(request.effectiveness):
+                configuration = self.allocator.set_effectiveness(list(request.effectiveness))
+            else:
+                configuration = self.allocator.set_healthy(list(request.healthy))
         except (UnderactuatedError, InputError) as exc:
             response.success = False
             response.fully_actuated = isinstance(exc, InputError)
@@ -99,12 +109,17 @@ class AllocatorNode(Node):
             return response
         response.success = True
         response.healthy = list(configuration.healthy)
+        response.effectiveness = list(configuration.effectiveness)
         response.fully_actuated = True
         response.b_pinv = configuration.B_pinv.ravel().tolist()
         response.condition_number = configuration.condition_number
         failed = [n for n, h in zip(self.names, configuration.healthy) if not h]
+        derated = [f"{n} at {e:.3g}" for n, e in zip(self.names, configuration.effectiveness) if 0.0 < e < 1.0]
+        what = ("without " + ", ".join(failed)) if failed else "nominal"
+        if derated:
+            what += ", " + ", ".join(derated)
         response.message = (
-            f"adopted B ({'nominal' if not failed else 'without ' + ', '.join(failed)}), "
+            f"adopted B ({what}), "
             f"condition number {configuration.condition_number:.4g}; b_pinv is {len(self.names)} x 3 row-major"
         )
         self.get_logger().info(response.message)
@@ -142,11 +157,14 @@ class AllocatorNode(Node):
         status.header = tau_d.header
         status.step = self._step
         status.names = self.names
+        status.method = self.method
         status.alpha = allocation.alpha
+        status.direction_error = allocation.direction_error
         status.tau_uc = ros.wrench(allocation.tau_uc)
         status.tau_d = tau_d.wrench
         status.force = cmd.force
         status.healthy = list(self.allocator.healthy)
+        status.effectiveness = list(self.allocator.effectiveness)
         status.anti_windup = bool(self.anti_windup)
         status.saturated = allocation.saturated
         status.rejected_inputs = self.rejections.count

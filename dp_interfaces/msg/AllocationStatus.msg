@@ -9,14 +9,26 @@ uint64 step
 # Thruster names, one entry per thruster, in configuration order.
 string[] names
 
-# Scaling factor alpha in (0, 1]: tau_d = alpha * tau_uc.
+# Allocation method: scaled, clipped, qp or direct (the vehicle file's
+# allocation.method, or the scenario's allocation override).
+string method
+
+# Scale of tau_d along tau_uc. For the direction-preserving methods (scaled,
+# direct) it is the scaling factor alpha in [0, 1]: tau_d = alpha * tau_uc.
+# For clipped and qp it is s = <x, y> / |x|^2 with x = tau_uc / a,
+# y = tau_d / a, a = each DOF's authority (README, "Allocation strategies").
 float64 alpha
+
+# Angle between tau_d and tau_uc [rad] in the same authority-normalised
+# metric; 0 for the direction-preserving methods.
+float64 direction_error
 
 # Unconstrained generalised force demanded by the controller
 # (force [N] in x/y, torque [N m] about z; body frame).
 geometry_msgs/Wrench tau_uc
 
-# Constrained (scaled) demand tau_d = alpha * tau_uc [N / N m], body frame.
+# Constrained demand fed back to the controller [N / N m], body frame:
+# alpha * tau_uc (scaled, direct) or the achieved B u (clipped, qp).
 geometry_msgs/Wrench tau_d
 
 # Allocated thrust [N], one entry per thruster in configuration order.
@@ -28,7 +40,12 @@ bool[] healthy
 # True when anti-windup feedback (tau_d into the integrator filter) is active.
 bool anti_windup
 
-# True when the demand had to be scaled, i.e. alpha < 1.
+# Per-thruster effectiveness in configuration order, in [0, 1]: 1 healthy,
+# 0 removed, in between a derated column (B diag(e)).
+float64[] effectiveness
+
+# True when the thruster limits shaped the allocation (alpha < 1, or a
+# thruster was clipped or at a bound).
 bool saturated
 
 # Number of inputs dropped so far because they were non-finite or invalid.

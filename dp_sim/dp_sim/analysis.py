@@ -187,6 +187,9 @@ def _build_run(bag: Path, messages: dict, info: dict) -> RunData:
         u_cmd=rows(alloc, lambda m: list(m.force), n),
         u_applied=rows(force, lambda m: list(m.force), n),
         healthy=rows(alloc, lambda m: list(m.healthy), n, dtype=bool, fill=True),
+        # Bags from before the allocation strategies carry neither: scaled, no direction error.
+        direction_error=rows(alloc, lambda m: [getattr(m, "direction_error", 0.0)], 1).reshape(n_steps),
+        method=(getattr(alloc[0], "method", "") if alloc else "") or info.get("allocation", "scaled"),
     )
 
 

@@ -79,6 +79,7 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
         "control_rate": scenario.control_rate,
         "duration": scenario.duration,
         "anti_windup": scenario.anti_windup,
+        "allocation": scenario.vehicle.method,
         "names": list(thrusters.names),
         "lower": thrusters.L.tolist(),
         "upper": thrusters.U.tolist(),
@@ -104,7 +105,7 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
             "controller_file": str(scenario.controller.source),
             "stop_time": 0.0 if realtime else scenario.duration,
         }},
-        "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup}},
+        "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup, "method": scenario.vehicle.method}},
         "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
     }
 

@@ -6,6 +6,7 @@ Angles are degrees in the files (``*_deg`` keys) and radians everywhere inside.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -14,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from .allocation import DEFAULT_MAX_CONDITION, Allocator
+from .allocation import DEFAULT_MAX_CONDITION, Allocator, QPSettings, strategy_class
 from .controller import ControllerGains
 from .errors import ConfigError, TuningError, UnderactuatedError
 from .kinematics import as_transmitted
@@ -151,10 +152,14 @@ class VehicleConfig:
     weights: tuple[float, ...]
     max_condition: float = DEFAULT_MAX_CONDITION
     source: str = ""
+    #: Allocation strategy, a name of ``dp_core.allocation.METHODS``.
+    method: str = "scaled"
+    qp: QPSettings = QPSettings()
 
-    def allocator(self) -> Allocator:
+    def allocator(self, method: str | None = None) -> Allocator:
+        """A fresh allocator; ``method`` overrides the file's ``allocation.method``."""
         W = [[w if i == j else 0.0 for j, w in enumerate(self.weights)] for i in range(len(self.weights))]
-        return Allocator(self.thrusters, W, self.max_condition)
+        return Allocator(self.thrusters, W, self.max_condition, method or self.method, self.qp)
 
 
 @dataclass(frozen=True)
@@ -211,14 +216,52 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
     if not all(isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) and w > 0 for w in weights):
         raise alloc.error("weights", f"every weight must be finite and > 0 (W positive definite), got {weights}")
     max_condition = alloc.number("max_condition", DEFAULT_MAX_CONDITION, positive=True)
+    method = alloc.string("method", "scaled")
+    _check_method(method, config, alloc, "method")
+    qp = _qp_settings(alloc)
     alloc.done()
     root.done()
-    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file))
+    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file), method, qp)
     try:
         vehicle.allocator()
     except UnderactuatedError as exc:
         raise root.error("thrusters", str(exc)) from None
     return vehicle
+
+
+def _check_method(method: str, thrusters: ThrusterConfig, section: _Section, key: str) -> None:
+    """An unknown method, or limits the method cannot use, is an error naming the file and the key."""
+    try:
+        cls = strategy_class(method)
+    except ConfigError as exc:
+        raise section.error(key, exc.reason) from None
+    try:
+        cls.check_thrusters(thrusters)
+    except ConfigError as exc:
+        raise ConfigError(f"{section.key(key)} = {method}: {exc.reason}", file=str(section.file), key=exc.key) from None
+
+
+def with_method(vehicle: VehicleConfig, method: str) -> VehicleConfig:
+    """``vehicle`` with its allocation method replaced; raises :class:`ConfigError` when it cannot be used."""
+    cls = strategy_class(method)
+    cls.check_thrusters(vehicle.thrusters)
+    return dataclasses.replace(vehicle, method=method)
+
+
+def _qp_settings(alloc: _Section) -> QPSettings:
+    """``allocation.qp``: ``Q`` per DOF and ``epsilon`` of the qp method."""
+    if "qp" not in alloc.data:
+        alloc.seen.add("qp")
+        return QPSettings()
+    sec = alloc.section("qp")
+    Q = sec.raw("Q", [1.0, 1.0, 1.0])
+    if not isinstance(Q, list) or len(Q) != 3 or not all(
+        isinstance(q, (int, float)) and not isinstance(q, bool) and math.isfinite(q) and q > 0 for q in Q
+    ):
+        raise sec.error("Q", f"must be 3 finite numbers > 0 (surge, sway, yaw weights of |B u - tau|^2), got {Q!r}")
+    epsilon = sec.number("epsilon", QPSettings().epsilon, positive=True)
+    sec.done()
+    return QPSettings(tuple(float(q) for q in Q), epsilon)
 
 
 def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfig | None = None) -> ControllerConfig:
@@ -356,6 +399,12 @@ def load_scenario(path: Path | str) -> Scenario:
     vehicle_path = _relative(path, root.raw("vehicle", None), DEFAULT_VEHICLE, root, "vehicle")
     vehicle = load_vehicle(vehicle_path)
     controller_path = _relative(path, root.raw("controller", None), DEFAULT_CONTROLLER, root, "controller")
+    method = root.raw("allocation", None)
+    if method is not None:
+        if not isinstance(method, str) or not method:
+            raise root.error("allocation", f"must be the name of an allocation method, got {method!r}")
+        _check_method(method, vehicle.thrusters, root, "allocation")
+        vehicle = dataclasses.replace(vehicle, method=method)
     controller = load_controller(controller_path, vehicle)
 
     faults = []

@@ -48,6 +48,18 @@ def max_overshoot(run: RunData) -> np.ndarray:
     return out
 
 
+def limited_steps(run: RunData) -> np.ndarray:
+    """Per step, whether some commanded force sits at (or beyond) its limit: the time a method spends saturated.
+
+    The same test for every allocation method: ``scaled`` and ``direct`` put a
+    thruster exactly at its limit when alpha < 1, ``clipped`` and ``qp`` when
+    they clip or a bound is active.
+    """
+    slack = 1e-9 * (run.U - run.L)
+    at = (run.u_cmd >= run.U - slack) | (run.u_cmd <= run.L + slack)
+    return (at & run.healthy & (run.U > run.L)).any(axis=1)
+
+
 def summary(run: RunData) -> dict:
     """The metric fields of ``summary.json``; timing fields are the caller's."""
     violations = (run.u_cmd < run.L - LIMIT_TOLERANCE) | (run.u_cmd > run.U + LIMIT_TOLERANCE)
@@ -60,6 +72,10 @@ def summary(run: RunData) -> dict:
         "max_overshoot": dict(zip(AXES, max_overshoot(run).tolist())),
         "max_abs_thrust": dict(zip(run.names, np.abs(run.u_cmd).max(axis=0, initial=0.0).tolist())),
         "thrust_limit_violations": int(violations.sum()),
+        "allocation": run.method,
         "min_alpha": float(run.alpha.min(initial=1.0)),
+        "max_direction_error_deg": float(np.degrees(np.nanmax(run.direction_error, initial=0.0)))
+        if run.direction_error is not None else 0.0,
         "saturated_fraction": float(np.mean(run.alpha < 1.0)) if run.steps else 0.0,
+        "limited_time": float(limited_steps(run).sum() * run.dt),
     }

@@ -32,6 +32,10 @@ class RunData:
     u_cmd: np.ndarray        # (N, n) commanded thruster forces, N
     u_applied: np.ndarray    # (N, n) forces that acted (clipped, failed = 0), N
     healthy: np.ndarray      # (N, n) bool, the allocator's mask at step k
+    #: (N,) angle between tau_d and tau_uc (rad), authority-normalised; 0 for scaled and direct.
+    direction_error: np.ndarray | None = None
+    #: The allocation method of the run.
+    method: str = "scaled"
 
     @property
     def steps(self) -> int:

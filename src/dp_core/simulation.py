@@ -106,4 +106,6 @@ def _run_data(scenario: Scenario, states, rows) -> RunData:
         u_cmd=np.array([r[2].u for r in rows], dtype=float).reshape(N, n),
         u_applied=col(3, n),
         healthy=np.array([r[4] for r in rows], dtype=bool).reshape(N, n),
+        direction_error=np.array([r[2].direction_error for r in rows], dtype=float),
+        method=scenario.vehicle.method,
     )

@@ -45,11 +45,12 @@ class Thruster:
             raise ConfigError(f"direction must be a unit vector, |d| = {norm:.6g}", key=f"{key}.direction")
         if not self.lower < self.upper:
             raise ConfigError(f"lower limit L = {self.lower} must be < upper limit U = {self.upper}", key=key)
-        # The alpha scaling of §3.3 shrinks tau_uc toward the origin, so u = 0
-        # must lie strictly inside every box: otherwise no alpha in (0, 1] exists.
-        if not self.lower < 0.0 < self.upper:
+        # A failed thruster, the watchdog and the paper's "no thrust" all command
+        # 0 N, so 0 must be inside every box. One-way thrusters (L = 0 or U = 0)
+        # are allowed here; the scaled method refuses them (strategies.Scaled).
+        if not self.lower <= 0.0 <= self.upper:
             raise ConfigError(
-                f"limits must satisfy L < 0 < U for input scaling (§3.3), got L = {self.lower}, U = {self.upper}",
+                f"limits must satisfy L <= 0 <= U (0 N must be commandable), got L = {self.lower}, U = {self.upper}",
                 key=key,
             )
 

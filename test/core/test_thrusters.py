@@ -125,13 +125,20 @@ def test_unknown_thruster_raises_keyerror_listing_names(bad):
 
 @pytest.mark.parametrize(
     "lower, upper",
-    [(10.0, 5.0), (-5.0, -5.0), (0.0, 150.0), (10.0, 150.0), (-150.0, 0.0), (-150.0, -10.0)],
-    ids=["L>U", "L==U", "L==0", "L>0", "U==0", "U<0"],
+    [(10.0, 5.0), (-5.0, -5.0), (10.0, 150.0), (-150.0, -10.0)],
+    ids=["L>U", "L==U", "L>0", "U<0"],
 )
 def test_bad_limits_raise_config_error(lower, upper):
+    # 0 N must be commandable (failed thrusters and the watchdog command it).
     with pytest.raises(ConfigError) as info:
         Thruster("t", (0.0, 0.0), (1.0, 0.0), lower, upper)
     assert "thrusters.t" in str(info.value)
+
+
+@pytest.mark.parametrize("lower, upper", [(0.0, 150.0), (-150.0, 0.0), (-80.0, 200.0)], ids=["L==0", "U==0", "asymmetric"])
+def test_one_way_and_asymmetric_limits_are_thrusters(lower, upper):
+    t = Thruster("t", (0.0, 0.0), (1.0, 0.0), lower, upper)
+    assert (t.lower, t.upper) == (lower, upper)
 
 
 @pytest.mark.parametrize("direction", [(1.0, 1.0), (0.5, 0.0), (0.0, 0.0), (0.9, 0.1)])

@@ -1,0 +1,321 @@
+"""Allocation strategies: from ``tau_uc`` and a configuration to thruster forces ``u`` and the ``tau_d`` fed back.
+
+| method    | ``u``                                                    | ``tau_d``        |
+|-----------|----------------------------------------------------------|------------------|
+| scaled    | ``B† alpha tau_uc``, alpha of §3.3 on ``{L <= B† tau <= U}`` | ``alpha tau_uc`` |
+| clipped   | ``clip(B† tau_uc, L, U)`` per thruster                   | ``B u``          |
+| qp        | ``argmin |B u - tau_uc|_Q^2 + eps |u|_W^2``, ``L <= u <= U`` | ``B u``          |
+| direct    | in the box with ``B u = alpha tau_uc``, alpha largest in the AMS | ``alpha tau_uc`` |
+
+Each strategy is one class here and one entry of :data:`METHODS`. It reads
+only what the :class:`~.configuration.AllocatorConfiguration` precomputed.
+Direction-preserving strategies report their ``alpha``; the others report the
+scale and the direction error of ``tau_d`` against ``tau_uc`` in the
+authority-normalised metric of :func:`direction_metrics`.
+"""
+
+from __future__ import annotations
+
+import math
+from ctypes import c_int
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from ..errors import ConfigError, InputError
+from ..thrusters import ThrusterConfig
+from .configuration import AllocatorConfiguration
+
+#: Slack, relative to a thruster's range, within which a force computed on an
+#: AMS facet is taken as at its limit (round-off of the 2 x 3 solve).
+FACET_SLACK = 1e-9
+
+
+class Allocation(NamedTuple):
+    """One allocation step: what was asked for beside what is achievable.
+
+    ``alpha`` is the scale of ``tau_d`` along ``tau_uc``: the factor of §3.3 for
+    the direction-preserving methods, and :func:`direction_metrics`' scale
+    for the others. ``direction_error`` (rad) is 0 for the former.
+    ``limited`` says that the thrusters' limits shaped ``u``.
+    """
+
+    alpha: float
+    tau_uc: tuple[float, float, float]
+    tau_d: tuple[float, float, float]
+    u: tuple[float, ...]
+    direction_error: float = 0.0
+    limited: bool = False
+
+    @property
+    def saturated(self) -> bool:
+        return self.alpha < 1.0 or self.limited
+
+
+def direction_metrics(tau_uc, tau_d, authority) -> tuple[float, float]:
+    """Scale and direction error of ``tau_d`` against ``tau_uc``, per DOF normalised by its authority.
+
+    With ``a`` the authority (half the AMS's extent along each axis, N, N,
+    N m), ``x = tau_uc / a`` and ``y = tau_d / a``: scale ``s = x.y / |x|^2``
+    and direction error ``theta = angle(x, y)`` in ``[0, pi]`` rad. Without
+    the normalisation a newton of force and a newton-metre of moment would
+    count alike. ``tau_uc = 0`` gives ``(1, 0)``.
+    """
+    x0, x1, x2 = tau_uc[0] / authority[0], tau_uc[1] / authority[1], tau_uc[2] / authority[2]
+    y0, y1, y2 = tau_d[0] / authority[0], tau_d[1] / authority[1], tau_d[2] / authority[2]
+    xx = x0 * x0 + x1 * x1 + x2 * x2
+    if xx == 0.0:
+        return 1.0, 0.0
+    yy = y0 * y0 + y1 * y1 + y2 * y2
+    xy = x0 * y0 + x1 * y1 + x2 * y2
+    if yy == 0.0:
+        return 0.0, 0.0
+    cos = max(-1.0, min(1.0, xy / math.sqrt(xx * yy)))
+    return xy / xx, math.acos(cos)
+
+
+@dataclass(frozen=True)
+class QPSettings:
+    """Weights of the ``qp`` method: ``Q`` per DOF (surge, sway, yaw) and ``epsilon`` on ``|u|_W^2``."""
+
+    Q: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    epsilon: float = 1.0e-6
+
+    def __post_init__(self):
+        if len(self.Q) != 3 or not all(math.isfinite(q) and q > 0.0 for q in self.Q):
+            raise ConfigError(f"Q needs 3 finite entries > 0 (surge, sway, yaw), got {list(self.Q)}", key="allocation.qp.Q")
+        if not (math.isfinite(self.epsilon) and self.epsilon > 0.0):
+            raise ConfigError(f"epsilon must be finite and > 0, got {self.epsilon}", key="allocation.qp.epsilon")
+
+
+class Strategy:
+    """One allocation method. Subclasses set :attr:`name` and implement :meth:`allocate`."""
+
+    name: ClassVar[str] = ""
+    #: ``tau_d`` is ``alpha tau_uc`` exactly (the anti-windup filter sees the demand's direction).
+    direction_preserving: ClassVar[bool] = True
+
+    def __init__(self, authority, qp: QPSettings = QPSettings()):
+        self.authority = tuple(float(a) for a in authority)
+
+    @classmethod
+    def check_thrusters(cls, thrusters: ThrusterConfig) -> None:
+        """Raise :class:`ConfigError` when this method cannot use these limits."""
+
+    def allocate(self, cfg: AllocatorConfiguration, tau_uc: tuple[float, float, float]) -> Allocation:
+        raise NotImplementedError
+
+    def allocate_batch(self, cfg: AllocatorConfiguration, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(alpha (k,), u (k, n))`` for a ``(k, 3)`` array; the default loops over :meth:`allocate`."""
+        out = [self.allocate(cfg, t) for t in map(tuple, tau.tolist())]
+        return np.array([a.alpha for a in out]), np.array([a.u for a in out]).reshape(len(tau), -1)
+
+    def _achieved(self, cfg, tau_uc, u, limited: bool) -> Allocation:
+        """For the methods that feed back what ``u`` achieves: ``tau_d = B u`` and its metrics."""
+        tau_d = tuple(sum(b * f for b, f in zip(row, u)) for row in cfg.B_rows)
+        scale, angle = direction_metrics(tau_uc, tau_d, self.authority)
+        return Allocation(scale, tau_uc, tau_d, tuple(u), angle, limited)
+
+
+class Scaled(Strategy):
+    """The paper's allocator: ``u = B† alpha tau_uc``, eqs. (10), (16)-(19)."""
+
+    name = "scaled"
+
+    @classmethod
+    def check_thrusters(cls, thrusters):
+        for i, t in enumerate(thrusters.thrusters):
+            if not t.lower < 0.0 < t.upper:
+                raise ConfigError(
+                    f"method 'scaled' needs L < 0 < U, but thruster {t.name} has L = {t.lower:g} N, U = {t.upper:g} N: "
+                    "alpha shrinks tau_uc toward the origin (§3.3), so u = 0 must lie strictly inside every box; "
+                    "use clipped, qp or direct for one-way thrusters",
+                    key=f"thrusters[{i}]",
+                )
+
+    def allocate(self, cfg, tau_uc):
+        alpha, f, _ = cfg.pinv_box.scale(tau_uc)
+        if alpha == 1.0:
+            return Allocation(1.0, tau_uc, tau_uc, tuple(f))
+        X, Y, N = tau_uc
+        return Allocation(alpha, tau_uc, (alpha * X, alpha * Y, alpha * N), tuple(alpha * v for v in f))
+
+    def allocate_batch(self, cfg, tau):
+        alpha, f, _ = cfg.pinv_box.scale_batch(tau)
+        return alpha, f * alpha[:, None]
+
+
+class Clipped(Strategy):
+    """``u = clip(B† tau_uc, L, U)`` per thruster, as most ROS stacks do; ``tau_d = B u``."""
+
+    name = "clipped"
+    direction_preserving = False
+
+    def allocate(self, cfg, tau_uc):
+        f = cfg.pinv_box.project(tau_uc)
+        u = []
+        limited = False
+        for v, lo, hi in zip(f, cfg.pinv_box.lo_values, cfg.pinv_box.hi_values):
+            if v > hi:
+                v, limited = hi, True
+            elif v < lo:
+                v, limited = lo, True
+            u.append(v)
+        if not limited:
+            return Allocation(1.0, tau_uc, tau_uc, tuple(f))
+        return self._achieved(cfg, tau_uc, u, True)
+
+
+class QP(Strategy):
+    """Box-constrained weighted least squares, solved with DAQP.
+
+    ``min_u |B u - tau_uc|_Q^2 + epsilon |u|_W^2`` subject to ``L <= u <= U``,
+    over the thrusters in use (removed ones stay at 0 N). ``tau_d = B u``.
+    The Hessian ``2 (B^T Q B + epsilon W)`` and the map ``tau -> f`` are
+    built once per configuration.
+    """
+
+    name = "qp"
+    direction_preserving = False
+
+    def __init__(self, authority, qp: QPSettings = QPSettings()):
+        super().__init__(authority, qp)
+        import daqp  # a dependency of the package; imported here so that the other methods need nothing
+
+        self._solve = daqp.solve
+        self.settings = qp
+        self._prepared: dict[int, tuple] = {}
+
+    def _problem(self, cfg):
+        key = id(cfg)
+        entry = self._prepared.get(key)
+        if entry is None or entry[0] is not cfg:
+            idx = list(cfg.indices)
+            B = cfg.B[:, idx]
+            Q = np.diag(self.settings.Q)
+            H = 2.0 * (B.T @ Q @ B + self.settings.epsilon * cfg.W[np.ix_(idx, idx)])
+            F = -2.0 * B.T @ Q
+            A = np.zeros((0, len(idx)))
+            sense = np.zeros(len(idx), dtype=c_int)
+            entry = (cfg, idx, np.ascontiguousarray(H), F, A, np.array(cfg.U[idx]), np.array(cfg.L[idx]), sense)
+            self._prepared[key] = entry
+        return entry
+
+    def allocate(self, cfg, tau_uc):
+        _, idx, H, F, A, U, L, sense = self._problem(cfg)
+        x, _, flag, _ = self._solve(H, F @ np.asarray(tau_uc, dtype=float), A, U, L, sense)
+        if flag < 1:
+            raise InputError(f"the QP allocator found no solution for tau_uc = {list(tau_uc)} (daqp exit flag {flag})")
+        u = np.zeros(len(cfg.healthy))
+        u[idx] = np.clip(x, L, U)
+        # Shaped by the limits when some bound is active at the optimum.
+        limited = bool(np.any((x >= U - 1e-9 * (U - L)) | (x <= L + 1e-9 * (U - L))))
+        return self._achieved(cfg, tau_uc, u.tolist(), limited)
+
+
+class Direct(Strategy):
+    """Direct allocation (Durham): the largest ``alpha`` in ``[0, 1]`` with ``alpha tau_uc`` in the AMS.
+
+    * ``B† tau_uc`` inside the box: ``u = B† tau_uc`` (what ``scaled`` gives).
+    * ``tau_uc`` inside the AMS but ``B† tau_uc`` not: the minimum-``W``-norm
+      ``u`` in the box with ``B u = tau_uc`` (a small equality-constrained QP).
+    * ``tau_uc`` outside: ``alpha`` from the AMS facets in closed form; on the
+      binding facet every generator not in its plane sits at its limit and
+      the two in it are solved for; a facet with more generators in its
+      plane (coplanar thrusters) is solved as the QP on that face.
+    """
+
+    name = "direct"
+
+    def __init__(self, authority, qp: QPSettings = QPSettings()):
+        super().__init__(authority, qp)
+        import daqp
+
+        self._solve = daqp.solve
+        self._prepared: dict[int, tuple] = {}
+
+    def allocate(self, cfg, tau_uc):
+        f = cfg.pinv_box.project(tau_uc)
+        inside = True
+        for v, lo, hi in zip(f, cfg.pinv_box.lo_values, cfg.pinv_box.hi_values):
+            if v > hi or v < lo:
+                inside = False
+                break
+        if inside:
+            return Allocation(1.0, tau_uc, tau_uc, tuple(f))
+        alpha, g, j = cfg.ams.slabs.scale(tau_uc)
+        X, Y, N = tau_uc
+        target = (alpha * X, alpha * Y, alpha * N)
+        if j < 0:
+            u = self._min_norm(cfg, target)
+        else:
+            u = self._on_facet(cfg, j, g[j] > 0.0, target)
+        return Allocation(alpha, tau_uc, target, u, 0.0, True)
+
+    def _on_facet(self, cfg, j: int, upper: bool, target) -> tuple[float, ...]:
+        facet = cfg.ams.facets[j]
+        if facet.free_pinv is None:
+            return self._min_norm(cfg, target, facet=facet, upper=upper)
+        u = list(facet.upper_u if upper else facet.lower_u)
+        base = facet.upper_tau if upper else facet.lower_tau
+        r0, r1, r2 = target[0] - base[0], target[1] - base[1], target[2] - base[2]
+        L, U = cfg.pinv_box.lo_values, cfg.pinv_box.hi_values
+        for k, (a, b, c) in zip(facet.free, facet.free_rows):
+            v = a * r0 + b * r1 + c * r2
+            lo, hi = L[k], U[k]
+            slack = FACET_SLACK * (hi - lo)
+            if v > hi:
+                if v > hi + slack:
+                    # The ray met the facet's plane outside the facet: only round-off can do this.
+                    return self._min_norm(cfg, target, facet=facet, upper=upper)
+                v = hi
+            elif v < lo:
+                if v < lo - slack:
+                    return self._min_norm(cfg, target, facet=facet, upper=upper)
+                v = lo
+            u[k] = v
+        return tuple(u)
+
+    def _min_norm(self, cfg, target, facet=None, upper=True) -> tuple[float, ...]:
+        """``argmin u^T W u`` with ``B u = target``, ``L <= u <= U``; on a facet, its fixed generators fixed."""
+        idx = list(cfg.indices)
+        L = np.array(cfg.L[idx])
+        U = np.array(cfg.U[idx])
+        if facet is not None:
+            fixed = facet.upper if upper else facet.lower
+            for pos, k in enumerate(idx):
+                if not math.isnan(fixed[k]):
+                    L[pos] = U[pos] = fixed[k]
+        B = cfg.B[:, idx]
+        H = 2.0 * cfg.W[np.ix_(idx, idx)]
+        f = np.zeros(len(idx))
+        sense = np.concatenate([np.zeros(len(idx), dtype=c_int), np.full(3, 5, dtype=c_int)])
+        t = np.asarray(target, dtype=float)
+        x, _, flag, _ = self._solve(H, f, B, np.concatenate([U, t]), np.concatenate([L, t]), sense)
+        if flag < 1:
+            # alpha tau_uc sits on the AMS boundary, and round-off can put it a hair outside:
+            # the least-squares point of the face is then the answer.
+            x = self._closest(cfg, idx, B, L, U, t)
+        u = np.zeros(len(cfg.healthy))
+        u[idx] = np.clip(x, L, U)
+        return tuple(u.tolist())
+
+    def _closest(self, cfg, idx, B, L, U, t) -> np.ndarray:
+        H = 2.0 * (B.T @ B + 1e-12 * cfg.W[np.ix_(idx, idx)])
+        x, _, flag, _ = self._solve(H, -2.0 * B.T @ t, np.zeros((0, len(idx))), U, L, np.zeros(len(idx), dtype=c_int))
+        if flag < 1:
+            raise InputError(f"direct allocation found no force in the box for tau = {t.tolist()} (daqp exit flag {flag})")
+        return x
+
+
+#: The registry: a method's name in the vehicle file -> its class.
+METHODS: dict[str, type[Strategy]] = {cls.name: cls for cls in (Scaled, Clipped, QP, Direct)}
+
+
+def strategy_class(name: str) -> type[Strategy]:
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise ConfigError(f"unknown allocation method {name!r}; known methods: {', '.join(METHODS)}",
+                          key="allocation.method") from None
