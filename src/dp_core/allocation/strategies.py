@@ -288,18 +288,28 @@ class Direct(Strategy):
                 if not math.isnan(fixed[k]):
                     L[pos] = U[pos] = fixed[k]
         B = cfg.B[:, idx]
-        H = 2.0 * cfg.W[np.ix_(idx, idx)]
-        f = np.zeros(len(idx))
-        sense = np.concatenate([np.zeros(len(idx), dtype=c_int), np.full(3, 5, dtype=c_int)])
         t = np.asarray(target, dtype=float)
-        x, _, flag, _ = self._solve(H, f, B, np.concatenate([U, t]), np.concatenate([L, t]), sense)
+        # The problem is homogeneous: u*(t) = c v*(t / c) with the box divided by c.
+        # A small demand is solved at full size, where the solver's absolute
+        # tolerances are small beside the answer.
+        c = 1.0
+        if facet is None:
+            c = min(1.0, max(abs(v) / a for v, a in zip(t, self.authority)))
+        x = c * self._equality_qp(cfg, idx, B, L / c, U / c, t / c)
+        x = _polish(B, cfg.W[np.ix_(idx, idx)], np.clip(x, L, U), L, U, t)
+        u = np.zeros(len(cfg.healthy))
+        u[idx] = x
+        return tuple(u.tolist())
+
+    def _equality_qp(self, cfg, idx, B, L, U, t) -> np.ndarray:
+        H = 2.0 * cfg.W[np.ix_(idx, idx)]
+        sense = np.concatenate([np.zeros(len(idx), dtype=c_int), np.full(3, 5, dtype=c_int)])
+        x, _, flag, _ = self._solve(H, np.zeros(len(idx)), B, np.concatenate([U, t]), np.concatenate([L, t]), sense)
         if flag < 1:
             # alpha tau_uc sits on the AMS boundary, and round-off can put it a hair outside:
             # the least-squares point of the face is then the answer.
             x = self._closest(cfg, idx, B, L, U, t)
-        u = np.zeros(len(cfg.healthy))
-        u[idx] = np.clip(x, L, U)
-        return tuple(u.tolist())
+        return x
 
     def _closest(self, cfg, idx, B, L, U, t) -> np.ndarray:
         H = 2.0 * (B.T @ B + 1e-12 * cfg.W[np.ix_(idx, idx)])
@@ -307,6 +317,28 @@ class Direct(Strategy):
         if flag < 1:
             raise InputError(f"direct allocation found no force in the box for tau = {t.tolist()} (daqp exit flag {flag})")
         return x
+
+
+def _polish(B, W, x, L, U, target, rounds: int = 3) -> np.ndarray:
+    """Refine a QP solver's ``x`` so that ``B x = target`` holds to round-off, not to the solver's tolerance.
+
+    The forces strictly inside their bounds take the minimum-``W``-norm
+    correction of the residual; the ones at a bound stay there.
+    """
+    for _ in range(rounds):
+        r = target - B @ x
+        if np.abs(r).max() <= 1e-13 * (1.0 + np.abs(target).max()):
+            break
+        span = U - L
+        free = np.flatnonzero((x > L + 1e-12 * span) & (x < U - 1e-12 * span))
+        if len(free) == 0:
+            break
+        BF = B[:, free]
+        WF_inv_BT = np.linalg.solve(W[np.ix_(free, free)], BF.T)
+        x = x.copy()
+        x[free] += WF_inv_BT @ np.linalg.pinv(BF @ WF_inv_BT) @ r
+        x = np.clip(x, L, U)
+    return x
 
 
 #: The registry: a method's name in the vehicle file -> its class.
