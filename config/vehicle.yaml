@@ -43,6 +43,15 @@ thrusters:
     lower: -150.0           # N, lower force limit L
     upper: 150.0            # N, upper force limit U
 
+# Thruster force feedback, published as /dp/sim/thruster_force: the forces that
+# acted plus seeded Gaussian noise (the physics always use the true forces).
+# A scenario may override noise_std with feedback_noise, seed with feedback_seed
+# and present with feedback_present.
+feedback:
+  present: true     # false: the thrusters report no force (NaN); only motion can reveal a fault
+  noise_std: 0.0    # N, std of the noise on each reported force; 0 keeps the paper's runs exact
+  seed: 0           # seed of the noise generator (integer >= 0): runs are repeatable
+
 allocation:
   weights: [1.0, 1.0, 1.0, 1.0]   # diagonal of W in (9), one per thruster, > 0 (the paper uses W = I)
   max_condition: 1.0e4            # largest condition number of B accepted as fully actuated (nominal 5.0, one failed 7.1)

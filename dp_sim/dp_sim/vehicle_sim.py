@@ -117,7 +117,8 @@ class VehicleSimNode(Node):
         try:
             if list(msg.names) and list(msg.names) != self.names:
                 raise InputError(f"thruster names {list(msg.names)} differ from the configuration {self.names}")
-            forces = self.plant.applied_forces(msg.force)  # validates length and finiteness
+            self.plant.check_command(msg.force)
+            forces = msg.force
         except InputError as exc:
             self.rejections.reject("thruster command", exc)
             forces = None

@@ -18,6 +18,7 @@ from .allocation import DEFAULT_MAX_CONDITION, Allocator
 from .controller import ControllerGains
 from .errors import ConfigError, TuningError, UnderactuatedError
 from .kinematics import as_transmitted
+from .plant import FAULT_KINDS, Feedback, ThrusterFault
 from .thrusters import Thruster, ThrusterConfig
 from .tuning import check_conditions, tune
 from .vehicle import DOF, Current, VehicleModel
@@ -151,6 +152,8 @@ class VehicleConfig:
     weights: tuple[float, ...]
     max_condition: float = DEFAULT_MAX_CONDITION
     source: str = ""
+    #: The thrusters' force feedback (/dp/sim/thruster_force): present, noise, seed.
+    feedback: Feedback = Feedback()
 
     def allocator(self) -> Allocator:
         W = [[w if i == j else 0.0 for j, w in enumerate(self.weights)] for i in range(len(self.weights))]
@@ -212,8 +215,11 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
         raise alloc.error("weights", f"every weight must be finite and > 0 (W positive definite), got {weights}")
     max_condition = alloc.number("max_condition", DEFAULT_MAX_CONDITION, positive=True)
     alloc.done()
+    fb = root.section("feedback", {})
+    feedback = Feedback(fb.boolean("present", True), fb.number("noise_std", 0.0, minimum=0.0), fb.integer("seed", 0, minimum=0))
+    fb.done()
     root.done()
-    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file))
+    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file), feedback)
     try:
         vehicle.allocator()
     except UnderactuatedError as exc:
@@ -268,7 +274,11 @@ class Setpoint:
 class Fault:
     """A physical thruster fault from time ``t``; ``accommodate`` also swaps B/B† (§3.5).
 
-    ``failed: false`` restores the thruster instead.
+    ``failed: false`` restores the thruster instead. ``kind`` is what the
+    thruster does (see :class:`dp_core.plant.ThrusterFault`): ``failed``
+    (0 N), ``stuck`` at ``force`` (N; ``None``: where it was) or ``degraded``
+    to ``efficiency``. ``accommodate: false`` is an unannounced fault: only the
+    physics change.
     """
 
     t: float
@@ -276,6 +286,18 @@ class Fault:
     index: int
     accommodate: bool = False
     failed: bool = True
+    kind: str = "failed"
+    force: float | None = None
+    efficiency: float = 0.0
+
+    def physical(self) -> ThrusterFault | None:
+        """What the plant does from this fault on; ``None`` for a restore."""
+        return ThrusterFault(self.kind, self.force, self.efficiency) if self.failed else None
+
+    @property
+    def removes_column(self) -> bool:
+        """True when the thruster no longer follows its command (failed or stuck)."""
+        return self.failed and self.kind != "degraded"
 
 
 @dataclass(frozen=True)
@@ -292,6 +314,10 @@ class Scenario:
     vehicle: VehicleConfig
     controller: ControllerConfig
     source: str = ""
+    #: Thruster feedback of this run: the vehicle file's, with the scenario's overrides.
+    feedback: Feedback = Feedback()
+    #: true: the fault detector (dp_core.fdi) runs and accommodates what it confirms.
+    fault_detection: bool = False
     #: The angles as the file gives them, in degrees: handed to the nodes
     #: verbatim so that they convert to radians exactly as the loader did.
     degrees: dict = field(default_factory=dict, compare=False)
@@ -366,11 +392,17 @@ def load_scenario(path: Path | str) -> Scenario:
             index = vehicle.thrusters.index(thruster)
         except KeyError as exc:
             raise item.error("thruster", exc.args[0]) from None
-        fault = Fault(t, vehicle.thrusters.names[index], index, item.boolean("accommodate", False), item.boolean("failed", True))
+        fault = _fault(item, t, vehicle.thrusters.names[index], index)
         item.done()
         if t > duration:
             raise item.error("t", f"fault at t = {t} s lies after the end ({duration} s)")
         faults.append((fault, item))
+    feedback = Feedback(
+        root.boolean("feedback_present", vehicle.feedback.present),
+        root.number("feedback_noise", vehicle.feedback.noise_std, minimum=0.0),
+        root.integer("feedback_seed", vehicle.feedback.seed, minimum=0),
+    )
+    fault_detection = root.boolean("fault_detection", False)
     root.done()
     _check_faults(faults, vehicle)
     return Scenario(
@@ -387,7 +419,31 @@ def load_scenario(path: Path | str) -> Scenario:
         vehicle=vehicle,
         controller=controller,
         source=str(path),
+        feedback=feedback,
+        fault_detection=fault_detection,
     )
+
+
+def _fault(item: _Section, t: float, thruster: str, index: int) -> Fault:
+    """One entry of ``faults``: kind and its keys, checked against each other."""
+    accommodate = item.boolean("accommodate", False)
+    failed = item.boolean("failed", True)
+    kind = item.string("kind", "failed")
+    if kind not in FAULT_KINDS:
+        raise item.error("kind", f"must be one of {', '.join(FAULT_KINDS)}, got {kind!r}")
+    force = None
+    efficiency = 0.0
+    if "force" in item.data:
+        if kind != "stuck":
+            raise item.error("force", f"only a stuck thruster holds a force; this fault is {kind}")
+        force = item.number("force")
+    if kind == "degraded":
+        efficiency = item.number("efficiency")
+        if not 0.0 < efficiency < 1.0:
+            raise item.error("efficiency", f"must lie in (0, 1) (fraction of the commanded force given), got {efficiency}")
+    elif "efficiency" in item.data:
+        raise item.error("efficiency", f"only a degraded thruster has an efficiency; this fault is {kind}")
+    return Fault(t, thruster, index, accommodate, failed, kind, force, efficiency)
 
 
 def _relative(scenario: Path, value: Any, default: Path, root: _Section, key: str) -> Path:
@@ -407,9 +463,10 @@ def _check_faults(faults: list[tuple[Fault, _Section]], vehicle: VehicleConfig) 
     working = [True] * len(vehicle.thrusters)
     accommodated = [True] * len(vehicle.thrusters)
     for fault, item in sorted(faults, key=lambda fi: fi[0].t):
-        working[fault.index] = not fault.failed
+        # A stuck thruster no longer follows its command: it is lost for control like a failed one.
+        working[fault.index] = not fault.removes_column
         if fault.accommodate:
-            accommodated[fault.index] = not fault.failed
+            accommodated[fault.index] = not fault.removes_column
         for mask, what in ((working, "this fault"), (accommodated, "accommodating this fault")):
             try:
                 allocator.configuration_for(mask)

@@ -3,25 +3,75 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import _validate
-from .errors import InputError
+from .errors import ConfigError, InputError
 from .thrusters import ThrusterConfig
 from .vehicle import Current, VehicleModel
+
+#: The physical fault kinds of a thruster (scenario key ``kind``).
+FAULT_KINDS = ("failed", "stuck", "degraded")
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """The thrusters' force feedback, a sensor: the forces that acted plus seeded Gaussian noise.
+
+    ``present`` false: the thrusters report nothing (every reported force is
+    NaN, "no measurement"); ``noise_std`` is the standard deviation (N) of the
+    independent noise on each reported force; ``seed`` seeds its generator,
+    so a run is repeatable and the node graph draws the same numbers as the
+    reference simulation.
+    """
+
+    present: bool = True
+    noise_std: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if not (math.isfinite(self.noise_std) and self.noise_std >= 0.0):
+            raise ConfigError(f"must be finite and >= 0, got {self.noise_std}", key="feedback.noise_std")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"must be an integer >= 0, got {self.seed!r}", key="feedback.seed")
+
+
+@dataclass(frozen=True)
+class ThrusterFault:
+    """What a faulty thruster does, whatever it is commanded.
+
+    ``failed``: 0 N. ``stuck``: the constant ``force`` (N); ``None`` means the
+    force it gave at the step before the fault (it freezes where it was; 0 N
+    at the first step). ``degraded``: ``efficiency`` times
+    the commanded force after clipping to ``[L, U]``, ``0 < efficiency < 1``.
+    """
+
+    kind: str = "failed"
+    force: float | None = None
+    efficiency: float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in FAULT_KINDS:
+            raise ConfigError(f"must be one of {', '.join(FAULT_KINDS)}, got {self.kind!r}", key="kind")
+        if self.kind == "degraded" and not (0.0 < self.efficiency < 1.0):
+            raise ConfigError(f"must lie in (0, 1) for a degraded thruster, got {self.efficiency}", key="efficiency")
+        if self.force is not None and not math.isfinite(self.force):
+            raise ConfigError(f"must be finite, got {self.force}", key="force")
 
 
 class Plant:
     """Vehicle (1)/(5) driven by thruster forces through the nominal ``B`` (8).
 
-    Commanded forces are clipped to each thruster's ``[L, U]`` and zeroed for
-    a physically failed thruster before they act: a real thruster cannot
-    exceed its limits, whatever the allocator asked for.
+    Commanded forces are clipped to each thruster's ``[L, U]`` before they
+    act, and then changed by a physical fault (0 N failed, a constant force
+    stuck, ``efficiency`` times the clipped command degraded): a real thruster
+    cannot exceed its limits, whatever the allocator asked for.
     """
 
     def __init__(self, vehicle: VehicleModel, thrusters: ThrusterConfig, current: Current = Current(),
-                 eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0)):
+                 eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0), feedback: Feedback = Feedback()):
         self.vehicle = vehicle
         self.thrusters = thrusters
         self.current = current
@@ -29,7 +79,12 @@ class Plant:
         self._B_rows = tuple(tuple(row) for row in thrusters.B.tolist())
         self._L = tuple(thrusters.L.tolist())
         self._U = tuple(thrusters.U.tolist())
-        self.failed = [False] * len(thrusters)
+        n = len(thrusters)
+        self.faults: list[ThrusterFault | None] = [None] * n
+        self._stuck: list[float] = [0.0] * n       # the held force of each stuck thruster
+        self.last_applied: tuple[float, ...] = (0.0,) * n  # the forces of the last step
+        self.feedback = feedback
+        self._rng = np.random.default_rng(feedback.seed)
         self.x = tuple(_validate.vector("eta", eta, 3).tolist()) + tuple(_validate.vector("nu", nu, 3).tolist())
 
     @property
@@ -40,20 +95,65 @@ class Plant:
     def nu(self) -> tuple[float, float, float]:
         return self.x[3:]
 
+    @property
+    def failed(self) -> list[bool]:
+        """Per thruster: true when a physical fault of any kind is present."""
+        return [f is not None for f in self.faults]
+
     def set_failed(self, index: int, failed: bool = True) -> None:
-        self.failed[index] = bool(failed)
+        """Today's fault: 0 N from the next step (``failed`` false restores the thruster)."""
+        self.set_fault(index, ThrusterFault("failed") if failed else None)
+
+    def set_fault(self, index: int, fault: ThrusterFault | None) -> None:
+        """Apply a physical fault from the next step; ``None`` restores the thruster."""
+        self.faults[index] = fault
+        if fault is not None and fault.kind == "stuck":
+            self._stuck[index] = self.last_applied[index] if fault.force is None else float(fault.force)
+
+    def stuck_force(self, index: int) -> float:
+        """The force a stuck thruster holds (N)."""
+        return self._stuck[index]
 
     def applied_forces(self, u_cmd) -> tuple[float, ...]:
-        """Forces that actually act: clipped to ``[L, U]``, 0 N for failed thrusters."""
+        """Forces that actually act: clipped to ``[L, U]``, then changed by each thruster's fault."""
         if len(u_cmd) != len(self._L):
             raise InputError(f"u_cmd must have {len(self._L)} entries (one per thruster), got {len(u_cmd)}")
         out = []
-        for u, lo, hi, failed in zip(u_cmd, self._L, self._U, self.failed):
+        for u, lo, hi in zip(u_cmd, self._L, self._U):
             u = float(u)
             if not math.isfinite(u):
                 raise InputError(f"u_cmd must be finite, got {list(u_cmd)}")
-            out.append(0.0 if failed else (lo if u < lo else hi if u > hi else u))
-        return tuple(out)
+            out.append(lo if u < lo else hi if u > hi else u)
+        return out if not any(self.faults) else self._faulty(out)
+
+    def _faulty(self, clipped: list[float]) -> list[float]:
+        for i, fault in enumerate(self.faults):
+            if fault is None:
+                continue
+            if fault.kind == "failed":
+                clipped[i] = 0.0
+            elif fault.kind == "degraded":
+                clipped[i] = fault.efficiency * clipped[i]
+            else:
+                clipped[i] = self._stuck[i]
+        return clipped
+
+    def check_command(self, u_cmd) -> None:
+        """Raise InputError unless ``u_cmd`` has one finite entry per thruster (no state changes)."""
+        if len(u_cmd) != len(self._L):
+            raise InputError(f"u_cmd must have {len(self._L)} entries (one per thruster), got {len(u_cmd)}")
+        if not all(math.isfinite(float(u)) for u in u_cmd):
+            raise InputError(f"u_cmd must be finite, got {list(u_cmd)}")
+
+    def measure(self, u_applied) -> tuple[float, ...]:
+        """The thruster feedback for the forces that acted: plus noise, or NaN when absent."""
+        fb = self.feedback
+        if not fb.present:
+            return (math.nan,) * len(u_applied)
+        if fb.noise_std == 0.0:
+            return tuple(u_applied)
+        noise = self._rng.standard_normal(len(u_applied)) * fb.noise_std
+        return tuple(float(u + w) for u, w in zip(u_applied, noise))
 
     def generalised_force(self, u) -> tuple[float, float, float]:
         """``tau = B u``, eq. (8), with the full (physical) configuration matrix."""
@@ -61,8 +161,8 @@ class Plant:
         return X, Y, N
 
     def step(self, u_cmd, dt: float, substeps: int) -> tuple[float, ...]:
-        """Hold the commanded forces over ``dt`` and integrate; returns the applied forces."""
-        u = self.applied_forces(u_cmd)
+        """Hold the commanded forces over ``dt`` and integrate; returns the applied (true) forces."""
+        u = self.last_applied = tuple(self.applied_forces(u_cmd))
         self.x = self.vehicle.integrate(self.x, self.generalised_force(u), dt, substeps, self._vc)
         return u
 

@@ -8,18 +8,25 @@ reproduces exactly):
    carries it, :func:`dp_core.kinematics.as_transmitted`) and the set-point
    active at ``t_k``;
 3. alpha, ``tau_d`` and ``u`` are computed from that;
-4. ``u``, clipped to the limits and zeroed for a failed thruster, is held over
+4. ``u``, clipped to the limits and changed by a physical fault, is held over
    ``[t_k, t_{k+1})`` while the plant takes ``sim_substeps`` RK4 steps;
-5. the anti-windup filter is updated with ``tau_d(k)``.
+5. the anti-windup filter is updated with ``tau_d(k)``;
+6. with ``fault_detection``, the detector (:mod:`dp_core.fdi`) takes the data
+   of step ``k`` (the command, the thruster feedback, the motion from ``t_k``
+   to ``t_{k+1}``); what it confirms is accommodated from step
+   ``k + delay_steps`` on (at 1 of that step, before the controller).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .accommodation import Accommodation
 from .allocation import Allocator
-from .config import Scenario
+from .config import Fault, Scenario
 from .controller import MotionController
+from .errors import UnderactuatedError
+from .fdi import DetectorParams, Detection, FaultDetector
 from .kinematics import as_transmitted
 from .plant import Plant
 from .rundata import RunData
@@ -28,29 +35,59 @@ from .rundata import RunData
 class ClosedLoop:
     """One scenario's loop, stepped explicitly, so that callers can observe or stop it."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, detector_params: DetectorParams | None = None,
+                 fault_detection: bool | None = None):
         self.scenario = scenario
         vehicle = scenario.vehicle
-        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial)
+        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial, feedback=scenario.feedback)
         self.controller = MotionController(scenario.controller.gains, scenario.dt)
         self.allocator: Allocator = vehicle.allocator()
+        self.accommodation = Accommodation(self.allocator)
         self._setpoints = dict(scenario.setpoint_schedule())
         self._faults: dict[int, list] = {}
         for k, fault in scenario.fault_schedule():
             self._faults.setdefault(k, []).append(fault)
         self.eta_ref = scenario.setpoints[0].eta
         self.k = 0
+        enabled = scenario.fault_detection if fault_detection is None else fault_detection
+        self.detector: FaultDetector | None = None
+        if enabled:
+            self.detector = FaultDetector(vehicle.thrusters, vehicle.model, scenario.dt,
+                                          detector_params or DetectorParams(), scenario.feedback.present)
+        self._pending: dict[int, list[Detection]] = {}
+        #: Detections accommodated (or refused: ``refused`` holds the reason), in order.
+        self.accommodated: list[Detection] = []
+        self.refused: list[tuple[Detection, str]] = []
+        self.last_measured: tuple[float, ...] = ()
 
     def apply_events(self, k: int) -> None:
-        """Set-points and faults that take effect at step ``k``."""
+        """Set-points, faults and detected faults' accommodations that take effect at step ``k``."""
         if k in self._setpoints:
             self.eta_ref = self._setpoints[k]
         for fault in self._faults.get(k, ()):
-            self.plant.set_failed(fault.index, fault.failed)
+            self.plant.set_fault(fault.index, fault.physical())
             if fault.accommodate:
-                healthy = list(self.allocator.healthy)
-                healthy[fault.index] = not fault.failed
-                self.allocator.set_healthy(healthy)
+                self._accommodate_announced(fault)
+            if not fault.failed and self.detector is not None:
+                self.detector.reset(fault.index)
+        for detection in self._pending.pop(k, ()):
+            try:
+                self.accommodation.set(detection.index, detection.effectiveness, detection.force)
+            except UnderactuatedError as exc:
+                self.refused.append((detection, str(exc)))   # reported, not applied (as the fault manager does)
+            else:
+                self.accommodated.append(detection)
+
+    def _accommodate_announced(self, fault: Fault) -> None:
+        i = fault.index
+        if not fault.failed:
+            self.accommodation.set(i, 1.0)
+        elif fault.kind == "degraded":
+            self.accommodation.set(i, fault.efficiency)
+        elif fault.kind == "stuck":
+            self.accommodation.set(i, 0.0, self.plant.stuck_force(i))
+        else:
+            self.accommodation.set(i, 0.0)
 
     def step(self):
         """Advance one control step; returns the allocation, the applied forces and the health mask used."""
@@ -58,11 +95,18 @@ class ClosedLoop:
         self.apply_events(self.k)
         healthy = self.allocator.healthy
         n, e, psi = self.plant.eta
+        nu = self.plant.nu
         # The controller sees the heading as the navigation message carries it.
-        tau_uc = self.controller.demand(self.eta_ref, (n, e, as_transmitted(psi)), self.plant.nu)
-        allocation = self.allocator.allocate(tau_uc, scenario.anti_windup)
+        psi_seen = as_transmitted(psi)
+        tau_uc = self.controller.demand(self.eta_ref, (n, e, psi_seen), nu)
+        allocation = self.accommodation.allocate(tau_uc, scenario.anti_windup)
         u_applied = self.plant.step(allocation.u, scenario.dt, scenario.sim_substeps)
+        measured = self.last_measured = self.plant.measure(u_applied)
         self.controller.update(allocation.tau_d)
+        if self.detector is not None:
+            psi_next = as_transmitted(self.plant.eta[2])
+            for detection in self.detector.step(allocation.u, measured, nu, self.plant.nu, psi_seen, psi_next):
+                self._pending.setdefault(detection.effective_step, []).append(detection)
         self.k += 1
         return allocation, u_applied, healthy
 

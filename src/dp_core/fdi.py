@@ -1,0 +1,491 @@
+"""Thruster fault detection and isolation (FDI) from thruster feedback and from motion.
+
+Two channels run side by side on the data of each control step ``k``; a
+confirmation made on the data of step ``k`` is accommodated from step
+``k + delay_steps`` (:attr:`DetectorParams.delay_steps`), a step fixed by the
+data alone, so a lock-step run through the node graph and the reference
+simulation accommodate at the same step.
+
+**Channel 1, feedback.** Per thruster the residual
+``r_i = f_meas,i - f_exp,i``, with ``f_exp = clip(u_cmd, L, U)`` (what a
+healthy thruster gives), normalised by the assumed noise ``sigma``, drives a
+two-sided CUSUM (Page's test)::
+
+    g+ = max(0, g+ + r/sigma - nu),   g- = max(0, g- - r/sigma - nu)
+
+``max(g+, g-) > h`` makes the thruster *suspect*, with the fault's onset at
+the first large residual since the alarming sum left zero. From the onset on,
+the samples ``(x_j, y_j) = (f_exp, f_meas)`` are fitted by each kind's model
+of ``y``: healthy ``x``, failed ``0``, stuck ``F`` (least squares: the mean of
+``y``) and degraded ``e x`` (``e = Σxy / Σx²``). A kind is *confirmed* when
+healthy is rejected by ``confirm_margin`` (twice the log-likelihood ratio,
+in units of ``sigma²``), the kind fits (chi-square), and it beats the others:
+
+- ``failed`` when a 3-sigma bound on ``|e|`` is below ``failed_efficiency``
+  and one on ``|F|`` below ``stuck_min_force``: the thruster gives nothing;
+- ``stuck`` when the constant beats the proportional model by the margin and
+  ``|F|`` is significant (the command has to move for that to show);
+- ``degraded`` when the proportional model beats the constant by the margin
+  and ``e`` is known to ``efficiency_std``, inside
+  ``(failed_efficiency, max_degraded_efficiency)``.
+
+The online efficiency of each thruster is also estimated by recursive least
+squares with forgetting (``e = Σλ xy / Σλ x²``, restarted at an onset), for
+the status.
+
+**Channel 2, motion.** Each DOF of (5) with ``tau`` held over a step is an
+exact first-order response, so the generalised force that acted is::
+
+    tau_meas = D (nu(k+1) - A nu(k)) / (1 - A) - D nu_c,    A = exp(-dt D M^-1)
+
+and the residual ``rho = D (nu(k+1) - A nu(k)) / (1 - A) - B f_exp`` equals
+``Phi(psi) theta + B delta``: the unknown current (``theta``: its NED velocity
+and a yaw-moment bias) seen through ``Phi(psi) = D R^T(psi)``, plus the
+thruster errors ``delta``. ``theta`` is estimated with forgetting (time
+constant ``current_time_constant``) and frozen while a change is suspected;
+the innovation ``eps = rho - Phi theta`` feeds one CUSUM per thruster for the
+hypothesis "thruster i gives nothing", signature ``s_i = -b_i f_exp,i``::
+
+    S_i = max(0, S_i + eps' W s_i - s_i' W s_i / 2),  W = diag(motion_std)^-2
+
+``S_i > motion_threshold``, ahead of every other thruster by
+``motion_margin``, confirms ``failed`` for thruster ``i``: the column of
+``B`` that best explains the change. With feedback present, channel 2 defers
+to channel 1 on a thruster channel 1 suspects; it confirms alone when the
+feedback says all is well and the motion says otherwise (feedback that lies).
+
+Inputs that are NaN, of the wrong length or missing are skipped and counted
+(:attr:`FaultDetector.rejected`); they never make a detection.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .errors import ConfigError, InputError
+from .thrusters import ThrusterConfig
+from .vehicle import VehicleModel
+
+#: Detector states per thruster.
+OK, SUSPECT, CONFIRMED = "ok", "suspect", "confirmed"
+STATES = (OK, SUSPECT, CONFIRMED)
+#: Channels a confirmation can come from.
+FEEDBACK, MOTION = "feedback", "motion"
+
+
+@dataclass(frozen=True)
+class DetectorParams:
+    """Tuning of :class:`FaultDetector`; every value is range-checked (:meth:`check`).
+
+    Units: N for forces, steps for counts, seconds for times; statistics are in
+    units of the assumed noise (``sigma`` or ``sigma²``).
+    """
+
+    #: N, assumed standard deviation of the feedback noise (a floor: exact feedback is treated as this noisy).
+    feedback_std: float = 2.0
+    #: sigma, CUSUM drift: half the smallest residual (in sigma) worth detecting.
+    cusum_drift: float = 1.5
+    #: sigma, CUSUM threshold for "suspect".
+    cusum_threshold: float = 12.0
+    #: sigma², margin of twice the log-likelihood ratio to confirm a kind (25: five sigma).
+    confirm_margin: float = 25.0
+    #: steps, the fewest samples since the onset before a confirmation (the hold time).
+    min_samples: int = 3
+    #: below this efficiency (3-sigma bound) a thruster counts as failed.
+    failed_efficiency: float = 0.1
+    #: N, below this constant force (3-sigma bound) a thruster that does not follow counts as failed.
+    stuck_min_force: float = 5.0
+    #: above this efficiency (3-sigma bound) a degraded thruster is not confirmed.
+    max_degraded_efficiency: float = 0.97
+    #: the standard error the degraded efficiency must reach before it is confirmed.
+    efficiency_std: float = 0.02
+    #: RLS forgetting factor per step of the online efficiency (0.995: about 10 s at 20 Hz).
+    forgetting: float = 0.995
+    #: steps of history kept per thruster: how far back an onset can lie.
+    window: int = 400
+    #: steps between the step of the data and the step from which the accommodation acts (>= 1; the graph needs 2).
+    delay_steps: int = 2
+    #: channel 1 on (when the vehicle has feedback).
+    use_feedback: bool = True
+    #: channel 2 on.
+    use_motion: bool = True
+    #: N, assumed standard deviation of the surge and sway generalised-force residual.
+    motion_force_std: float = 10.0
+    #: N m, assumed standard deviation of the yaw-moment residual.
+    motion_moment_std: float = 3.0
+    #: CUSUM threshold of channel 2 (units of the log-likelihood ratio).
+    motion_threshold: float = 40.0
+    #: how far the best thruster's CUSUM must lead the next to isolate it.
+    motion_margin: float = 20.0
+    #: s, time constant of the current (bias) estimate.
+    current_time_constant: float = 30.0
+    #: s, channel 2 waits this long after start before it may confirm (the bias estimate settles).
+    motion_warmup: float = 2.0
+
+    #: (low, high) of every numeric parameter, inclusive; the node declares the same ranges.
+    RANGES = {
+        "feedback_std": (1e-6, 1e4), "cusum_drift": (0.0, 100.0), "cusum_threshold": (0.1, 1e4),
+        "confirm_margin": (1.0, 1e6), "min_samples": (1, 10000), "failed_efficiency": (0.0, 0.5),
+        "stuck_min_force": (0.0, 1e4), "max_degraded_efficiency": (0.5, 1.0), "efficiency_std": (1e-4, 0.5),
+        "forgetting": (0.5, 1.0), "window": (10, 100000), "delay_steps": (1, 1000),
+        "motion_force_std": (1e-6, 1e5), "motion_moment_std": (1e-6, 1e5), "motion_threshold": (0.1, 1e6),
+        "motion_margin": (0.0, 1e6), "current_time_constant": (0.1, 1e5), "motion_warmup": (0.0, 1e4),
+    }
+
+    def __post_init__(self):
+        self.check()
+
+    def check(self) -> None:
+        for name, (low, high) in self.RANGES.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not low <= value <= high:
+                raise ConfigError(f"must lie in [{low}, {high}], got {value!r}", key=name)
+        if isinstance(self.min_samples, float) or isinstance(self.window, float) or isinstance(self.delay_steps, float):
+            raise ConfigError("min_samples, window and delay_steps must be integers", key="min_samples")
+        if self.min_samples >= self.window:
+            raise ConfigError(f"must be < window ({self.window}), got {self.min_samples}", key="min_samples")
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+@dataclass(frozen=True)
+class Detection:
+    """A confirmed fault: thruster ``index`` found ``kind`` on the data of ``step``.
+
+    ``efficiency`` is the estimate (0 for failed and stuck), ``force`` the
+    stuck force (N, stuck only), ``onset`` the estimated first faulty step and
+    ``effective_step`` the step from which its accommodation acts.
+    """
+
+    step: int
+    index: int
+    kind: str
+    efficiency: float
+    force: float
+    onset: int
+    effective_step: int
+    channel: str
+
+    @property
+    def effectiveness(self) -> float:
+        """The column scale the allocator should use: e for degraded, 0 (removed) otherwise."""
+        return self.efficiency if self.kind == "degraded" else 0.0
+
+
+@dataclass
+class ThrusterStatus:
+    """What the status topic carries per thruster."""
+
+    state: str = OK
+    kind: str = ""
+    changed_step: int = 0
+    residual: float = 0.0
+    efficiency: float = 1.0
+    statistic: float = 0.0
+
+
+class FaultDetector:
+    """Both channels over ``n`` thrusters; call :meth:`step` once per control step, in order."""
+
+    def __init__(self, thrusters: ThrusterConfig, model: VehicleModel, dt: float,
+                 params: DetectorParams = DetectorParams(), feedback_present: bool = True):
+        self.params = p = params
+        self.n = n = len(thrusters)
+        self.names = thrusters.names
+        self.dt = float(dt)
+        self.L = thrusters.L.astype(float)
+        self.U = thrusters.U.astype(float)
+        self.B = thrusters.B.astype(float)
+        self.use_feedback = p.use_feedback and feedback_present
+        self.use_motion = p.use_motion
+        # Channel 1 state.
+        self.g_pos = np.zeros(n)
+        self.g_neg = np.zeros(n)
+        self.zero_pos = np.zeros(n, dtype=np.int64)   # first step after the sum was last 0
+        self.zero_neg = np.zeros(n, dtype=np.int64)
+        self.hist_x = np.zeros((p.window, n))
+        self.hist_y = np.zeros((p.window, n))
+        self.hist_ok = np.zeros((p.window, n), dtype=bool)
+        self.onset = np.full(n, -1, dtype=np.int64)
+        self.rls_xx = np.zeros(n)
+        self.rls_xy = np.zeros(n)
+        self.residual = np.zeros(n)
+        # Channel 2 state.
+        m = np.asarray(model.mass, dtype=float)
+        d = np.asarray(model.damping, dtype=float)
+        self.d = d
+        self.A = np.exp(-self.dt * d / m)
+        self.gain = d / (1.0 - self.A)
+        self.W = 1.0 / np.array([p.motion_force_std, p.motion_force_std, p.motion_moment_std]) ** 2
+        self.theta = np.zeros(3)
+        self.theta_n = 0
+        self.S = np.zeros(n)
+        self.alpha_c = self.dt / p.current_time_constant
+        self.motion_innovation = np.zeros(3)
+        # Accommodated knowledge: the expected physical force of each thruster.
+        self.kind = [""] * n
+        self.eff_known = np.ones(n)
+        self.force_known = np.zeros(n)
+        self.state = [OK] * n
+        self.changed = [0] * n
+        self.k = -1
+        self.rejected = 0
+        self.rejected_reasons: dict[str, int] = {}
+        self.detections: list[Detection] = []
+
+    # ------------------------------------------------------------ public
+
+    def status(self) -> list[ThrusterStatus]:
+        eff = self.efficiency_estimate()
+        stat = np.maximum(np.maximum(self.g_pos, self.g_neg), 0.0) if self.use_feedback else self.S
+        return [
+            ThrusterStatus(self.state[i], self.kind[i], self.changed[i], float(self.residual[i]), float(eff[i]), float(stat[i]))
+            for i in range(self.n)
+        ]
+
+    def efficiency_estimate(self) -> np.ndarray:
+        """The online (RLS with forgetting) efficiency of each thruster; 1 until it is excited."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e = np.where(self.rls_xx > 100.0, self.rls_xy / self.rls_xx, 1.0)
+        e = np.where(np.array(self.kind) == "degraded", self.eff_known, e)
+        return np.where(np.array(self.kind) == "failed", 0.0, e)
+
+    def expected_forces(self, u_cmd) -> np.ndarray:
+        """What each thruster should give for ``u_cmd`` given what is known of it (clip, then the fault)."""
+        x = np.clip(np.asarray(u_cmd, dtype=float), self.L, self.U)
+        out = x * self.eff_known
+        stuck = np.array([k == "stuck" for k in self.kind])
+        if stuck.any():
+            out[stuck] = self.force_known[stuck]
+        return out
+
+    def reset(self, index: int) -> None:
+        """Thruster ``index`` was restored (repaired): forget what was known and found of it."""
+        self.kind[index] = ""
+        self.eff_known[index] = 1.0
+        self.force_known[index] = 0.0
+        self._clear(index)
+        self._set_state(index, OK)
+
+    def step(self, u_cmd, f_meas=None, nu=None, nu_next=None, psi=None, psi_next=None) -> list[Detection]:
+        """Process the data of the next step; returns the faults confirmed on it.
+
+        ``u_cmd``: the allocator's command of step ``k`` (N); ``f_meas``: the
+        feedback of step ``k`` (N, NaN = no measurement; ``None``: none this
+        step); ``nu``, ``nu_next``: the measured velocity at ``t_k`` and
+        ``t_{k+1}``; ``psi``, ``psi_next``: the heading at those times (rad).
+        """
+        self.k += 1
+        k = self.k
+        try:
+            u = self._vector("u_cmd", u_cmd, self.n)
+        except InputError:
+            return []
+        out: list[Detection] = []
+        x = np.clip(u, self.L, self.U)
+        if self.use_feedback and f_meas is not None:
+            try:
+                y = self._vector("f_meas", f_meas, self.n, allow_nan=True)
+            except InputError:
+                y = None
+            if y is not None:
+                out += self._feedback(k, x, y)
+        if self.use_motion and nu is not None:
+            try:
+                v0 = self._vector("nu", nu, 3)
+                v1 = self._vector("nu_next", nu_next, 3)
+                h = self._vector("psi", (psi, psi_next), 2)
+            except (InputError, TypeError):
+                v0 = None
+            if v0 is not None:
+                out += self._motion(k, self.expected_forces(u), v0, v1, h)
+        return out
+
+    # ------------------------------------------------------------ checks
+
+    def _vector(self, name, value, size, allow_nan=False) -> np.ndarray:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != (size,):
+            self._reject(f"{name}: wrong length")
+            raise InputError(f"{name} must have {size} entries")
+        finite = np.isfinite(arr)
+        if not finite.all():
+            if not allow_nan or np.isinf(arr).any():
+                self._reject(f"{name}: not finite")
+                raise InputError(f"{name} must be finite")
+            self._reject(f"{name}: NaN")   # those entries are skipped, the others used
+        return arr
+
+    def _reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.rejected_reasons[reason] = self.rejected_reasons.get(reason, 0) + 1
+
+    def _set_state(self, i: int, state: str) -> None:
+        if self.state[i] != state:
+            self.state[i] = state
+            self.changed[i] = self.k
+
+    def _clear(self, i: int) -> None:
+        self.g_pos[i] = self.g_neg[i] = 0.0
+        self.zero_pos[i] = self.zero_neg[i] = self.k + 1
+        self.onset[i] = -1
+        self.S[i] = 0.0
+
+    # ------------------------------------------------------------ channel 1
+
+    def _feedback(self, k: int, x: np.ndarray, y: np.ndarray) -> list[Detection]:
+        p = self.params
+        slot = k % p.window
+        valid = np.isfinite(y)
+        watch = valid & np.array([s != CONFIRMED for s in self.state])
+        yv = np.where(valid, y, 0.0)
+        self.hist_x[slot] = x
+        self.hist_y[slot] = yv
+        self.hist_ok[slot] = watch
+        r = np.where(watch, yv - x, 0.0)
+        self.residual = r
+        z = r / p.feedback_std
+        lam = p.forgetting
+        self.rls_xx = np.where(watch, lam * self.rls_xx + x * x, self.rls_xx)
+        self.rls_xy = np.where(watch, lam * self.rls_xy + x * yv, self.rls_xy)
+        gp = np.where(watch, np.maximum(0.0, self.g_pos + z - p.cusum_drift), self.g_pos)
+        gn = np.where(watch, np.maximum(0.0, self.g_neg - z - p.cusum_drift), self.g_neg)
+        self.zero_pos = np.where(watch & (gp == 0.0), k + 1, self.zero_pos)
+        self.zero_neg = np.where(watch & (gn == 0.0), k + 1, self.zero_neg)
+        self.g_pos, self.g_neg = gp, gn
+        out = []
+        for i in np.flatnonzero(watch & ((gp > p.cusum_threshold) | (gn > p.cusum_threshold) | (self.onset >= 0))):
+            d = self._classify(int(i), k)
+            if d is not None:
+                out.append(d)
+        return out
+
+    def _samples(self, i: int, start: int, k: int):
+        p = self.params
+        idx = np.arange(start, k + 1) % p.window
+        ok = self.hist_ok[idx, i]
+        return self.hist_x[idx, i][ok], self.hist_y[idx, i][ok]
+
+    def _classify(self, i: int, k: int) -> Detection | None:
+        p = self.params
+        if self.onset[i] < 0:
+            # A new suspicion: its onset is the first large residual since the alarming sum left zero.
+            start = int(self.zero_pos[i] if self.g_pos[i] > p.cusum_threshold else self.zero_neg[i])
+            start = max(start, k - p.window + 1)
+            xs, ys = self._samples(i, start, k)
+            big = np.flatnonzero(np.abs(ys - xs) > (p.cusum_drift + 1.0) * p.feedback_std)
+            self.onset[i] = start + (int(big[0]) if len(big) else 0)
+            self._set_state(i, SUSPECT)
+        elif self.g_pos[i] == 0.0 and self.g_neg[i] == 0.0:
+            # The evidence is gone (the residual fell back to noise): not a fault.
+            self.onset[i] = -1
+            self._set_state(i, OK)
+            return None
+        if k - self.onset[i] >= p.window - 1:
+            self.onset[i] = k - p.window + 2
+        xs, ys = self._samples(i, int(self.onset[i]), k)
+        n = len(xs)
+        if n == 0:
+            return None
+        s2 = p.feedback_std ** 2
+        Sxx = float(xs @ xs)
+        Sxy = float(xs @ ys)
+        Syy = float(ys @ ys)
+        Sy = float(ys.sum())
+        sse_h = float((ys - xs) @ (ys - xs)) / s2
+        sse_f = Syy / s2
+        F = Sy / n
+        sse_s = max(0.0, Syy - Sy * Sy / n) / s2
+        e = Sxy / Sxx if Sxx > 0.0 else 0.0
+        sse_d = max(0.0, Syy - Sxy * e) / s2 if Sxx > 0.0 else sse_f
+        # The online estimate restarts at the onset: the new behaviour, not the old.
+        self.rls_xx[i] = Sxx
+        self.rls_xy[i] = Sxy
+        se_e = p.feedback_std / math.sqrt(Sxx) if Sxx > 0.0 else math.inf
+        se_F = p.feedback_std / math.sqrt(n)
+        fits = n + 6.0 * math.sqrt(2.0 * n) + 10.0   # a chi-square bound far in the tail
+        best = min(sse_f, sse_s, sse_d)
+        if best > fits:
+            # No kind fits from this onset: it was too early (a healthy sample included); move it on.
+            self.onset[i] += 1
+            return None
+        if n < p.min_samples or sse_h - best < p.confirm_margin:
+            return None
+        kind = None
+        if abs(e) + 3.0 * se_e <= p.failed_efficiency and abs(F) + 3.0 * se_F <= p.stuck_min_force and sse_f <= fits:
+            kind, e, F = "failed", 0.0, 0.0
+        elif sse_d - sse_s >= p.confirm_margin and sse_f - sse_s >= p.confirm_margin and abs(F) - 3.0 * se_F > p.stuck_min_force:
+            kind, e = "stuck", 0.0
+        elif (sse_s - sse_d >= p.confirm_margin and sse_f - sse_d >= p.confirm_margin and se_e <= p.efficiency_std
+              and e - 3.0 * se_e > p.failed_efficiency and e + 3.0 * se_e < p.max_degraded_efficiency):
+            kind, F = "degraded", 0.0
+        if kind is None:
+            return None
+        return self._confirm(i, k, kind, e, F, FEEDBACK)
+
+    def _confirm(self, i: int, k: int, kind: str, e: float, F: float, channel: str) -> Detection:
+        detection = Detection(k, i, kind, float(e), float(F), int(self.onset[i]) if self.onset[i] >= 0 else k,
+                              k + self.params.delay_steps, channel)
+        self.kind[i] = kind
+        self.eff_known[i] = e if kind == "degraded" else 0.0
+        self.force_known[i] = F if kind == "stuck" else 0.0
+        self._set_state(i, CONFIRMED)
+        self.onset[i] = -1
+        self.S[:] = 0.0   # the motion model changes: every hypothesis starts afresh
+        self.detections.append(detection)
+        return detection
+
+    # ------------------------------------------------------------ channel 2
+
+    def _motion(self, k: int, f_exp: np.ndarray, v0: np.ndarray, v1: np.ndarray, h: np.ndarray) -> list[Detection]:
+        p = self.params
+        rho = self.gain * (v1 - self.A * v0) - self.B @ f_exp
+        psi = 0.5 * (h[0] + h[0] + math.remainder(h[1] - h[0], 2.0 * math.pi))
+        c, s = math.cos(psi), math.sin(psi)
+        du, dv = self.d[0], self.d[1]
+        # rho = Phi theta: Phi = [[du c, du s, 0], [-dv s, dv c, 0], [0, 0, 1]]
+        if self.theta_n == 0:
+            a = rho[0] / du
+            b = rho[1] / dv
+            self.theta = np.array([c * a - s * b, s * a + c * b, rho[2]])
+        pred = np.array([du * (c * self.theta[0] + s * self.theta[1]), dv * (-s * self.theta[0] + c * self.theta[1]), self.theta[2]])
+        eps = rho - pred
+        self.motion_innovation = eps
+        sig = -self.B * f_exp              # columns: s_i = -b_i f_exp,i
+        Ws = sig * self.W[:, None]
+        inc = eps @ Ws - 0.5 * np.einsum("ij,ij->j", sig, Ws)
+        active = np.array([kd == "" for kd in self.kind])
+        self.S = np.where(active, np.maximum(0.0, self.S + inc), 0.0)
+        suspicious = self.S.max() > 0.25 * p.motion_threshold
+        if not suspicious:
+            gain = max(1.0 / (self.theta_n + 1), self.alpha_c)
+            a = rho[0] / du
+            b = rho[1] / dv
+            obs = np.array([c * a - s * b, s * a + c * b, rho[2]])
+            self.theta = self.theta + gain * (obs - self.theta)
+        self.theta_n += 1
+        if k * self.dt < p.motion_warmup:
+            self.S[:] = 0.0
+            return []
+        order = np.argsort(self.S)
+        best, second = int(order[-1]), int(order[-2])
+        if not self.use_feedback:
+            # Motion alone: a thruster is suspect while its hypothesis is gathering evidence.
+            for i in range(self.n):
+                if self.state[i] == OK and self.S[i] > 0.25 * p.motion_threshold:
+                    self._set_state(i, SUSPECT)
+                elif self.state[i] == SUSPECT and self.S[i] == 0.0:
+                    self._set_state(i, OK)
+        if self.S[best] <= p.motion_threshold or self.S[best] - self.S[second] < p.motion_margin:
+            return []
+        if self.use_feedback and self.state[best] != OK:
+            return []  # channel 1 is looking at this thruster with better data
+        return [self._confirm(best, k, "failed", 0.0, 0.0, MOTION)]
