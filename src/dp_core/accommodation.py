@@ -44,10 +44,7 @@ class Accommodation:
         if len(f) != self.n or not all(math.isfinite(v) for v in f):
             raise InputError(f"known_force must be {self.n} finite numbers (N), got {list(known_force)}")
         f = [fi if ei == 0.0 else 0.0 for fi, ei in zip(f, e)]  # only a removed thruster can hold a force
-        if all(v in (0.0, 1.0) for v in e):
-            configuration = self.allocator.set_healthy([v == 1.0 for v in e])
-        else:
-            configuration = self.allocator.set_effectiveness(e)
+        configuration = self.allocator.set_effectiveness(e)
         self.effectiveness = e
         self.known_force = f
         bias = [sum(c[j] * fi for c, fi in zip(self._columns, f)) for j in range(3)]

@@ -50,9 +50,10 @@ hypothesis "thruster i gives nothing", signature ``s_i = -b_i f_exp,i``::
 
 ``S_i > motion_threshold``, ahead of every other thruster by
 ``motion_margin``, confirms ``failed`` for thruster ``i``: the column of
-``B`` that best explains the change. With feedback present, channel 2 defers
-to channel 1 on a thruster channel 1 suspects; it confirms alone when the
-feedback says all is well and the motion says otherwise (feedback that lies).
+``B`` that best explains the change. With feedback present, ``f_exp`` of
+channel 2 is the *measured* force: honest feedback explains the motion
+whatever the fault (channel 1 finds it), feedback that lies ("150 N" from a
+dead thruster) does not, and channel 2 finds that.
 
 Inputs that are NaN, of the wrong length or missing are skipped and counted
 (:attr:`FaultDetector.rejected`); they never make a detection.
@@ -288,6 +289,7 @@ class FaultDetector:
             return []
         out: list[Detection] = []
         x = np.clip(u, self.L, self.U)
+        f_motion = self.expected_forces(u)
         if self.use_feedback and f_meas is not None:
             try:
                 y = self._vector("f_meas", f_meas, self.n, allow_nan=True)
@@ -295,6 +297,9 @@ class FaultDetector:
                 y = None
             if y is not None:
                 out += self._feedback(k, x, y)
+                # The motion is tested against what the thrusters say they gave: honest
+                # feedback explains the motion whatever the fault; feedback that lies does not.
+                f_motion = np.where(np.isfinite(y), y, f_motion)
         if self.use_motion and nu is not None:
             try:
                 v0 = self._vector("nu", nu, 3)
@@ -303,7 +308,7 @@ class FaultDetector:
             except (InputError, TypeError):
                 v0 = None
             if v0 is not None:
-                out += self._motion(k, self.expected_forces(u), v0, v1, h)
+                out += self._motion(k, f_motion, v0, v1, h)
         return out
 
     # ------------------------------------------------------------ checks
@@ -487,5 +492,5 @@ class FaultDetector:
         if self.S[best] <= p.motion_threshold or self.S[best] - self.S[second] < p.motion_margin:
             return []
         if self.use_feedback and self.state[best] != OK:
-            return []  # channel 1 is looking at this thruster with better data
+            return []  # channel 1 is already looking at this thruster, with better data
         return [self._confirm(best, k, "failed", 0.0, 0.0, MOTION)]
