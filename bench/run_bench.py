@@ -74,7 +74,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 PY = sys.executable
 SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
-SECTIONS = ["alloc", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder"]
+SECTIONS = ["alloc", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi"]
 
 #: ROS domain ids this benchmark may use, one per measurement.
 DOMAINS = {
@@ -94,6 +94,15 @@ TARGETS = [
     ("node_rss_mb_max", 100.0, "<=", "MB", "peak RSS of the largest node"),
     ("recorder_msgs_per_s", 5000.0, ">=", "msg/s", "recorder, zero loss"),
     ("recorder_overhead_frac", 0.15, "<=", "", "recorder's cost on the step rate"),
+    ("fdi_latency_failed_s", 0.5, "<=", "s", "FDI: failed, median fault -> confirmed"),
+    ("fdi_latency_failed_p95_s", 1.0, "<=", "s", "FDI: failed, 95th percentile"),
+    ("fdi_latency_stuck_s", 1.5, "<=", "s", "FDI: stuck, median"),
+    ("fdi_latency_degraded_s", 3.0, "<=", "s", "FDI: degraded (e <= 0.5), median"),
+    ("fdi_efficiency_error", 0.05, "<=", "", "FDI: median |e_est - e|"),
+    ("fdi_isolation_accuracy", 1.0, ">=", "", "FDI: right thruster and kind"),
+    ("fdi_false_alarms_per_hour", 0.0, "<=", "/h", "FDI: false alarms, fault-free hours"),
+    ("fdi_latency_motion_only_s", 5.0, "<=", "s", "FDI: failed, feedback absent, median"),
+    ("fdi_missed_failed_stuck", 0, "<=", "", "FDI: failed and stuck faults missed"),
 ]
 
 
@@ -284,6 +293,15 @@ def bench_refsim(res: dict, quick: bool) -> None:
     res["ref_sim_substeps"] = scenario.sim_substeps
     res["ref_sim_rk4_steps_per_s"] = res["ref_sim_steps_per_s"] * scenario.sim_substeps
     assert len(run.t) == scenario.steps + 1
+
+
+def bench_fdi(res: dict, quick: bool) -> None:
+    """The detection campaign (bench/fdi_campaign.py), in-process, in worker processes."""
+    import fdi_campaign
+
+    t0 = time.perf_counter()
+    res.update(fdi_campaign.run(quick))
+    res["fdi_seconds"] = round(time.perf_counter() - t0, 1)
 
 
 # ====================================================================== executor probes
@@ -863,6 +881,7 @@ def main(argv=None) -> int:
         "overhead": lambda: bench_overhead(res, args.quick, workdir),
         "whatif": lambda: bench_whatif(res, args.quick, workdir),
         "recorder": lambda: bench_recorder(res, args.quick, workdir),
+        "fdi": lambda: bench_fdi(res, args.quick),
     }
     try:
         for name in sections:

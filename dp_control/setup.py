@@ -21,6 +21,7 @@ setup(
         "motion_controller = dp_control.motion_controller:main",
         "allocator = dp_control.allocator:main",
         "fault_manager = dp_control.fault_manager:main",
+        "fault_detector = dp_control.fault_detector:main",
         "dp-fault = dp_control.cli:fault_main",
         "dp-setpoint = dp_control.cli:setpoint_main",
     ]},

@@ -23,6 +23,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AllocationStatus.msg"
   "msg/ThrusterHealth.msg"
   "msg/ControllerStatus.msg"
+  "msg/FaultDetectorStatus.msg"
   "srv/SetThrusterFault.srv"
   "srv/SetAllocatorConfig.srv"
   "srv/RunUntil.srv"

@@ -20,6 +20,7 @@ from rclpy.parameter import Parameter
 from rcl_interfaces.msg import SetParametersResult
 
 from dp_control import ros
+from dp_core.accommodation import Accommodation
 from dp_core.allocation import Allocation
 from dp_core.config import load_vehicle, with_method
 from dp_core.errors import InputError, UnderactuatedError
@@ -49,6 +50,10 @@ class AllocatorNode(Node):
         self.names = list(vehicle.thrusters.names)
         self.allocator = vehicle.allocator()  # precomputes nominal and every single failure
         self.method = self.allocator.method
+        # Effectiveness and the stuck thrusters' known forces (the disturbance taken off the demand).
+        self.accommodation = Accommodation(self.allocator)
+        # Lock-step: (step, effectiveness, known force) adopted from that step on (SetAllocatorConfig.effective_step).
+        self._pending: list[tuple[int, list, list]] = []
         self.rejections = ros.Rejections(self)
         self._last = Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
         self._last_rx_ns: int | None = None
@@ -79,7 +84,9 @@ class AllocatorNode(Node):
     def on_tau_uc(self, msg: WrenchStamped) -> None:
         try:
             tau_uc = ros.tau_of(msg.wrench)
-            allocation = self.allocator.allocate(tau_uc, self.anti_windup)
+            if self._pending:
+                self._adopt_due(ros.step_of(msg.header.stamp, self.rate))
+            allocation = self.accommodation.allocate(tau_uc, self.anti_windup)
         except InputError as exc:
             # Hold the last safe command: re-issue it for this step.
             self.rejections.reject("tau_uc", exc)
@@ -91,15 +98,20 @@ class AllocatorNode(Node):
         self._publish(allocation, msg.header.stamp)
 
     def on_set_config(self, request, response):
-        """Adopt a new health mask, or refuse it and change nothing (rank check first)."""
-        response.healthy = list(self.allocator.healthy)
-        response.effectiveness = list(self.allocator.effectiveness)
-        response.b_pinv = self.allocator.B_pinv.ravel().tolist()
+        """Adopt a new configuration (now, or from ``effective_step``), or refuse it and change nothing."""
+        current = self.allocator.active
+        response.healthy = list(current.healthy)
+        response.effectiveness = list(current.effectiveness)
+        response.b_pinv = current.B_pinv.ravel().tolist()
+        if len(request.effectiveness):
+            effectiveness = [float(e) for e in request.effectiveness]
+        else:
+            effectiveness = [1.0 if h else 0.0 for h in request.healthy]
+        known = [float(f) for f in request.known_force]
         try:
-            if len(request.effectiveness):
-                configuration = self.allocator.set_effectiveness(list(request.effectiveness))
-            else:
-                configuration = self.allocator.set_healthy(list(request.healthy))
+            # Rank, condition and shape checks first; nothing changes if they fail.
+            configuration = self.allocator.configuration_for(effectiveness=effectiveness)
+            Accommodation(self.allocator).check(effectiveness, known)
         except (UnderactuatedError, InputError) as exc:
             response.success = False
             response.fully_actuated = isinstance(exc, InputError)
@@ -107,6 +119,14 @@ class AllocatorNode(Node):
             response.condition_number = float(getattr(exc, "condition_number", 0.0))
             self.get_logger().warning(response.message)
             return response
+        step = int(request.effective_step)
+        when = "now"
+        if self.lockstep and step > 0:
+            self._pending.append((step, effectiveness, known))
+            self._pending.sort(key=lambda p: p[0])
+            when = f"from step {step}"
+        else:
+            self.accommodation.configure(effectiveness, known)
         response.success = True
         response.healthy = list(configuration.healthy)
         response.effectiveness = list(configuration.effectiveness)
@@ -115,15 +135,22 @@ class AllocatorNode(Node):
         response.condition_number = configuration.condition_number
         failed = [n for n, h in zip(self.names, configuration.healthy) if not h]
         derated = [f"{n} at {e:.3g}" for n, e in zip(self.names, configuration.effectiveness) if 0.0 < e < 1.0]
+        held = [f"{n} holding {f:.4g} N" for n, f in zip(self.names, known) if f != 0.0]
         what = ("without " + ", ".join(failed)) if failed else "nominal"
-        if derated:
-            what += ", " + ", ".join(derated)
+        if derated or held:
+            what += ", " + ", ".join(derated + held)
         response.message = (
-            f"adopted B ({what}), "
+            f"adopted B ({what}) {when}, "
             f"condition number {configuration.condition_number:.4g}; b_pinv is {len(self.names)} x 3 row-major"
         )
         self.get_logger().info(response.message)
         return response
+
+    def _adopt_due(self, step: int) -> None:
+        """Lock-step: adopt the configurations that act from ``step`` or earlier, in order."""
+        while self._pending and self._pending[0][0] <= step:
+            _, effectiveness, known = self._pending.pop(0)
+            self.accommodation.configure(effectiveness, known)
 
     def _watchdog(self) -> None:
         if self._last_rx_ns is None:

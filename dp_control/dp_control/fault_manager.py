@@ -32,7 +32,8 @@ from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
 class FaultManagerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("fault_manager", **kwargs)
-        common = ros.declare_common(self, rate=False, lockstep=False)
+        common = ros.declare_common(self, lockstep=False)
+        self.rate = common["control_rate"]
         self.allocator_timeout = ros.declare(
             self, "allocator_timeout", 5.0, "how long to wait for the allocator to adopt a configuration (s)",
             low=0.1, high=120.0,
@@ -41,6 +42,8 @@ class FaultManagerNode(Node):
         self.thrusters = vehicle.thrusters
         self.model = vehicle.allocator()  # the same precomputed configurations the allocator holds
         self.healthy = [True] * len(self.thrusters)
+        self.effectiveness = [1.0] * len(self.thrusters)
+        self.known_force = [0.0] * len(self.thrusters)
         self.pub_health = self.create_publisher(ThrusterHealth, ros.TOPIC_HEALTH, ros.QOS_LATCHED)
         # The service callback awaits the allocator's reply and its own polling
         # timers; a callback group holds its callbacks while one is pending, so
@@ -51,11 +54,12 @@ class FaultManagerNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.client = self.create_client(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, callback_group=self.wait_group)
         self.create_service(SetThrusterFault, ros.SRV_FAULT, self.on_set_fault)
-        self._publish_health()
+        self._publish_health(0)
 
-    def _publish_health(self) -> None:
+    def _publish_health(self, effective_step: int) -> None:
+        """The accommodated health, stamped with the time of the step from which it acts (lock-step), else now."""
         msg = ThrusterHealth()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = ros.step_stamp(effective_step, self.rate) if effective_step > 0 else self.get_clock().now().to_msg()
         msg.header.frame_id = ros.BODY_FRAME
         msg.names = list(self.thrusters.names)
         msg.healthy = list(self.healthy)
@@ -67,6 +71,7 @@ class FaultManagerNode(Node):
         response.message = message
         response.names = list(self.thrusters.names)
         response.healthy = list(self.healthy)
+        response.effectiveness = list(self.effectiveness)
         response.fully_actuated = True
         response.b_pinv = self.model.B_pinv.ravel().tolist()
         if success:
@@ -81,15 +86,25 @@ class FaultManagerNode(Node):
         except KeyError as exc:
             return self._fill(response, False, f"refused, state unchanged: {exc.args[0]}")
         name = self.thrusters.names[index]
-        mask = list(self.healthy)
-        mask[index] = not request.failed
+        kind = request.kind or "failed"
+        if request.failed and kind not in ("failed", "stuck", "degraded"):
+            return self._fill(response, False, f"refused, state unchanged: kind must be failed, stuck or degraded, got {kind!r}")
+        if request.failed and kind == "degraded" and not 0.0 < request.efficiency < 1.0:
+            return self._fill(response, False, f"refused, state unchanged: a degraded efficiency must lie in (0, 1), got {request.efficiency}")
+        effectiveness = list(self.effectiveness)
+        known = list(self.known_force)
+        effectiveness[index] = 1.0 if not request.failed else request.efficiency if kind == "degraded" else 0.0
+        known[index] = float(request.stuck_force) if request.failed and kind == "stuck" else 0.0
         try:
-            self.model.configuration_for(mask)
+            self.model.configuration_for(effectiveness=effectiveness)
         except UnderactuatedError as exc:
             return self._fill(response, False, f"refused, state unchanged: {exc}")
         if not await self._within_timeout(self.client.service_is_ready):
             return self._fill(response, False, f"refused, state unchanged: allocator service {ros.SRV_ALLOCATOR_CONFIG} is not available")
-        future = self.client.call_async(SetAllocatorConfig.Request(healthy=mask))
+        step = int(request.effective_step)
+        future = self.client.call_async(SetAllocatorConfig.Request(
+            healthy=[e > 0.0 for e in effectiveness], effectiveness=effectiveness, known_force=known, effective_step=step,
+        ))
         if not await self._within_timeout(future.done):
             self.client.remove_pending_request(future)
             return self._fill(response, False, f"refused, state unchanged: the allocator did not answer within {self.allocator_timeout} s")
@@ -97,14 +112,17 @@ class FaultManagerNode(Node):
         if reply is None or not reply.success:
             why = reply.message if reply is not None else "no reply"
             return self._fill(response, False, f"refused by the allocator, state unchanged: {why}")
-        self.healthy = list(reply.healthy)
-        self.model.set_healthy(self.healthy)
-        self._publish_health()
-        verb = "failed" if request.failed else "restored"
+        self.effectiveness = list(reply.effectiveness) if len(reply.effectiveness) else effectiveness
+        self.known_force = known
+        self.healthy = [e > 0.0 for e in self.effectiveness]
+        self.model.set_effectiveness(self.effectiveness)
+        self._publish_health(step)
+        verb = "restored" if not request.failed else {"failed": "failed", "stuck": f"stuck at {request.stuck_force:.4g} N",
+                                                        "degraded": f"degraded to {request.efficiency:.3g}"}[kind]
+        by = f" (reported by {request.source})" if request.source else ""
         return self._fill(
             response, True,
-            f"{name} {verb}; allocator adopted {('B without ' + self._failed_names()) if self._failed_names() else 'the nominal B'} "
-            f"(condition number {reply.condition_number:.4g}); b_pinv is {len(mask)} x 3 row-major",
+            f"{name} {verb}{by}; allocator: {reply.message}",
         )
 
     def _failed_names(self) -> str:

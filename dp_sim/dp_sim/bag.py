@@ -38,6 +38,7 @@ TOPICS = {
     "/dp/thruster_cmd": "dp_interfaces/msg/ThrusterCommand",
     "/dp/allocation": "dp_interfaces/msg/AllocationStatus",
     "/dp/thruster_health": "dp_interfaces/msg/ThrusterHealth",
+    "/dp/fault_detector/status": "dp_interfaces/msg/FaultDetectorStatus",
 }
 
 #: Topics that carry exactly one message per control step in a lock-step run

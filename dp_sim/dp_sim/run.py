@@ -30,6 +30,7 @@ import yaml  # noqa: E402
 
 from dp_core.config import Scenario, load_scenario  # noqa: E402
 from dp_core.errors import ConfigError  # noqa: E402
+from dp_core.fdi import DetectorParams  # noqa: E402
 from dp_core.metrics import summary as metric_summary  # noqa: E402
 from dp_sim.bag import PER_STATE_TOPICS, PER_STEP_TOPICS  # noqa: E402
 from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
@@ -43,6 +44,33 @@ NODES = {
     "allocator": "dp_control.allocator",
     "fault_manager": "dp_control.fault_manager",
 }
+#: Started only when the scenario says ``fault_detection: true``.
+DETECTOR = ("fault_detector", "dp_control.fault_detector")
+DETECTOR_CONNECTIONS = {
+    "/dp/fault_detector/status": ("fault_detector", ["vehicle_sim", "recorder"]),
+    "/dp/thruster_cmd": ("allocator", ["fault_detector"]),
+    "/dp/sim/thruster_force": ("vehicle_sim", ["fault_detector"]),
+    "/dp/nav/odom": ("navigation", ["fault_detector"]),
+    "/dp/thruster_health": ("fault_manager", ["fault_detector"]),
+}
+#: dp-run's exit code when the run completed but the fault detector died during it.
+EXIT_DETECTOR_DIED = 6
+
+
+def nodes_for(scenario: Scenario) -> dict:
+    return NODES | ({DETECTOR[0]: DETECTOR[1]} if scenario.fault_detection else {})
+
+
+def connections_for(scenario: Scenario) -> dict:
+    if not scenario.fault_detection:
+        return dict(CONNECTIONS)
+    out = {t: (p, list(s)) for t, (p, s) in CONNECTIONS.items()}
+    for topic, (pub, subs) in DETECTOR_CONNECTIONS.items():
+        if topic in out:
+            out[topic][1].extend(subs)
+        else:
+            out[topic] = (pub, list(subs))
+    return out
 
 #: topic -> (publishing node, subscribing nodes) that must be matched before stepping.
 CONNECTIONS = {
@@ -85,7 +113,10 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
         "upper": thrusters.U.tolist(),
         "B": thrusters.B.ravel().tolist(),
         "setpoints": [{"t": s.t, "eta": list(s.eta)} for s in scenario.setpoints],
-        "faults": [{"t": f.t, "thruster": f.thruster, "accommodate": f.accommodate, "failed": f.failed} for f in scenario.faults],
+        "faults": [{"t": f.t, "thruster": f.thruster, "accommodate": f.accommodate, "failed": f.failed, "kind": f.kind,
+                    "force": f.force, "efficiency": f.efficiency} for f in scenario.faults],
+        "fault_detection": scenario.fault_detection,
+        "feedback": {"present": scenario.feedback.present, "noise_std": scenario.feedback.noise_std, "seed": scenario.feedback.seed},
         "mode": "realtime" if realtime else "lockstep",
     }
     common = {
@@ -100,7 +131,12 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
             "current": {"speed": scenario.current.speed, "direction_deg": scenario.degrees["current.direction_deg"]},
             "initial": {"n": scenario.initial[0], "e": scenario.initial[1], "psi_deg": scenario.degrees["initial.psi_deg"]},
             "duration": 0.0 if realtime else scenario.duration,
+            "feedback": {"present": "true" if scenario.feedback.present else "false",
+                         "noise_std": scenario.feedback.noise_std, "seed": scenario.feedback.seed},
+            "detector_gate": scenario.fault_detection and not realtime,
+            "detector_delay": DetectorParams().delay_steps,
         }},
+        "fault_detector": {"ros__parameters": {"feedback_present": "true" if scenario.feedback.present else "false"}},
         "motion_controller": {"ros__parameters": {
             "controller_file": str(scenario.controller.source),
             "stop_time": 0.0 if realtime else scenario.duration,
@@ -156,17 +192,28 @@ class Runner:
         self.timeout = timeout
         self.progress = Progress(scenario.duration, progress)
         self.group = ProcessGroup(out / "logs", ros_env(domain_id))
+        self.detector_death: str | None = None
+        self._node = None
 
     # ------------------------------------------------------------ processes
 
     def start_nodes(self) -> None:
         params = self.out / "params.yaml"
         params.write_text(yaml.safe_dump(node_parameters(self.scenario, self.bag, self.realtime), sort_keys=False))
-        for name, module in NODES.items():
+        for name, module in nodes_for(self.scenario).items():
             self.group.start_module(name, module, ["--ros-args", "--params-file", str(params)])
 
     def check_alive(self) -> None:
         proc = self.group.crashed()
+        if proc is not None and proc.name == DETECTOR[0] and self.detector_death is None:
+            # The detector is a monitor: the graph goes on without it, and the run says so.
+            proc.expected_exit = True
+            self.detector_death = (f"node 'fault_detector' exited with code {proc.popen.returncode} during the run; "
+                                   f"the run went on without fault detection. Its last output lines ({proc.log_path}):\n{proc.tail()}")
+            print(f"dp-run: {self.detector_death}", file=sys.stderr)
+            if self._node is not None:
+                self._node.drop_detector_gate()
+            proc = self.group.crashed()
         if proc is not None:
             code = proc.popen.returncode
             raise RunError(
@@ -199,8 +246,8 @@ class Runner:
         node = None
         try:
             self.start_nodes()
-            node = RunnerNode(self.scenario, self.domain_id)
-            connections = {t: c for t, c in CONNECTIONS.items() if not (self.realtime and t == "/clock")}
+            node = self._node = RunnerNode(self.scenario, self.domain_id)
+            connections = {t: c for t, c in connections_for(self.scenario).items() if not (self.realtime and t == "/clock")}
             self.wait_for(lambda: node.graph_ready(connections, self.realtime), "every node, topic and service to be matched")
             start = time.monotonic()
             self.play(node)
@@ -235,6 +282,8 @@ class Runner:
             self._apply(node, k, events[k])
         self._run_until(node, N)
         expected = {t: N for t in PER_STEP_TOPICS} | {t: N + 1 for t in PER_STATE_TOPICS}
+        if scenario.fault_detection and self.detector_death is None:
+            expected["/dp/fault_detector/status"] = N
         self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
         self.progress.show(scenario.duration, final=True)
 
@@ -262,15 +311,21 @@ class Runner:
     def _apply_fault(self, node, fault, t_k: float) -> None:
         from dp_interfaces.srv import SetThrusterFault
 
-        request = SetThrusterFault.Request(thruster=fault.thruster, failed=fault.failed)
+        k = self.scenario.step_of(fault.t)
+        request = SetThrusterFault.Request(
+            thruster=fault.thruster, failed=fault.failed, kind=fault.kind, efficiency=fault.efficiency,
+            stuck_force=fault.force if fault.force is not None else 0.0, use_stuck_force=fault.force is not None,
+            effective_step=0 if self.realtime else k, source="scenario",
+        )
         reply = self.call(node.sim_failure, request, f"the simulator to inject the fault at t = {t_k} s")
         if not reply.success:
             raise RunError(f"physical fault at t = {t_k} s refused: {reply.message}")
         if fault.accommodate:
+            request.stuck_force = reply.held_force   # what the thruster holds, known to the operator who announces it
             reply = self.call(node.fault_manager, request, f"the fault manager to accommodate the fault at t = {t_k} s")
             if not reply.success:
                 raise RunError(f"accommodation at t = {t_k} s refused: {reply.message}")
-        print(f"dp-run: t = {t_k:g} s: {fault.thruster} {'failed' if fault.failed else 'restored'}"
+        print(f"dp-run: t = {t_k:g} s: {fault.thruster} {fault.kind if fault.failed else 'restored'}"
               f"{' and accommodated' if fault.accommodate else ' (not accommodated)'}", file=sys.stderr)
 
     def _play_realtime(self, node, events) -> None:
@@ -306,11 +361,17 @@ class Runner:
         result["domain_id"] = self.domain_id
         result["bag"] = str(self.bag)
         result["messages"] = dict(sorted(counts.items()))
+        if self.scenario.fault_detection:
+            result["fault_detector"] = {"alive": self.detector_death is None, "report": self.detector_death or ""}
         (self.out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
         from dp_core.cli import format_summary
 
         print(format_summary(result))
         print(f"dp-run: wrote {self.out / 'summary.json'} and the bag {self.bag}")
+        if self.detector_death is not None:
+            print(f"dp-run: the run completed without fault detection from some step on: {self.detector_death.splitlines()[0]}",
+                  file=sys.stderr)
+            return EXIT_DETECTOR_DIED
         return 0
 
 

@@ -89,6 +89,15 @@ class RunnerNode:
         ack = self.ack
         return ack is not None and ack.header.stamp == self._sent.header.stamp and ack.pose == self._sent.pose
 
+    def drop_detector_gate(self) -> None:
+        """Tell the simulator to go on without the fault detector (it died)."""
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+
+        client = self.node.create_client(SetParameters, "/vehicle_sim/set_parameters")
+        value = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False)
+        client.call_async(SetParameters.Request(parameters=[Parameter(name="detector_gate", value=value)]))
+
     def run_until(self, k: int):
         return self.run_until_client.call_async(RunUntil.Request(step=k))
 

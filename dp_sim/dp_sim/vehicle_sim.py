@@ -5,10 +5,20 @@ forces that acted: clipped to the limits, 0 N for a physically failed
 thruster). Serves ``/dp/sim/set_thruster_failure`` (physical fault injection,
 separate from accommodation) and, in lock-step, ``/dp/sim/run_until``.
 
+``/dp/sim/thruster_force`` is a sensor: the forces that acted plus seeded
+Gaussian noise (``feedback.*``; NaN when the vehicle has no feedback); the
+physics use the true forces. A fault has a kind: failed (0 N), stuck (a held
+force) or degraded (a fraction of the clipped command).
+
 Lock-step (default): the simulator owns time and publishes ``/clock``. Step
 ``k`` completes only when the command stamped ``t_k`` has arrived; the plant
 then integrates over ``[t_k, t_{k+1})`` and the state at ``t_{k+1}`` goes out.
 ``run_until`` lets a script stop the clock at a step to apply events there.
+With ``detector_gate`` the state of ``t_k`` goes out only once the fault
+detector's status of step ``k - detector_delay`` has arrived: whatever it
+confirmed on those data has then reached the allocator, so it acts at a step
+fixed by the data (the detector's path is shorter than the loop's, so this
+costs no step).
 Real time: a wall-clock timer at ``control_rate`` integrates with the latest
 command held (zero-order hold).
 """
@@ -24,12 +34,14 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from nav_msgs.msg import Odometry
 
+from rclpy.clock import Clock as RosClock, ClockType
+
 from dp_control import ros
 from dp_core.config import load_vehicle
-from dp_core.errors import InputError, UnderactuatedError
-from dp_core.plant import Plant
+from dp_core.errors import ConfigError, InputError, UnderactuatedError
+from dp_core.plant import Feedback, Plant, ThrusterFault
 from dp_core.vehicle import Current
-from dp_interfaces.msg import ThrusterCommand, ThrusterHealth
+from dp_interfaces.msg import FaultDetectorStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 
 
@@ -52,10 +64,27 @@ class VehicleSimNode(Node):
             low=0.0, high=1.0e7,
         )
         vehicle = load_vehicle(common["vehicle_file"])
+        present = ros.declare(self, "feedback.present", "vehicle", "thruster feedback: true, false, or vehicle (the vehicle file's)")
+        noise = ros.declare(self, "feedback.noise_std", -1.0, "N, std of the feedback noise; negative: the vehicle file's", low=-1.0, high=1.0e4)
+        seed = ros.declare(self, "feedback.seed", -1, "seed of the feedback noise; negative: the vehicle file's", low=-1, high=2 ** 31 - 1)
+        if present not in ("vehicle", "true", "false"):
+            raise ros.ParameterRangeError(f"parameter 'feedback.present' of node 'vehicle_sim' must be true, false or vehicle, got {present!r}")
+        fb = vehicle.feedback
+        feedback = Feedback(fb.present if present == "vehicle" else present == "true",
+                            fb.noise_std if noise < 0.0 else noise, fb.seed if seed < 0 else seed)
+        self.gate = ros.declare(self, "detector_gate", False,
+                                "lock-step: publish the state of t_k only after the fault detector's status of step k - detector_delay",
+                                read_only=False)
+        self.gate_delay = ros.declare(self, "detector_delay", 2, "steps between the detector's data and its accommodation (>= 2)", low=2, high=1000)
+        self.gate_timeout = ros.declare(self, "detector_timeout", 10.0,
+                                        "wall-clock s to wait for the detector before going on without it (it is reported)", low=0.1, high=600.0)
         self.names = list(vehicle.thrusters.names)
         self.thrusters = vehicle.thrusters
         self.configurations = vehicle.allocator()  # only to tell whether the working set is fully actuated
-        self.plant = Plant(vehicle.model, vehicle.thrusters, Current(speed, math.radians(direction)), eta0)
+        self.plant = Plant(vehicle.model, vehicle.thrusters, Current(speed, math.radians(direction)), eta0, feedback=feedback)
+        self._fdi_done = -1             # highest step whose detector status arrived
+        self._gate_since: int | None = None  # steady ns since which the gate holds the clock
+        self.steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.dt = 1.0 / self.rate
         self.final_step = round(self.duration * self.rate) if self.duration > 0.0 else None
         self.rejections = ros.Rejections(self)
@@ -73,7 +102,10 @@ class VehicleSimNode(Node):
         self._publish_health()
         self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.QOS_STEP)
         self.create_service(SetThrusterFault, ros.SRV_SIM_FAILURE, self.on_set_failure)
+        self.create_subscription(FaultDetectorStatus, ros.TOPIC_FDI_STATUS, self.on_fdi_status, ros.QOS_STEP)
+        self.add_on_set_parameters_callback(self._on_parameters)
         if self.lockstep:
+            self.create_timer(0.1, self._gate_watch, clock=self.steady)
             # Its own group: the call stays pending while step callbacks run.
             self.create_service(RunUntil, ros.SRV_RUN_UNTIL, self.on_run_until, callback_group=MutuallyExclusiveCallbackGroup())
         else:
@@ -102,11 +134,45 @@ class VehicleSimNode(Node):
         )
         return response
 
+    def _on_parameters(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        for p in params:
+            if p.name == "detector_gate":
+                self.gate = bool(p.value)
+                if not self.gate:
+                    self.get_logger().warning("detector gate dropped: going on without the fault detector")
+                    self._advance()
+        return SetParametersResult(successful=True)
+
+    def on_fdi_status(self, msg: FaultDetectorStatus) -> None:
+        self._fdi_done = max(self._fdi_done, int(msg.step))
+        self._advance()
+
+    def _gated(self) -> bool:
+        """True while the detector's status of step k - detector_delay is still to come."""
+        if not self.gate or self.k - self.gate_delay <= self._fdi_done:
+            self._gate_since = None
+            return False
+        if self._gate_since is None:
+            self._gate_since = self.steady.now().nanoseconds
+        return True
+
+    def _gate_watch(self) -> None:
+        if self._gate_since is not None and self.gate and self.steady.now().nanoseconds - self._gate_since > self.gate_timeout * 1e9:
+            self.get_logger().error(
+                f"no fault detector status for step {self.k - self.gate_delay} within {self.gate_timeout} s: "
+                "going on without the detector (the run is no longer reproducible from here)"
+            )
+            self.gate = False
+            self._gate_since = None
+            self._advance()
+
     def _advance(self) -> None:
         """Publish the state of t_k unless the clock is held at k (the final step is always published)."""
         if self._limit is None or self._published:
             return
-        if self.k < self._limit or self.k == self.final_step:
+        if (self.k < self._limit or self.k == self.final_step) and not self._gated():
             self._publish_state()
         if self.k == self._limit:
             for target, future in [w for w in self._waiters if w[0] <= self.k]:
@@ -153,7 +219,7 @@ class VehicleSimNode(Node):
         out.header.stamp = stamp
         out.header.frame_id = ros.BODY_FRAME
         out.names = self.names
-        out.force = list(applied)
+        out.force = list(self.plant.measure(applied))
         self.k += 1
         self._published = False
         return out
@@ -181,18 +247,29 @@ class VehicleSimNode(Node):
         return msg
 
     def on_set_failure(self, request, response):
-        """Physical fault injection: the thruster gives 0 N from the next step on, whatever is commanded."""
+        """Physical fault injection: from the next step the thruster is failed, stuck or degraded, whatever is commanded."""
         response.names = self.names
         try:
             index = self.thrusters.index(request.thruster)
+            kind = request.kind or "failed"
+            fault = None
+            if request.failed:
+                fault = ThrusterFault(kind, float(request.stuck_force) if request.use_stuck_force else None,
+                                      float(request.efficiency) if kind == "degraded" else 0.0)
         except KeyError as exc:
             response.success = False
             response.message = f"refused, state unchanged: {exc.args[0]}"
+        except ConfigError as exc:
+            response.success = False
+            response.message = f"refused, state unchanged: {exc}"
         else:
-            self.plant.set_failed(index, request.failed)
+            self.plant.set_fault(index, fault)
             response.success = True
+            response.held_force = self.plant.stuck_force(index) if fault is not None and fault.kind == "stuck" else 0.0
+            what = "restored" if fault is None else {"failed": "failed", "stuck": f"stuck at {response.held_force:.6g} N",
+                                                     "degraded": f"degraded to {fault.efficiency:.3g}"}[fault.kind]
             response.message = (
-                f"{self.names[index]} physically {'failed' if request.failed else 'restored'} at step {self.k}; "
+                f"{self.names[index]} physically {what} at step {self.k}; "
                 "accommodation (B, B-dagger) is the fault manager's; b_pinv is empty here"
             )
             self.get_logger().info(response.message)

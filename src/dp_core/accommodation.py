@@ -35,15 +35,19 @@ class Accommodation:
     def healthy(self) -> tuple[bool, ...]:
         return tuple(e > 0.0 for e in self.effectiveness)
 
-    def configure(self, effectiveness, known_force=None) -> AllocatorConfiguration:
-        """Adopt ``effectiveness`` (0 removed, 1 healthy) and stuck forces, or raise and change nothing."""
+    def check(self, effectiveness, known_force=None) -> tuple[list[float], list[float]]:
+        """``(e, f)`` as lists, or InputError: n numbers in [0, 1], and n finite forces (N) or none."""
         e = [float(v) for v in effectiveness]
         if len(e) != self.n or not all(math.isfinite(v) and 0.0 <= v <= 1.0 for v in e):
             raise InputError(f"effectiveness must be {self.n} numbers in [0, 1], got {list(effectiveness)}")
         f = [0.0] * self.n if known_force is None or len(known_force) == 0 else [float(v) for v in known_force]
         if len(f) != self.n or not all(math.isfinite(v) for v in f):
             raise InputError(f"known_force must be {self.n} finite numbers (N), got {list(known_force)}")
-        f = [fi if ei == 0.0 else 0.0 for fi, ei in zip(f, e)]  # only a removed thruster can hold a force
+        return e, [fi if ei == 0.0 else 0.0 for fi, ei in zip(f, e)]  # only a removed thruster can hold a force
+
+    def configure(self, effectiveness, known_force=None) -> AllocatorConfiguration:
+        """Adopt ``effectiveness`` (0 removed, 1 healthy) and stuck forces, or raise and change nothing."""
+        e, f = self.check(effectiveness, known_force)
         configuration = self.allocator.set_effectiveness(e)
         self.effectiveness = e
         self.known_force = f

@@ -68,8 +68,8 @@ class ClosedLoop:
             self.plant.set_fault(fault.index, fault.physical())
             if fault.accommodate:
                 self._accommodate_announced(fault)
-            if not fault.failed and self.detector is not None:
-                self.detector.reset(fault.index)
+            if fault.accommodate and not fault.failed and self.detector is not None:
+                self.detector.reset(fault.index)   # an announced repair: the detector starts afresh on it
         for detection in self._pending.pop(k, ()):
             try:
                 self.accommodation.set(detection.index, detection.effectiveness, detection.force)

@@ -73,3 +73,61 @@ def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup)
     # Physically failed between 8 s and 12 s: bow_starboard applied 0 N though commanded.
     k8, k12 = scenario.step_of(8.0), scenario.step_of(12.0)
     assert np.all(graph.u_applied[k8:k12, 1] == 0.0) and np.any(graph.u_cmd[k8:k12, 1] != 0.0)
+
+
+UNANNOUNCED = dict(
+    duration=40.0,
+    fault_detection=True,
+    feedback_noise=2.0,
+    feedback_seed=3,
+    setpoints=[
+        {"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
+        {"t": 2.0, "n": 8.0, "e": -6.0, "psi_deg": 60.0},
+    ],
+    faults=[
+        {"t": 6.0, "thruster": "bow_starboard", "kind": "degraded", "efficiency": 0.4},
+        {"t": 16.0, "thruster": "stern_port", "kind": "stuck", "force": 50.0},
+    ],
+)
+
+
+def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, procs, domain_id):
+    """Each kind unannounced, found by the detector node and accommodated at the reference's step."""
+    from dp_core.simulation import ClosedLoop
+
+    results = {}
+    for kind_case, faults in (("degraded+stuck", UNANNOUNCED["faults"]),
+                              ("failed", [{"t": 6.0, "thruster": "stern_starboard"}])):
+        overrides = dict(UNANNOUNCED, faults=faults)
+        scenario_file = write_scenario(tmp_path / f"unannounced-{len(faults)}.yaml", **overrides)
+        scenario = load_scenario(scenario_file)
+        loop = ClosedLoop(scenario)
+        for _ in range(scenario.steps):
+            loop.step()
+        reference = simulate(scenario)
+        assert len(loop.accommodated) == len(faults), (kind_case, loop.detector.detections)
+        out = tmp_path / f"run-{len(faults)}"
+        run = dp_run(procs, scenario_file, out, domain_id)
+        stdout, stderr = run.communicate(timeout=300)
+        assert run.returncode == 0, stderr
+        graph = load_run(out / "bag")
+        assert np.max(np.abs(graph.eta[:, :2] - reference.eta[:, :2])) < 1e-9, kind_case
+        assert np.max(np.abs(graph.nu - reference.nu)) < 1e-9, kind_case
+        assert np.max(np.abs(graph.u_cmd - reference.u_cmd)) < 1e-9, kind_case
+        assert np.array_equal(graph.healthy, reference.healthy), kind_case
+        # The detector's status says confirmed, with the kind, from the step the reference confirmed.
+        messages, _ = read_messages(out / "bag", {"/dp/fault_detector/status", "/dp/thruster_health"})
+        status = {m.step: m for m in messages["/dp/fault_detector/status"]}
+        assert len(status) == scenario.steps
+        for d in loop.accommodated:
+            last = status[scenario.steps - 1]
+            assert last.state[d.index] == "confirmed" and last.kind[d.index] == d.kind
+            assert last.changed_step[d.index] == d.step
+            assert status[d.step - 1].state[d.index] != "confirmed"
+        # /dp/thruster_health is stamped with the sim time of the step the change acts from.
+        stamps = sorted(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * scenario.control_rate)
+                        for m in messages["/dp/thruster_health"])
+        assert [d.effective_step for d in loop.accommodated] == [s for s in stamps if s > 0]
+        results[kind_case] = [(d.kind, d.step) for d in loop.accommodated]
+    assert [k for k, _ in results["degraded+stuck"]] == ["degraded", "stuck"]
+    assert [k for k, _ in results["failed"]] == ["failed"]

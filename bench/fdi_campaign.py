@@ -1,0 +1,181 @@
+"""The fault-detection campaign of ``make bench`` (section ``fdi``), in-process on the reference loop.
+
+Random single faults (every thruster, every kind, random times, set-point
+steps, currents up to 0.5 m/s, feedback noise sigma = 2 N, the detector's
+default parameters), motion-only failures (feedback absent), a sweep of small
+losses of efficiency, and hours of fault-free operation with aggressive
+set-point changes. Every case is a seeded :class:`dp_core.simulation.ClosedLoop`
+with the detector on, run in worker processes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+SIGMA = 2.0           # N, feedback noise of the campaign (the issue's value)
+KINDS = ("failed", "stuck", "degraded")
+
+
+def _base():
+    from dp_core.config import CONFIG_DIR, load_scenario
+
+    return load_scenario(CONFIG_DIR / "scenarios" / "paper-1-nominal-aw.yaml")
+
+
+def _scenario(rng, duration, fault=None, present=True, sp_every=(8.0, 12.0), first_sp=(3.0, 8.0)):
+    from dp_core.config import Fault, Setpoint
+    from dp_core.kinematics import as_transmitted
+    from dp_core.plant import Feedback
+    from dp_core.vehicle import Current
+
+    base = _base()
+    setpoints = [Setpoint(0.0, (0.0, 0.0, 0.0))]
+    t = rng.uniform(*first_sp)
+    while t < duration:
+        setpoints.append(Setpoint(float(t), (float(rng.uniform(-20, 20)), float(rng.uniform(-20, 20)),
+                                             as_transmitted(float(rng.uniform(-math.pi, math.pi))))))
+        t += rng.uniform(*sp_every)
+    current = Current(float(rng.uniform(0.0, 0.5)), float(rng.uniform(-math.pi, math.pi)))
+    faults = ()
+    if fault is not None:
+        kind, index, t_f, extra = fault
+        names = base.vehicle.thrusters.names
+        faults = (Fault(t_f, names[index], index, False, True, kind, extra.get("force"), extra.get("efficiency", 0.0)),)
+    return dataclasses.replace(
+        base, duration=duration, setpoints=tuple(setpoints), current=current, faults=faults,
+        feedback=Feedback(present, SIGMA, int(rng.integers(0, 2 ** 31 - 1))), fault_detection=True,
+    )
+
+
+def _run(scenario):
+    from dp_core.simulation import ClosedLoop
+
+    loop = ClosedLoop(scenario)
+    for _ in range(scenario.steps):
+        loop.step()
+    return loop
+
+
+def fault_case(args):
+    """One random single fault; returns what was injected and what the detector found."""
+    seed, kind, index, present, efficiency = args
+    rng = np.random.default_rng(seed)
+    t_f = float(rng.uniform(15.0, 40.0))
+    extra = {}
+    if kind == "stuck":
+        extra["force"] = float(rng.choice([-1, 1]) * rng.uniform(20.0, 120.0))
+    elif kind == "degraded":
+        extra["efficiency"] = float(efficiency if efficiency is not None else rng.uniform(0.2, 0.8))
+    sc = _scenario(rng, t_f + 30.0, (kind, index, t_f, extra), present)
+    loop = _run(sc)
+    k_f = sc.step_of(t_f)
+    dets = [d for d in loop.detector.detections]
+    first = dets[0] if dets else None
+    return {
+        "kind": kind, "index": index, "t_fault": t_f, "present": present, **extra,
+        "detected": first is not None,
+        "before_fault": bool(first is not None and first.step < k_f),
+        "right": bool(first is not None and first.index == index and first.kind == kind and first.step >= k_f),
+        "right_thruster": bool(first is not None and first.index == index),
+        "found_kind": first.kind if first else None,
+        "latency": (first.step - k_f) * sc.dt if first is not None else None,
+        "efficiency_est": first.efficiency if first else None,
+        "force_est": first.force if first else None,
+        "channel": first.channel if first else None,
+        "detections": len(dets),
+    }
+
+
+def free_case(args):
+    """Fault-free operation: seconds simulated and the (false) detections."""
+    seed, duration = args
+    rng = np.random.default_rng(seed)
+    sc = _scenario(rng, duration, None, True, sp_every=(6.0, 20.0), first_sp=(2.0, 6.0))
+    loop = _run(sc)
+    return {"seconds": sc.duration, "false": [(d.step, d.index, d.kind, d.channel) for d in loop.detector.detections],
+            "rejected": loop.detector.rejected}
+
+
+def run(quick: bool = False, workers: int | None = None) -> dict:
+    workers = workers or max(1, os.cpu_count() or 1)
+    per_kind = 8 if quick else 104            # x 3 kinds = 312 random faults, 78 per thruster
+    motion = 8 if quick else 60
+    sweep = (0.95, 0.9, 0.85, 0.8, 0.7)
+    per_sweep = 4 if quick else 20
+    free_runs, free_len = (4, 300.0) if quick else (60, 600.0)   # 60 x 10 min = 10 h
+    cases = [(1000 + 10 * j + i, kind, j % 4, True, None) for i, kind in enumerate(KINDS) for j in range(per_kind)]
+    motion_cases = [(50000 + j, "failed", j % 4, False, None) for j in range(motion)]
+    sweep_cases = [(90000 + 100 * int(e * 100) + j, "degraded", j % 4, True, e) for e in sweep for j in range(per_sweep)]
+    with ProcessPoolExecutor(workers) as pool:
+        faults = list(pool.map(fault_case, cases, chunksize=4))
+        motions = list(pool.map(fault_case, motion_cases, chunksize=4))
+        sweeps = list(pool.map(fault_case, sweep_cases, chunksize=4))
+        free = list(pool.map(free_case, [(7000 + j, free_len) for j in range(free_runs)]))
+    return summarise(faults, motions, sweeps, free, sweep)
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None]
+    return float(np.median(xs)) if xs else None
+
+
+def summarise(faults, motions, sweeps, free, sweep) -> dict:
+    res = {}
+    by_kind = {k: [c for c in faults if c["kind"] == k] for k in KINDS}
+    lat = {k: [c["latency"] for c in by_kind[k] if c["right"]] for k in KINDS}
+    res["fdi_cases"] = len(faults)
+    res["fdi_noise_std_n"] = SIGMA
+    res["fdi_latency_failed_s"] = _median(lat["failed"])
+    res["fdi_latency_failed_p95_s"] = float(np.percentile(lat["failed"], 95)) if lat["failed"] else None
+    res["fdi_latency_stuck_s"] = _median(lat["stuck"])
+    res["fdi_latency_stuck_p95_s"] = float(np.percentile(lat["stuck"], 95)) if lat["stuck"] else None
+    low = [c["latency"] for c in by_kind["degraded"] if c["right"] and c["efficiency"] <= 0.5]
+    res["fdi_latency_degraded_s"] = _median(low)
+    res["fdi_latency_degraded_all_s"] = _median(lat["degraded"])
+    errs = [abs(c["efficiency_est"] - c["efficiency"]) for c in by_kind["degraded"] if c["right"]]
+    res["fdi_efficiency_error"] = _median(errs)
+    res["fdi_efficiency_error_max"] = float(max(errs)) if errs else None
+    detected = [c for c in faults if c["detected"]]
+    res["fdi_isolation_accuracy"] = (sum(c["right"] for c in detected) / len(detected)) if detected else None
+    res["fdi_isolation_wrong"] = [
+        {k: c[k] for k in ("kind", "index", "found_kind", "efficiency", "force", "latency", "before_fault") if k in c}
+        for c in detected if not c["right"]
+    ]
+    res["fdi_missed"] = {k: sum(not c["detected"] for c in by_kind[k]) for k in KINDS}
+    res["fdi_missed_failed_stuck"] = res["fdi_missed"]["failed"] + res["fdi_missed"]["stuck"]
+    hours = sum(f["seconds"] for f in free) / 3600.0
+    false = sum(len(f["false"]) for f in free)
+    res["fdi_fault_free_hours"] = hours
+    res["fdi_false_alarms"] = false
+    res["fdi_false_alarms_per_hour"] = false / hours if hours else None
+    res["fdi_false_alarm_examples"] = [f["false"][:3] for f in free if f["false"]][:5]
+    mlat = [c["latency"] for c in motions if c["right"]]
+    res["fdi_latency_motion_only_s"] = _median(mlat)
+    res["fdi_latency_motion_only_p95_s"] = float(np.percentile(mlat, 95)) if mlat else None
+    res["fdi_motion_only_cases"] = len(motions)
+    res["fdi_motion_only_missed"] = sum(not c["detected"] for c in motions)
+    res["fdi_motion_only_isolation_accuracy"] = (sum(c["right"] for c in motions if c["detected"])
+                                                 / max(1, sum(c["detected"] for c in motions)))
+    rows = {}
+    for e in sweep:
+        cs = [c for c in sweeps if abs(c["efficiency"] - e) < 1e-9]
+        rows[str(e)] = {
+            "cases": len(cs),
+            "detected_right": sum(c["right"] for c in cs),
+            "detected_any": sum(c["detected"] for c in cs),
+            "median_latency_s": _median([c["latency"] for c in cs if c["right"]]),
+        }
+    res["fdi_sweep"] = rows
+    # The smallest loss L such that every swept loss >= L was found (right thruster and kind) in >= 95 % of cases.
+    smallest = None
+    for e in sorted(sweep):                       # largest loss first
+        if rows[str(e)]["detected_right"] < 0.95 * rows[str(e)]["cases"]:
+            break
+        smallest = round(1.0 - e, 3)
+    res["fdi_smallest_loss_detected"] = smallest
+    return res
