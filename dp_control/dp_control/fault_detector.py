@@ -101,6 +101,7 @@ class FaultDetectorNode(Node):
         self._refused = 0
         self._last_action = ""
         self._confirmed: set[int] = set()
+        self._health = [True] * self.n
         self.pub_status = self.create_publisher(FaultDetectorStatus, ros.TOPIC_FDI_STATUS, ros.QOS_STEP)
         self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.QOS_STEP)
         self.create_subscription(ThrusterCommand, ros.TOPIC_SIM_FORCE, self.on_force, ros.QOS_STEP)
@@ -143,12 +144,19 @@ class FaultDetectorNode(Node):
         self._drain()
 
     def on_health(self, msg: ThrusterHealth) -> None:
-        """An announced repair (healthy again) resets that thruster from the step it acts."""
+        """An announced repair (removed, then in use again) resets that thruster from the step it acts.
+
+        ThrusterHealth carries no effectiveness: the repair of a *degraded*
+        thruster (in use throughout) is not seen here (known limitation).
+        """
         k = ros.step_of(msg.header.stamp, self.rate) if self.lockstep else self._next
-        for i, healthy in enumerate(msg.healthy[: self.n]):
-            if healthy and i in self._confirmed:
+        healthy = list(msg.healthy[: self.n])
+        for i, h in enumerate(healthy):
+            if h and not self._health[i] and i in self._confirmed:
                 self._confirmed.discard(i)
                 self._resets.setdefault(max(k, self._next), []).append(i)
+        if len(healthy) == self.n:
+            self._health = healthy
 
     # ------------------------------------------------------------ stepping
 

@@ -127,7 +127,8 @@ def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, proc
         # /dp/thruster_health is stamped with the sim time of the step the change acts from.
         stamps = sorted(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * scenario.control_rate)
                         for m in messages["/dp/thruster_health"])
-        assert [d.effective_step for d in loop.accommodated] == [s for s in stamps if s > 0]
+        # (The first message, the nominal state at start, carries the wall time the fault manager started at.)
+        assert [d.effective_step for d in loop.accommodated] == [s for s in stamps if 0 < s <= scenario.steps]
         results[kind_case] = [(d.kind, d.step) for d in loop.accommodated]
     assert [k for k, _ in results["degraded+stuck"]] == ["degraded", "stuck"]
     assert [k for k, _ in results["failed"]] == ["failed"]
