@@ -126,7 +126,9 @@ def test_field_types_match_spec() -> None:
         "names": "sequence<string>",
         "force": "sequence<double>",
     }
-    assert set(SetThrusterFault.Request.get_fields_and_field_types()) == {"thruster", "failed"}
+    # The fields dp-fault sends keep their meaning; issue 8 added the fault kind and its timing.
+    assert {"thruster", "failed"} <= set(SetThrusterFault.Request.get_fields_and_field_types()) == {
+        "thruster", "failed", "kind", "efficiency", "stuck_force", "use_stuck_force", "effective_step", "source"}
     assert set(SetAllocatorConfig.Response.get_fields_and_field_types()) == {
         "success", "message", "healthy", "effectiveness", "fully_actuated", "b_pinv", "condition_number",
     }
