@@ -132,7 +132,7 @@ def test_field_types_match_spec() -> None:
     assert set(SetAllocatorConfig.Response.get_fields_and_field_types()) == {
         "success", "message", "healthy", "effectiveness", "fully_actuated", "b_pinv", "condition_number",
     }
-    assert set(SetAllocatorConfig.Request.get_fields_and_field_types()) == {"healthy", "effectiveness"}
+    assert set(SetAllocatorConfig.Request.get_fields_and_field_types()) == {"healthy", "effectiveness", "known_force", "effective_step"}
 
 
 _CHILD = textwrap.dedent(
