@@ -56,8 +56,9 @@ def limited_steps(run: RunData) -> np.ndarray:
     they clip or a bound is active.
     """
     slack = 1e-9 * (run.U - run.L)
-    at = (run.u_cmd >= run.U - slack) | (run.u_cmd <= run.L + slack)
-    return (at & run.healthy & (run.U > run.L)).any(axis=1)
+    # A one-way thruster resting at 0 N is idle, not saturated: only a non-zero limit counts.
+    at = ((run.u_cmd >= run.U - slack) & (run.U > 0.0)) | ((run.u_cmd <= run.L + slack) & (run.L < 0.0))
+    return (at & run.healthy).any(axis=1)
 
 
 def summary(run: RunData) -> dict:

@@ -13,6 +13,7 @@ from dp_core.config import Fault, load_controller, load_scenario, load_vehicle
 from dp_core.errors import ConfigError
 
 from .conftest import (
+    CONFIG,
     CONTROLLER_AUTO_YAML,
     CONTROLLER_YAML,
     PAPER_1,
@@ -380,3 +381,58 @@ def test_missing_and_invalid_files(tmp_path):
 def test_config_objects_are_frozen(paper1):
     with pytest.raises(dataclasses.FrozenInstanceError):
         paper1.duration = 10.0
+
+
+# ---------------------------------------------------------------- allocation strategies
+
+def test_unknown_allocation_method(tmp_path, vehicle_data):
+    vehicle_data["allocation"]["method"] = "pseudo"
+    expect_error(load_vehicle, write_yaml(tmp_path / "v.yaml", vehicle_data), "allocation.method",
+                 "unknown allocation method 'pseudo'", "scaled, clipped, qp, direct")
+
+
+def test_scaled_refuses_a_one_way_thruster_by_name(tmp_path, vehicle_data):
+    vehicle_data["thrusters"][1]["lower"] = 0.0
+    msg = expect_error(load_vehicle, write_yaml(tmp_path / "v.yaml", vehicle_data), "thrusters[1]",
+                       "bow_starboard", "L = 0 N", "U = 150 N", "origin")
+    assert "allocation.method = scaled" in msg
+    # the same thruster is fine for the methods that accept one-way limits
+    for method in ("clipped", "qp", "direct"):
+        vehicle_data["allocation"]["method"] = method
+        assert load_vehicle(write_yaml(tmp_path / f"{method}.yaml", vehicle_data)).method == method
+
+
+def test_non_positive_qp_weights_and_epsilon(tmp_path, vehicle_data):
+    vehicle_data["allocation"]["qp"] = {"Q": [1.0, 0.0, 1.0], "epsilon": 1e-6}
+    expect_error(load_vehicle, write_yaml(tmp_path / "v.yaml", vehicle_data), "allocation.qp.Q", "> 0")
+    vehicle_data["allocation"]["qp"] = {"Q": [1.0, 1.0, 1.0], "epsilon": -1.0}
+    expect_error(load_vehicle, write_yaml(tmp_path / "v2.yaml", vehicle_data), "allocation.qp.epsilon", "> 0")
+    vehicle_data["allocation"]["qp"] = {"Q": [1.0, 1.0, 1.0], "rho": 2.0}
+    expect_error(load_vehicle, write_yaml(tmp_path / "v3.yaml", vehicle_data), "allocation.qp.rho", "unknown key")
+
+
+def test_negative_allocation_weight(tmp_path, vehicle_data):
+    vehicle_data["allocation"]["weights"] = [1.0, -2.0, 1.0, 1.0]
+    expect_error(load_vehicle, write_yaml(tmp_path / "v.yaml", vehicle_data), "allocation.weights", "> 0")
+
+
+def test_scenario_allocation_override(tmp_path, scenario_data):
+    scenario_data["allocation"] = "direct"
+    scenario = load_scenario(write_yaml(tmp_path / "s.yaml", scenario_data))
+    assert scenario.vehicle.method == "direct" and scenario.vehicle.allocator().method == "direct"
+    scenario_data["allocation"] = "lp"
+    expect_error(load_scenario, write_yaml(tmp_path / "s2.yaml", scenario_data), "allocation", "unknown allocation method")
+    # scaled on a vehicle with one-way jets: the scenario file and the thruster are named
+    scenario_data["allocation"] = "scaled"
+    scenario_data["vehicle"] = str(CONFIG / "vehicle_six.yaml")
+    scenario_data["controller"] = str(CONFIG / "controller_auto.yaml")
+    with pytest.raises(ConfigError) as info:
+        load_scenario(write_yaml(tmp_path / "s3.yaml", scenario_data))
+    assert "s3.yaml" in str(info.value) and "jet_port" in str(info.value)
+
+
+def test_six_thruster_vehicle_loads_for_every_method_but_scaled():
+    vehicle = load_vehicle(CONFIG / "vehicle_six.yaml")
+    assert len(vehicle.thrusters) == 6 and vehicle.method == "direct"
+    assert any(t.lower == 0.0 for t in vehicle.thrusters.thrusters)
+    assert any(t.lower < 0.0 and -t.lower != t.upper for t in vehicle.thrusters.thrusters)

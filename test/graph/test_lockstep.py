@@ -13,7 +13,7 @@ from dp_core.metrics import summary
 from dp_core.simulation import simulate
 from dp_sim.analysis import load_run, read_messages
 
-from .helpers import dp_run, write_scenario
+from .helpers import REPO, dp_run, write_scenario
 
 COMBINED = dict(
     duration=30.0,
@@ -29,10 +29,34 @@ COMBINED = dict(
 )
 
 
-@pytest.mark.parametrize("anti_windup", [True, False], ids=["aw", "no-aw"])
-def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup):
-    scenario_file = write_scenario(tmp_path / f"combined-{anti_windup}.yaml", anti_windup=anti_windup, **COMBINED)
+SIX = dict(
+    duration=30.0,
+    vehicle=str(REPO / "config" / "vehicle_six.yaml"),
+    controller=str(REPO / "config" / "controller_auto.yaml"),
+    current={"speed": 0.4, "direction_deg": 200.0},
+    setpoints=[
+        {"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
+        {"t": 3.0, "n": 8.0, "e": 5.0, "psi_deg": -70.0},
+    ],
+    faults=[{"t": 14.0, "thruster": "tunnel_bow", "accommodate": True}],
+)
+
+
+@pytest.mark.parametrize(
+    "anti_windup, method, case",
+    [
+        (True, "scaled", COMBINED), (False, "scaled", COMBINED),
+        (True, "clipped", COMBINED), (True, "qp", COMBINED), (True, "direct", COMBINED),
+        (True, "direct", SIX), (True, "qp", SIX), (True, "clipped", SIX),
+    ],
+    ids=["aw", "no-aw", "clipped", "qp", "direct", "six-direct", "six-qp", "six-clipped"],
+)
+def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup, method, case):
+    """Every allocation method, on the paper's vehicle and on the six-thruster one with one-way jets."""
+    scenario_file = write_scenario(tmp_path / f"{method}-{anti_windup}.yaml", anti_windup=anti_windup,
+                                   allocation=method, **case)
     scenario = load_scenario(scenario_file)
+    assert scenario.vehicle.method == method
     reference = simulate(scenario)
     out = tmp_path / "run"
     run = dp_run(procs, scenario_file, out, domain_id)
@@ -55,6 +79,9 @@ def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup)
     # The commands, the scaling and the accommodation match step by step too.
     assert np.max(np.abs(graph.u_cmd - reference.u_cmd)) < 1e-9
     assert np.max(np.abs(graph.alpha - reference.alpha)) < 1e-9
+    assert np.max(np.abs(graph.tau_d - reference.tau_d)) < 1e-9
+    assert np.max(np.abs(graph.direction_error - reference.direction_error)) < 1e-9
+    assert graph.method == method
     assert np.array_equal(graph.healthy, reference.healthy)
     assert np.array_equal(graph.u_applied == 0.0, reference.u_applied == 0.0)
 
@@ -67,6 +94,11 @@ def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup)
     assert written["thrust_limit_violations"] == expected["thrust_limit_violations"]
     assert written["messages"]["/dp/sim/odom"] == N + 1
     assert written["messages"]["/dp/allocation"] == N
+    if case is SIX:
+        # Accommodated from t = 14 s: the bow tunnel is commanded exactly 0 N from then on.
+        assert np.all(graph.u_cmd[scenario.step_of(14.0):, 2] == 0.0)
+        assert written["allocation"] == method
+        return
     # Accommodated from t = 15 s: stern_port is commanded exactly 0 N from then on.
     k15 = scenario.step_of(15.0)
     assert np.all(graph.u_cmd[k15:, 2] == 0.0)

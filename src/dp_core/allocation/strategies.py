@@ -210,7 +210,8 @@ class QP(Strategy):
         u = np.zeros(len(cfg.healthy))
         u[idx] = np.clip(x, L, U)
         # Shaped by the limits when some bound is active at the optimum.
-        limited = bool(np.any((x >= U - 1e-9 * (U - L)) | (x <= L + 1e-9 * (U - L))))
+        # (a one-way thruster resting at 0 N is idle, not limited).
+        limited = bool(np.any(((x >= U - 1e-9 * (U - L)) & (U > 0.0)) | ((x <= L + 1e-9 * (U - L)) & (L < 0.0))))
         return self._achieved(cfg, tau_uc, u.tolist(), limited)
 
 
