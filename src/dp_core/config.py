@@ -166,6 +166,10 @@ class ControllerConfig:
     beta: float = 0.2
     rho: float = 0.99
     source: str = ""
+    #: ``designed_for.T_v``: the model the gains were tuned for, when given
+    #: (s, surge, sway, yaw); (20) and (21) are checked against it and (29)
+    #: against the vehicle's own ``m`` and ``d``.
+    design_T_v: tuple[float, float, float] | None = None
 
 
 def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
@@ -231,6 +235,8 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
     if auto:
         if "gains" in root.data:
             raise root.error("gains", "must be omitted when auto: true (the gains are derived)")
+        if "designed_for" in root.data:
+            raise root.error("designed_for", "must be omitted when auto: true (the gains are tuned for this vehicle)")
         root.done()
         if vehicle is None:
             raise root.error("auto", "auto: true needs the vehicle model to tune against")
@@ -239,6 +245,16 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
         except TuningError as exc:
             raise root.error("auto", str(exc)) from None
         return ControllerConfig(gains, True, beta, rho, str(root.file))
+    design_T_v = None
+    if "designed_for" in root.data:
+        design = root.section("designed_for")
+        values = design.raw("T_v")
+        if (not isinstance(values, list) or len(values) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in values)):
+            raise design.error("T_v", f"must be a list of 3 finite numbers > 0 (s, surge, sway, yaw), got {values!r}")
+        design.done()
+        design_T_v = tuple(float(v) for v in values)
+    root.seen.add("designed_for")
     gains_sec = root.section("gains")
     per_dof = {}
     for dof in DOF:
@@ -250,10 +266,10 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
     gains = ControllerGains(*(tuple(per_dof[d][j] for d in DOF) for j in range(3)))
     if check and vehicle is not None:
         try:
-            check_conditions(vehicle.model, gains)
+            check_conditions(vehicle.model, gains, design_T_v)
         except TuningError as exc:
             raise root.error("gains", str(exc)) from None
-    return ControllerConfig(gains, False, beta, rho, str(root.file))
+    return ControllerConfig(gains, False, beta, rho, str(root.file), design_T_v)
 
 
 @dataclass(frozen=True)
