@@ -99,6 +99,8 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
             "current": {"speed": scenario.current.speed, "direction_deg": scenario.degrees["current.direction_deg"]},
             "initial": {"n": scenario.initial[0], "e": scenario.initial[1], "psi_deg": scenario.degrees["initial.psi_deg"]},
             "duration": 0.0 if realtime else scenario.duration,
+            **({"wind": {"speed": scenario.wind.speed, "direction_deg": scenario.degrees["wind.direction_deg"]}}
+               if scenario.wind is not None else {}),
         }},
         "motion_controller": {"ros__parameters": {
             "controller_file": str(scenario.controller.source),

@@ -1,4 +1,4 @@
-"""``vehicle_sim`` node: the vehicle (1)/(5) in a current, driven by ``/dp/thruster_cmd``.
+"""``vehicle_sim`` node: the vehicle (1)/(5) in a current (and wind), driven by ``/dp/thruster_cmd``.
 
 Publishes ``/dp/sim/odom`` (ground truth) and ``/dp/sim/thruster_force`` (the
 forces that acted: clipped to the limits, 0 N for a physically failed
@@ -28,7 +28,7 @@ from dp_control import ros
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError, UnderactuatedError
 from dp_core.plant import Plant
-from dp_core.vehicle import Current
+from dp_core.vehicle import Current, Wind, WindLoad
 from dp_interfaces.msg import ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 
@@ -42,6 +42,8 @@ class VehicleSimNode(Node):
         self.substeps = ros.declare(self, "sim_substeps", 10, "RK4 steps of the plant per control step", low=1, high=10000)
         speed = ros.declare(self, "current.speed", 0.0, "current speed V_c (m/s)", low=0.0, high=20.0)
         direction = ros.declare(self, "current.direction_deg", 0.0, "NED direction the current flows toward (deg)", low=-360.0, high=360.0)
+        wind_speed = ros.declare(self, "wind.speed", 0.0, "wind speed (m/s); needs the vehicle file's wind: section; 0: calm", low=0.0, high=100.0)
+        wind_direction = ros.declare(self, "wind.direction_deg", 0.0, "NED direction the wind comes from, clockwise from north (deg)", low=-360.0, high=360.0)
         eta0 = (
             ros.declare(self, "initial.n", 0.0, "initial north position (m)", low=-1e6, high=1e6),
             ros.declare(self, "initial.e", 0.0, "initial east position (m)", low=-1e6, high=1e6),
@@ -55,7 +57,14 @@ class VehicleSimNode(Node):
         self.names = list(vehicle.thrusters.names)
         self.thrusters = vehicle.thrusters
         self.configurations = vehicle.allocator()  # only to tell whether the working set is fully actuated
-        self.plant = Plant(vehicle.model, vehicle.thrusters, Current(speed, math.radians(direction)), eta0)
+        wind = None
+        if wind_speed > 0.0:
+            if vehicle.wind is None:
+                raise ros.ParameterRangeError(
+                    f"parameter 'wind.speed' = {wind_speed} of node 'vehicle_sim': the vehicle file "
+                    f"{vehicle.source} has no wind: section")
+            wind = WindLoad(vehicle.wind, Wind(wind_speed, math.radians(wind_direction)))
+        self.plant = Plant(vehicle.model, vehicle.thrusters, Current(speed, math.radians(direction)), eta0, wind=wind)
         self.dt = 1.0 / self.rate
         self.final_step = round(self.duration * self.rate) if self.duration > 0.0 else None
         self.rejections = ros.Rejections(self)

@@ -20,7 +20,7 @@ from .errors import ConfigError, TuningError, UnderactuatedError
 from .kinematics import as_transmitted
 from .thrusters import Thruster, ThrusterConfig
 from .tuning import check_conditions, tune
-from .vehicle import DOF, Current, VehicleModel
+from .vehicle import DOF, Current, VehicleModel, Wind, WindCoefficients, WindLoad
 
 #: The project's default files, used when a scenario names none.
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
@@ -144,13 +144,14 @@ def _rekey(exc: ConfigError, section: _Section) -> ConfigError:
 
 @dataclass(frozen=True)
 class VehicleConfig:
-    """The vehicle file: model (5)/(22), thrusters (8) and allocation weights (9)."""
+    """The vehicle file: model (5)/(22), thrusters (8), allocation weights (9) and optional wind data."""
 
     model: VehicleModel
     thrusters: ThrusterConfig
     weights: tuple[float, ...]
     max_condition: float = DEFAULT_MAX_CONDITION
     source: str = ""
+    wind: WindCoefficients | None = None
 
     def allocator(self) -> Allocator:
         W = [[w if i == j else 0.0 for j, w in enumerate(self.weights)] for i in range(len(self.weights))]
@@ -216,13 +217,25 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
         raise alloc.error("weights", f"every weight must be finite and > 0 (W positive definite), got {weights}")
     max_condition = alloc.number("max_condition", DEFAULT_MAX_CONDITION, positive=True)
     alloc.done()
+    wind = _wind_coefficients(root.section("wind")) if "wind" in root.data else None
+    root.seen.add("wind")
     root.done()
-    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file))
+    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file), wind)
     try:
         vehicle.allocator()
     except UnderactuatedError as exc:
         raise root.error("thrusters", str(exc)) from None
     return vehicle
+
+
+def _wind_coefficients(sec: _Section) -> WindCoefficients:
+    values = {}
+    for name in ("area_frontal", "area_lateral", "length"):
+        values[name] = sec.number(name, positive=True)
+    for name in ("c_x", "c_y", "c_n"):
+        values[name] = sec.number(name, minimum=0.0)
+    sec.done()
+    return WindCoefficients(**values)
 
 
 def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfig | None = None) -> ControllerConfig:
@@ -308,6 +321,8 @@ class Scenario:
     vehicle: VehicleConfig
     controller: ControllerConfig
     source: str = ""
+    #: The wind, or None (no ``wind:`` key: the paper's runs); needs the vehicle's wind data.
+    wind: Wind | None = None
     #: The angles as the file gives them, in degrees: handed to the nodes
     #: verbatim so that they convert to radians exactly as the loader did.
     degrees: dict = field(default_factory=dict, compare=False)
@@ -332,6 +347,11 @@ class Scenario:
     def fault_schedule(self) -> list[tuple[int, Fault]]:
         return [(self.step_of(f.t), f) for f in self.faults]
 
+    @property
+    def wind_load(self) -> WindLoad | None:
+        """The wind's load on this vehicle; None without a ``wind:`` key or in a calm (what the simulator node does too)."""
+        return None if self.wind is None or self.wind.speed == 0.0 else WindLoad(self.vehicle.wind, self.wind)
+
 
 def load_scenario(path: Path | str) -> Scenario:
     path = Path(path)
@@ -349,6 +369,14 @@ def load_scenario(path: Path | str) -> Scenario:
     direction_deg = cur.number("direction_deg")
     current = Current(cur.number("speed", minimum=0.0), math.radians(direction_deg))
     cur.done()
+
+    wind, wind_deg = None, None
+    if "wind" in root.data:
+        wind_sec = root.section("wind")
+        wind_deg = wind_sec.number("direction_deg")
+        wind = Wind(wind_sec.number("speed", minimum=0.0), math.radians(wind_deg))
+        wind_sec.done()
+    root.seen.add("wind")
 
     init = root.section("initial", {"n": 0.0, "e": 0.0, "psi_deg": 0.0})
     psi_deg = init.number("psi_deg")
@@ -371,6 +399,8 @@ def load_scenario(path: Path | str) -> Scenario:
 
     vehicle_path = _relative(path, root.raw("vehicle", None), DEFAULT_VEHICLE, root, "vehicle")
     vehicle = load_vehicle(vehicle_path)
+    if wind is not None and vehicle.wind is None:
+        raise root.error("wind", f"the vehicle file {vehicle.source} has no wind: section (areas, length, coefficients)")
     controller_path = _relative(path, root.raw("controller", None), DEFAULT_CONTROLLER, root, "controller")
     controller = load_controller(controller_path, vehicle)
 
@@ -397,7 +427,8 @@ def load_scenario(path: Path | str) -> Scenario:
         anti_windup=anti_windup,
         current=current,
         initial=initial,
-        degrees={"current.direction_deg": direction_deg, "initial.psi_deg": psi_deg},
+        degrees={"current.direction_deg": direction_deg, "initial.psi_deg": psi_deg, "wind.direction_deg": wind_deg},
+        wind=wind,
         setpoints=tuple(setpoints),
         faults=tuple(f for f, _ in sorted(faults, key=lambda fi: fi[0].t)),
         vehicle=vehicle,

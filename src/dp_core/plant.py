@@ -9,11 +9,11 @@ import numpy as np
 from . import _validate
 from .errors import InputError
 from .thrusters import ThrusterConfig
-from .vehicle import Current, VehicleModel
+from .vehicle import Current, VehicleModel, WindLoad
 
 
 class Plant:
-    """Vehicle (1)/(5) driven by thruster forces through the nominal ``B`` (8).
+    """Vehicle (1)/(5) driven by thruster forces through the nominal ``B`` (8), in current and wind.
 
     Commanded forces are clipped to each thruster's ``[L, U]`` and zeroed for
     a physically failed thruster before they act: a real thruster cannot
@@ -21,11 +21,15 @@ class Plant:
     """
 
     def __init__(self, vehicle: VehicleModel, thrusters: ThrusterConfig, current: Current = Current(),
-                 eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0)):
+                 eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0), wind: WindLoad | None = None):
         self.vehicle = vehicle
         self.thrusters = thrusters
         self.current = current
         self._vc = current.ned
+        #: The wind load, or None (no wind section or no wind): it turns with psi, so it
+        #: enters the integrator's every stage rather than tau.
+        self.wind = wind
+        self._wind = None if wind is None else wind.terms
         self._B_rows = tuple(tuple(row) for row in thrusters.B.tolist())
         self._L = tuple(thrusters.L.tolist())
         self._U = tuple(thrusters.U.tolist())
@@ -63,7 +67,7 @@ class Plant:
     def step(self, u_cmd, dt: float, substeps: int) -> tuple[float, ...]:
         """Hold the commanded forces over ``dt`` and integrate; returns the applied forces."""
         u = self.applied_forces(u_cmd)
-        self.x = self.vehicle.integrate(self.x, self.generalised_force(u), dt, substeps, self._vc)
+        self.x = self.vehicle.integrate(self.x, self.generalised_force(u), dt, substeps, self._vc, self._wind)
         return u
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:

@@ -31,7 +31,7 @@ class ClosedLoop:
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         vehicle = scenario.vehicle
-        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial)
+        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial, wind=scenario.wind_load)
         self.controller = MotionController(scenario.controller.gains, scenario.dt)
         self.allocator: Allocator = vehicle.allocator()
         self._setpoints = dict(scenario.setpoint_schedule())

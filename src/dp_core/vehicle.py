@@ -1,4 +1,4 @@
-"""Low-speed 3-DOF vehicle model in an ocean current, eqs. (1), (5) and (22).
+"""Low-speed 3-DOF vehicle model in an ocean current and wind, eqs. (1), (5) and (22).
 
 States are ``eta = [n, e, psi]`` (NED position in m, heading in rad) and
 ``nu = [u, v, r]`` (body surge and sway velocity in m/s, yaw rate in rad/s).
@@ -44,6 +44,86 @@ class Current:
         vn, ve = self.ned
         c, s = math.cos(psi), math.sin(psi)
         return np.array([c * vn + s * ve, -s * vn + c * ve, 0.0])
+
+
+#: Density of air (kg/m^3) in the wind load's dynamic pressure.
+RHO_AIR = 1.225
+
+
+@dataclass(frozen=True)
+class WindCoefficients:
+    """A surface vehicle's wind data (the vehicle file's ``wind:`` section).
+
+    Projected areas ``area_frontal`` and ``area_lateral`` (m^2), length
+    ``length`` (m), and the dimensionless coefficients ``c_x``, ``c_y``, ``c_n``
+    of Fossen's simple wind model at zero vessel speed (see :class:`WindLoad`).
+    """
+
+    area_frontal: float
+    area_lateral: float
+    length: float
+    c_x: float
+    c_y: float
+    c_n: float
+
+    def __post_init__(self):
+        for name in ("area_frontal", "area_lateral", "length"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"must be finite and > 0, got {value}", key=name)
+        for name in ("c_x", "c_y", "c_n"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ConfigError(f"must be finite and >= 0, got {value}", key=name)
+
+
+@dataclass(frozen=True)
+class Wind:
+    """A constant wind: ``speed`` (m/s) and the NED angle ``direction`` (rad) it comes FROM.
+
+    As a weather report gives it: 0 is a wind from the north, pi/2 from the east.
+    """
+
+    speed: float = 0.0
+    direction: float = 0.0
+
+    def __post_init__(self):
+        if not (math.isfinite(self.speed) and self.speed >= 0.0):
+            raise ConfigError(f"wind speed must be finite and >= 0, got {self.speed}", key="wind.speed")
+        if not math.isfinite(self.direction):
+            raise ConfigError("wind direction must be finite", key="wind.direction_deg")
+
+
+@dataclass(frozen=True)
+class WindLoad:
+    """The generalised wind force on a vehicle at zero speed (Fossen's simple model).
+
+    With ``gamma = beta_w - psi`` (the wind's direction relative to the bow)
+    and ``q = 1/2 rho_air V_w^2``::
+
+        tau_wind = -q [c_x A_F cos(gamma), c_y A_L sin(gamma), c_n A_L L sin(2 gamma)]
+
+    A wind from dead ahead (gamma = 0) pushes the vehicle astern; one from
+    starboard (gamma = pi/2) pushes it to port.
+    """
+
+    coefficients: WindCoefficients
+    wind: Wind
+
+    @property
+    def terms(self) -> tuple[float, float, float, float, float]:
+        """``(k_X, k_Y, k_N, cos beta_w, sin beta_w)``: the load is
+        ``[k_X cos gamma, k_Y sin gamma, k_N sin 2 gamma]``, the form the integrator uses."""
+        c = self.coefficients
+        q = 0.5 * RHO_AIR * self.wind.speed ** 2
+        return (-q * c.c_x * c.area_frontal, -q * c.c_y * c.area_lateral, -q * c.c_n * c.area_lateral * c.length,
+                math.cos(self.wind.direction), math.sin(self.wind.direction))
+
+    def tau(self, psi) -> np.ndarray:
+        """``tau_wind`` (N, N, N m) at heading(s) ``psi`` (rad); shape ``(3,)`` or ``(..., 3)``."""
+        k_x, k_y, k_n, _, _ = self.terms
+        gamma = self.wind.direction - np.asarray(psi, dtype=float)
+        return np.stack([k_x * np.cos(gamma), k_y * np.sin(gamma), k_n * np.sin(2.0 * gamma)], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -102,11 +182,13 @@ class VehicleModel:
         """Open-loop velocity gains ``1 / d``, eq. (22)."""
         return 1.0 / np.array(self.damping)
 
-    def derivative(self, eta, nu, tau, current: Current = Current()) -> tuple[np.ndarray, np.ndarray]:
-        """``(eta_dot, nu_dot)`` of eqs. (1) and (5): ``M nu_dot + D (nu - nu_c) = tau``."""
+    def derivative(self, eta, nu, tau, current: Current = Current(), wind: WindLoad | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(eta_dot, nu_dot)`` of eqs. (1) and (5): ``M nu_dot + D (nu - nu_c) = tau (+ tau_wind(psi))``."""
         eta = _validate.vector("eta", eta, 3)
         nu = _validate.vector("nu", nu, 3)
         tau = _validate.vector("tau", tau, 3)
+        if wind is not None:
+            tau = tau + wind.tau(eta[2])
         x = self._rhs(tuple(eta) + tuple(nu), tuple(tau), current.ned)
         return np.array(x[:3]), np.array(x[3:])
 
@@ -132,10 +214,11 @@ class VehicleModel:
             (tau[2] - d_r * r) / m_r,
         )
 
-    def step(self, eta, nu, tau, dt: float, substeps: int = 1, current: Current = Current()):
+    def step(self, eta, nu, tau, dt: float, substeps: int = 1, current: Current = Current(), wind: WindLoad | None = None):
         """Integrate eqs. (1) and (5) over ``dt`` with ``substeps`` fixed RK4 steps.
 
-        ``tau`` is held constant over the interval (zero-order hold).
+        ``tau`` is held constant over the interval (zero-order hold); the
+        wind load, which turns with the heading, is evaluated in every stage.
         Returns ``(eta, nu)`` as arrays.
         """
         eta = _validate.vector("eta", eta, 3)
@@ -145,16 +228,22 @@ class VehicleModel:
             raise ValueError(f"dt must be finite and > 0, got {dt}")
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps}")
-        x = self.integrate(tuple(eta) + tuple(nu), tuple(tau), dt, int(substeps), current.ned)
+        x = self.integrate(tuple(eta) + tuple(nu), tuple(tau), dt, int(substeps), current.ned,
+                           None if wind is None else wind.terms)
         return np.array(x[:3]), np.array(x[3:])
 
-    def integrate(self, x, tau, dt, substeps, vc):
+    def integrate(self, x, tau, dt, substeps, vc, wind=None):
         """Fixed-step RK4 on the flat state tuple; the unchecked inner loop of :meth:`step`.
 
         Written out by hand over plain floats (the same arithmetic as
         :meth:`_rhs`): the reference simulation and the simulator node spend
         most of their time here, and loops over tuples cost twice as much.
+        ``wind`` is :attr:`WindLoad.terms` or None; without wind this loop is
+        untouched (bit-identical results, no extra cost), with it
+        :meth:`_integrate_wind` runs.
         """
+        if wind is not None:
+            return self._integrate_wind(x, tau, dt, substeps, vc, wind)
         m_u, m_v, m_r = self.mass
         d_u, d_v, d_r = self.damping
         X, Y, N = tau
@@ -211,6 +300,76 @@ class VehicleModel:
             u4 = (X - d_u * (uu - (c * vn + s * ve))) / m_u
             v4 = (Y - d_v * (vv - (c * ve - s * vn))) / m_v
             r4 = (N - d_r * rr) / m_r
+            n += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            e += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            psi += h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
+            u += h6 * (u1 + 2.0 * u2 + 2.0 * u3 + u4)
+            v += h6 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
+            r += h6 * (r1 + 2.0 * r2 + 2.0 * r3 + r4)
+        return (n, e, psi, u, v, r)
+
+    def _integrate_wind(self, x, tau, dt, substeps, vc, wind):
+        """:meth:`integrate` with the wind load of :class:`WindLoad` added in every RK4 stage.
+
+        ``gamma = beta_w - psi`` at the stage's heading: ``cos gamma = cb c + sb s``,
+        ``sin gamma = sb c - cb s`` and ``sin 2 gamma = 2 sin gamma cos gamma``
+        reuse the stage's ``c = cos psi``, ``s = sin psi``.
+        """
+        m_u, m_v, m_r = self.mass
+        d_u, d_v, d_r = self.damping
+        X, Y, N = tau
+        vn, ve = vc
+        k_x, k_y, k_n, cb, sb = wind
+        cos = math.cos
+        sin = math.sin
+        h = dt / substeps
+        h2 = 0.5 * h
+        h6 = h / 6.0
+        n, e, psi, u, v, r = x
+
+        def accel(c, s, uu, vv, rr):
+            cg = cb * c + sb * s
+            sg = sb * c - cb * s
+            return (
+                (X + k_x * cg - d_u * (uu - (c * vn + s * ve))) / m_u,
+                (Y + k_y * sg - d_v * (vv - (c * ve - s * vn))) / m_v,
+                (N + k_n * 2.0 * sg * cg - d_r * rr) / m_r,
+            )
+
+        for _ in range(substeps):
+            c = cos(psi)
+            s = sin(psi)
+            a1 = c * u - s * v
+            b1 = s * u + c * v
+            p1 = r
+            u1, v1, r1 = accel(c, s, u, v, r)
+            uu = u + h2 * u1
+            vv = v + h2 * v1
+            rr = r + h2 * r1
+            c = cos(psi + h2 * p1)
+            s = sin(psi + h2 * p1)
+            a2 = c * uu - s * vv
+            b2 = s * uu + c * vv
+            p2 = rr
+            u2, v2, r2 = accel(c, s, uu, vv, rr)
+            uu = u + h2 * u2
+            vv = v + h2 * v2
+            rr = r + h2 * r2
+            c = cos(psi + h2 * p2)
+            s = sin(psi + h2 * p2)
+            a3 = c * uu - s * vv
+            b3 = s * uu + c * vv
+            p3 = rr
+            u3, v3, r3 = accel(c, s, uu, vv, rr)
+            uu = u + h * u3
+            vv = v + h * v3
+            rr = r + h * r3
+            c = cos(psi + h * p3)
+            s = sin(psi + h * p3)
+            a4 = c * uu - s * vv
+            b4 = s * uu + c * vv
+            p4 = rr
+            u4, v4, r4 = accel(c, s, uu, vv, rr)
             n += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             e += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
             psi += h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)

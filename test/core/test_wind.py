@@ -1,0 +1,148 @@
+"""Wind on surface vehicles: the load model, its integration, the files, and a closed loop in wind."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dp_core.config import load_scenario, load_vehicle
+from dp_core.errors import ConfigError
+from dp_core.metrics import summary
+from dp_core.plant import Plant
+from dp_core.simulation import simulate
+from dp_core.vehicle import RHO_AIR, Wind, WindCoefficients, WindLoad
+
+from .conftest import CONFIG, REPO, read_yaml, write_yaml
+
+WORKBOAT = REPO / "test" / "data" / "vehicles" / "workboat.yaml"
+COEFF = WindCoefficients(area_frontal=10.0, area_lateral=25.0, length=12.0, c_x=0.6, c_y=0.8, c_n=0.1)
+
+
+def q(speed):
+    return 0.5 * RHO_AIR * speed**2
+
+
+def test_known_answers_of_the_load():
+    V = 10.0
+    # From dead ahead, heading north: pushed astern only.
+    np.testing.assert_allclose(WindLoad(COEFF, Wind(V, 0.0)).tau(0.0), [-q(V) * 0.6 * 10.0, 0.0, 0.0], atol=1e-9)
+    # From the east, heading north: on the starboard beam, pushed to port.
+    np.testing.assert_allclose(WindLoad(COEFF, Wind(V, math.pi / 2)).tau(0.0), [0.0, -q(V) * 0.8 * 25.0, 0.0], atol=1e-9)
+    # From 45 deg off the starboard bow: the largest yaw moment, -q c_n A_L L.
+    tau = WindLoad(COEFF, Wind(V, math.radians(45.0))).tau(0.0)
+    assert tau[2] == pytest.approx(-q(V) * 0.1 * 25.0 * 12.0, rel=1e-12)
+    # The load turns with the vehicle: only gamma = direction - psi matters.
+    np.testing.assert_allclose(WindLoad(COEFF, Wind(V, math.radians(115.0))).tau(math.radians(70.0)), tau, atol=1e-9)
+    # From astern: pushed ahead.
+    assert WindLoad(COEFF, Wind(V, math.pi)).tau(0.0)[0] == pytest.approx(q(V) * 0.6 * 10.0, rel=1e-12)
+    # Vectorised over headings.
+    assert WindLoad(COEFF, Wind(V, 0.3)).tau(np.zeros((5,))).shape == (5, 3)
+
+
+def test_hand_written_rk4_equals_a_plain_rk4_of_the_derivative():
+    vehicle = load_vehicle(WORKBOAT)
+    load = WindLoad(vehicle.wind, Wind(12.0, math.radians(30.0)))
+    model = vehicle.model
+    eta, nu, tau = np.array([1.0, -2.0, 0.4]), np.array([0.3, -0.1, 0.05]), np.array([500.0, -200.0, 1500.0])
+    from dp_core.vehicle import Current
+
+    current = Current(0.4, math.radians(200.0))
+    got_eta, got_nu = model.step(eta, nu, tau, 0.5, 5, current, load)
+    x = np.concatenate([eta, nu])
+    h = 0.1
+
+    def f(x):
+        de, dn = model.derivative(x[:3], x[3:], tau, current, load)
+        return np.concatenate([de, dn])
+
+    for _ in range(5):
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(np.concatenate([got_eta, got_nu]), x, rtol=1e-12, atol=1e-12)
+
+
+def test_drifting_vehicle_reaches_the_terminal_velocity_of_the_wind():
+    vehicle = load_vehicle(WORKBOAT)
+    V = 15.0
+    load = WindLoad(vehicle.wind, Wind(V, 0.0))  # from ahead: no yaw moment, the heading stays 0
+    plant = Plant(vehicle.model, vehicle.thrusters, wind=load)
+    for _ in range(int(200 / 0.05)):  # 25 T_v of surge
+        plant.step((0.0,) * 4, 0.05, 10)
+    u_terminal = -q(V) * 0.6 * 10.0 / vehicle.model.damping[0]
+    assert plant.nu[0] == pytest.approx(u_terminal, rel=1e-9)
+    assert abs(plant.nu[1]) < 1e-12 and abs(plant.eta[2]) < 1e-12
+
+
+def test_no_wind_is_bit_identical_to_the_plain_integrator():
+    vehicle = load_vehicle(WORKBOAT)
+    a = Plant(vehicle.model, vehicle.thrusters)
+    b = Plant(vehicle.model, vehicle.thrusters, wind=None)
+    for k in range(50):
+        u = (100.0 * math.sin(k), -50.0, 30.0, 10.0 * k)
+        a.step(u, 0.05, 10)
+        b.x = vehicle.model.integrate(b.x, b.generalised_force(b.applied_forces(u)), 0.05, 10, b._vc)
+    assert a.x == b.x
+
+
+def test_vehicle_wind_section_is_read_and_checked(tmp_path):
+    v = load_vehicle(WORKBOAT)
+    assert v.wind == COEFF
+    assert load_vehicle(CONFIG / "vehicle.yaml").wind is None  # the paper's vehicle has none
+    data = read_yaml(WORKBOAT)
+    bad = dict(data, wind=dict(data["wind"], area_lateral=-1.0))
+    with pytest.raises(ConfigError) as info:
+        load_vehicle(write_yaml(tmp_path / "v1.yaml", bad))
+    assert info.value.key == "wind.area_lateral"
+    bad = dict(data, wind=dict(data["wind"], c_z=0.3))
+    with pytest.raises(ConfigError) as info:
+        load_vehicle(write_yaml(tmp_path / "v2.yaml", bad))
+    assert info.value.key == "wind.c_z"
+    missing = dict(data, wind={k: v for k, v in data["wind"].items() if k != "length"})
+    with pytest.raises(ConfigError) as info:
+        load_vehicle(write_yaml(tmp_path / "v3.yaml", missing))
+    assert info.value.key == "wind.length"
+
+
+def _scenario(tmp_path, **overrides):
+    data = {
+        "name": "wind", "duration": 150.0, "control_rate": 10.0, "sim_substeps": 10, "anti_windup": True,
+        "current": {"speed": 0.3, "direction_deg": 200.0},
+        "wind": {"speed": 12.0, "direction_deg": 30.0},
+        "vehicle": str(WORKBOAT), "controller": str(CONFIG / "controller_auto.yaml"),
+    }
+    data.update(overrides)
+    return write_yaml(tmp_path / "s.yaml", {k: v for k, v in data.items() if v is not None})
+
+
+def test_scenario_wind_key(tmp_path):
+    s = load_scenario(_scenario(tmp_path))
+    assert s.wind == Wind(12.0, math.radians(30.0))
+    assert s.degrees["wind.direction_deg"] == 30.0
+    assert s.wind_load == WindLoad(COEFF, s.wind)
+    assert load_scenario(_scenario(tmp_path, wind={"speed": 0.0, "direction_deg": 0.0})).wind_load is None
+    with pytest.raises(ConfigError) as info:  # the paper's vehicle has no wind data
+        load_scenario(_scenario(tmp_path, vehicle=str(CONFIG / "vehicle.yaml"), controller=None))
+    assert info.value.key == "wind" and "no wind: section" in str(info.value)
+    with pytest.raises(ConfigError) as info:
+        load_scenario(_scenario(tmp_path, wind={"speed": -1.0, "direction_deg": 0.0}))
+    assert info.value.key == "wind.speed"
+    with pytest.raises(ConfigError) as info:
+        load_scenario(_scenario(tmp_path, wind={"speed": 5.0}))
+    assert info.value.key == "wind.direction_deg"
+
+
+def test_closed_loop_holds_station_in_wind_and_without_it_drifts(tmp_path):
+    run = simulate(load_scenario(_scenario(tmp_path)))
+    result = summary(run)
+    assert abs(result["final_error"]["n"]) < 0.05 and abs(result["final_error"]["e"]) < 0.05
+    assert abs(result["final_error"]["psi"]) < math.radians(0.5)
+    # The integral action carries the wind and current load: the last tau_d cancels them.
+    s = load_scenario(_scenario(tmp_path))
+    wind = s.wind_load.tau(run.eta[-1, 2])
+    current_force = np.array(s.vehicle.model.damping) * s.current.body(run.eta[-1, 2])
+    np.testing.assert_allclose(run.tau_d[-1], -wind - current_force, rtol=0.02, atol=5.0)
