@@ -73,3 +73,50 @@ def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup)
     # Physically failed between 8 s and 12 s: bow_starboard applied 0 N though commanded.
     k8, k12 = scenario.step_of(8.0), scenario.step_of(12.0)
     assert np.all(graph.u_applied[k8:k12, 1] == 0.0) and np.any(graph.u_cmd[k8:k12, 1] != 0.0)
+
+
+WORKBOAT = dict(
+    duration=30.0,
+    current={"speed": 0.4, "direction_deg": 200.0},
+    wind={"speed": 14.0, "direction_deg": 30.0},
+    setpoints=[
+        {"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
+        {"t": 5.0, "n": 3.0, "e": 2.0, "psi_deg": -40.0},
+    ],
+    faults=[{"t": 12.0, "thruster": "stern_port", "accommodate": True}],
+)
+
+
+def test_graph_matches_reference_to_1e9_in_wind(tmp_path, procs, domain_id):
+    """A surface vehicle in wind and current: the wind load turns with the heading inside every RK4 stage."""
+    from .helpers import REPO
+
+    scenario_file = write_scenario(
+        tmp_path / "workboat-wind.yaml", **WORKBOAT,
+        vehicle=str(REPO / "test" / "data" / "vehicles" / "workboat.yaml"),
+        controller=str(REPO / "config" / "controller_auto.yaml"),
+    )
+    scenario = load_scenario(scenario_file)
+    assert scenario.wind_load is not None
+    reference = simulate(scenario)
+    out = tmp_path / "run"
+    run = dp_run(procs, scenario_file, out, domain_id)
+    _, stderr = run.communicate(timeout=240)
+    assert run.returncode == 0, stderr
+    params = (out / "params.yaml").read_text()
+    assert "wind:" in params and "direction_deg: 30.0" in params
+
+    graph = load_run(out / "bag")
+    assert graph.eta.shape == reference.eta.shape
+    assert np.max(np.abs(graph.eta[:, :2] - reference.eta[:, :2])) < 1e-9
+    dpsi = np.angle(np.exp(1j * (graph.eta[:, 2] - reference.eta[:, 2])))
+    assert np.max(np.abs(dpsi)) < 1e-9
+    assert np.max(np.abs(graph.nu - reference.nu)) < 1e-9
+    assert np.max(np.abs(graph.u_cmd - reference.u_cmd)) < 1e-9
+    # The wind acted: the same run without it ends elsewhere.
+    calm = simulate(load_scenario(write_scenario(
+        tmp_path / "workboat-calm.yaml", **{**WORKBOAT, "wind": {"speed": 0.0, "direction_deg": 30.0}},
+        vehicle=str(REPO / "test" / "data" / "vehicles" / "workboat.yaml"),
+        controller=str(REPO / "config" / "controller_auto.yaml"),
+    )))
+    assert np.max(np.abs(calm.eta[:, :2] - graph.eta[:, :2])) > 0.05
