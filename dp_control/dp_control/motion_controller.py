@@ -9,6 +9,11 @@ acknowledgement that scripts wait for).
 Lock-step: step ``k`` is computed once both the odometry of ``t_k`` and the
 ``tau_d`` of ``t_{k-1}`` are held, so every run is deterministic. Real time:
 each odometry message is a step, with the latest ``tau_d`` received.
+
+Open loop (parameters ``open_loop.t``, ``.X``, ``.Y``, ``.N``, given together;
+identification): the position and velocity loops are bypassed and ``tau_uc``
+at step ``k`` is the schedule's force (:mod:`dp_core.open_loop`); the node
+still paces on the odometry and ``tau_d`` as above.
 """
 
 from __future__ import annotations
@@ -22,7 +27,8 @@ from rclpy.node import Node
 from dp_control import ros
 from dp_core.config import load_controller, load_vehicle
 from dp_core.controller import MotionController
-from dp_core.errors import InputError
+from dp_core.errors import ConfigError, InputError
+from dp_core.open_loop import OpenLoopSchedule
 from dp_interfaces.msg import ControllerStatus
 
 
@@ -40,6 +46,7 @@ class MotionControllerNode(Node):
         self.lockstep = common["lockstep"]
         config = load_controller(controller_file, load_vehicle(common["vehicle_file"]))
         self.controller = MotionController(config.gains, 1.0 / self.rate)
+        self.open_loop = self._open_loop_parameters()
         self.rejections = ros.Rejections(self)
 
         self.eta_ref: tuple[float, float, float] | None = None
@@ -61,6 +68,26 @@ class MotionControllerNode(Node):
             f"gains K_p={config.gains.K_p} T_I={config.gains.T_I} P={config.gains.P} "
             f"({'auto-tuned' if config.auto else config.source}); {'lock-step' if self.lockstep else 'real-time'}"
         )
+
+    def _open_loop_parameters(self):
+        arrays = {axis: ros.declare_double_array(self, f"open_loop.{axis}", desc) for axis, desc in (
+            ("t", "open loop: times (s) from which each force applies; unset: closed loop"),
+            ("X", "open loop: surge force X (N) of each step"),
+            ("Y", "open loop: sway force Y (N) of each step"),
+            ("N", "open loop: yaw moment N (N m) of each step"),
+        )}
+        given = [axis for axis, value in arrays.items() if value is not None]
+        if not given:
+            return None
+        if len(given) != 4:
+            raise ros.ParameterRangeError(f"parameters open_loop.t, .X, .Y, .N of node 'motion_controller' go together; "
+                                          f"only {', '.join(given)} given")
+        try:
+            schedule = OpenLoopSchedule.from_arrays(arrays["t"], arrays["X"], arrays["Y"], arrays["N"])
+        except ConfigError as exc:
+            raise ros.ParameterRangeError(f"parameters open_loop.* of node 'motion_controller': {exc}") from None
+        self.get_logger().info(f"open loop: {len(schedule.steps)} force steps; position and velocity loops bypassed")
+        return schedule.indexed(self.rate)
 
     # ------------------------------------------------------------ callbacks
 
@@ -120,7 +147,7 @@ class MotionControllerNode(Node):
 
     def _compute(self, state, stamp, tau_d_prev) -> None:
         """One step: filter update with ``tau_d(k-1)``, then ``tau_uc(k)``; publish both outputs."""
-        if tau_d_prev is not None:
+        if tau_d_prev is not None and self.open_loop is None:
             self.controller.update(tau_d_prev)
         x = self.controller.x
         if state is None:
@@ -130,7 +157,10 @@ class MotionControllerNode(Node):
             if self.eta_ref is None:
                 self.eta_ref = eta
                 self.get_logger().info("no set-point received: holding the first measured pose")
-            tau_uc = self._last_tau_uc = self.controller.demand(self.eta_ref, eta, nu)
+            if self.open_loop is not None:
+                tau_uc = self._last_tau_uc = self.open_loop.at(ros.step_of(stamp, self.rate) if self.lockstep else self._steps)
+            else:
+                tau_uc = self._last_tau_uc = self.controller.demand(self.eta_ref, eta, nu)
         out = WrenchStamped()
         out.header.stamp = stamp
         out.header.frame_id = ros.BODY_FRAME

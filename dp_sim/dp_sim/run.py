@@ -86,6 +86,7 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
         "setpoints": [{"t": s.t, "eta": list(s.eta)} for s in scenario.setpoints],
         "faults": [{"t": f.t, "thruster": f.thruster, "accommodate": f.accommodate, "failed": f.failed} for f in scenario.faults],
         "mode": "realtime" if realtime else "lockstep",
+        "open_loop": scenario.open_loop is not None,
     }
     common = {
         "vehicle_file": str(scenario.vehicle.source),
@@ -105,6 +106,7 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
         "motion_controller": {"ros__parameters": {
             "controller_file": str(scenario.controller.source),
             "stop_time": 0.0 if realtime else scenario.duration,
+            **({"open_loop": scenario.open_loop.arrays()} if scenario.open_loop is not None else {}),
         }},
         "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup}},
         "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
@@ -148,8 +150,11 @@ class Progress:
 
 
 class Runner:
-    def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float):
+    def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float,
+                 extra_parameters: dict | None = None):
         self.scenario = scenario
+        #: ``{node: {parameter: value}}`` added to the run's parameters (e.g. the navigation noise).
+        self.extra_parameters = extra_parameters or {}
         self.out = out
         self.bag = out / "bag"
         self.domain_id = domain_id
@@ -162,7 +167,10 @@ class Runner:
 
     def start_nodes(self) -> None:
         params = self.out / "params.yaml"
-        params.write_text(yaml.safe_dump(node_parameters(self.scenario, self.bag, self.realtime), sort_keys=False))
+        data = node_parameters(self.scenario, self.bag, self.realtime)
+        for node, values in self.extra_parameters.items():
+            data.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(values)
+        params.write_text(yaml.safe_dump(data, sort_keys=False))
         for name, module in NODES.items():
             self.group.start_module(name, module, ["--ros-args", "--params-file", str(params)])
 

@@ -18,6 +18,7 @@ from .allocation import DEFAULT_MAX_CONDITION, Allocator
 from .controller import ControllerGains
 from .errors import ConfigError, TuningError, UnderactuatedError
 from .kinematics import as_transmitted
+from .open_loop import ForceStep, OpenLoopSchedule, first_step_at
 from .thrusters import Thruster, ThrusterConfig
 from .tuning import check_conditions, tune
 from .vehicle import DOF, Current, VehicleModel, Wind, WindCoefficients, WindLoad
@@ -323,6 +324,8 @@ class Scenario:
     source: str = ""
     #: The wind, or None (no ``wind:`` key: the paper's runs); needs the vehicle's wind data.
     wind: Wind | None = None
+    #: ``open_loop:``: the controller is bypassed and ``tau_uc`` follows this schedule (identification).
+    open_loop: OpenLoopSchedule | None = None
     #: The angles as the file gives them, in degrees: handed to the nodes
     #: verbatim so that they convert to radians exactly as the loader did.
     degrees: dict = field(default_factory=dict, compare=False)
@@ -338,7 +341,7 @@ class Scenario:
 
     def step_of(self, t: float) -> int:
         """The first control step ``k`` with ``t_k >= t``."""
-        return max(0, math.ceil(t * self.control_rate - 1e-9))
+        return first_step_at(t, self.control_rate)
 
     def setpoint_schedule(self) -> list[tuple[int, tuple[float, float, float]]]:
         """``(k, eta_ref)`` pairs: each set-point applies from step ``k`` on."""
@@ -382,6 +385,25 @@ def load_scenario(path: Path | str) -> Scenario:
     psi_deg = init.number("psi_deg")
     initial = (init.number("n"), init.number("e"), math.radians(psi_deg))
     init.done()
+
+    open_loop = None
+    if "open_loop" in root.data:
+        if "setpoints" in root.data:
+            raise root.error("setpoints", "must be omitted with open_loop: (the controller's loops are bypassed)")
+        force_steps = []
+        for item in root.items("open_loop"):
+            step = ForceStep(item.number("t", minimum=0.0), (item.number("X"), item.number("Y"), item.number("N")))
+            item.done()
+            if force_steps and step.t <= force_steps[-1].t:
+                raise item.error("t", f"open-loop times must increase, {step.t} follows {force_steps[-1].t}")
+            if step.t > duration:
+                raise item.error("t", f"force step at t = {step.t} s lies after the end ({duration} s)")
+            force_steps.append(step)
+        try:
+            open_loop = OpenLoopSchedule(tuple(force_steps))
+        except ConfigError as exc:
+            raise _rekey(exc, root) from None
+    root.seen.add("open_loop")
 
     setpoints = []
     for item in root.items("setpoints", [{"t": 0.0, **dict(zip(("n", "e"), initial[:2])), "psi_deg": math.degrees(initial[2])}]):
@@ -429,6 +451,7 @@ def load_scenario(path: Path | str) -> Scenario:
         initial=initial,
         degrees={"current.direction_deg": direction_deg, "initial.psi_deg": psi_deg, "wind.direction_deg": wind_deg},
         wind=wind,
+        open_loop=open_loop,
         setpoints=tuple(setpoints),
         faults=tuple(f for f, _ in sorted(faults, key=lambda fi: fi[0].t)),
         vehicle=vehicle,

@@ -6,11 +6,12 @@ reproduces exactly):
 1. faults and set-points scheduled for step ``k`` take effect;
 2. the controller sees the state at ``t_k`` (its heading as a quaternion
    carries it, :func:`dp_core.kinematics.as_transmitted`) and the set-point
-   active at ``t_k``;
+   active at ``t_k``; in open loop ``tau_uc`` is instead the schedule's value
+   at step ``k`` (:mod:`dp_core.open_loop`);
 3. alpha, ``tau_d`` and ``u`` are computed from that;
 4. ``u``, clipped to the limits and zeroed for a failed thruster, is held over
    ``[t_k, t_{k+1})`` while the plant takes ``sim_substeps`` RK4 steps;
-5. the anti-windup filter is updated with ``tau_d(k)``.
+5. the anti-windup filter is updated with ``tau_d(k)`` (not in open loop).
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ class ClosedLoop:
         for k, fault in scenario.fault_schedule():
             self._faults.setdefault(k, []).append(fault)
         self.eta_ref = scenario.setpoints[0].eta
+        #: Open loop (identification): tau_uc from the schedule; the controller is bypassed.
+        self.open_loop = None if scenario.open_loop is None else scenario.open_loop.indexed(scenario.control_rate)
         self.k = 0
 
     def apply_events(self, k: int) -> None:
@@ -58,11 +61,15 @@ class ClosedLoop:
         self.apply_events(self.k)
         healthy = self.allocator.healthy
         n, e, psi = self.plant.eta
-        # The controller sees the heading as the navigation message carries it.
-        tau_uc = self.controller.demand(self.eta_ref, (n, e, as_transmitted(psi)), self.plant.nu)
+        if self.open_loop is not None:
+            tau_uc = self.open_loop.at(self.k)
+        else:
+            # The controller sees the heading as the navigation message carries it.
+            tau_uc = self.controller.demand(self.eta_ref, (n, e, as_transmitted(psi)), self.plant.nu)
         allocation = self.allocator.allocate(tau_uc, scenario.anti_windup)
         u_applied = self.plant.step(allocation.u, scenario.dt, scenario.sim_substeps)
-        self.controller.update(allocation.tau_d)
+        if self.open_loop is None:
+            self.controller.update(allocation.tau_d)
         self.k += 1
         return allocation, u_applied, healthy
 
