@@ -75,6 +75,7 @@ class Signals:
 
     t: np.ndarray
     nu: np.ndarray
+    psi: np.ndarray
     tau: np.ndarray
     dt: float
     odometry_topic: str
@@ -120,6 +121,8 @@ def signals_from_bag(bag: Path) -> Signals:
     odom = sorted(messages[topic], key=_stamp)
     t_odom = np.array([_stamp(m) for m in odom])
     nu_all = np.array([(m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z) for m in odom])
+    q = [m.pose.pose.orientation for m in odom]
+    psi_all = np.array([math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z)) for o in q])
     realtime = info.get("mode") == "realtime"
     pairs = []  # (index of the odometry before, force message)
     for f in forces:
@@ -142,14 +145,14 @@ def signals_from_bag(bag: Path) -> Signals:
     u = np.array([list(f.force) for _, f in best], dtype=float)
     tau = u @ np.asarray(B, dtype=float).T
     nu = nu_all[idx]
-    if not (np.all(np.isfinite(nu)) and np.all(np.isfinite(tau))):
+    if not (np.all(np.isfinite(nu)) and np.all(np.isfinite(tau)) and np.all(np.isfinite(psi_all[idx]))):
         raise IdentifyError(f"{bag}: non-finite odometry or forces in the record")
-    return Signals(t_odom[idx], nu, tau, dt, topic, info)
+    return Signals(t_odom[idx], nu, psi_all[idx], tau, dt, topic, info)
 
 
 def fit_signals(signals: Signals) -> Identification:
     try:
-        return identify(signals.nu, signals.tau, signals.dt)
+        return identify(signals.nu, signals.tau, signals.dt, signals.psi)
     except (IdentificationError, ValueError) as exc:
         raise IdentifyError(str(exc)) from None
 
@@ -235,6 +238,9 @@ def format_result(result: dict) -> str:
             line += f" {result['error_pct']['T_v'][i]:>+7.3f}% {result['error_pct']['K_v'][i]:>+7.3f}%"
         lines.append(line)
     lines.append("units: K_v (m/s)/N (surge, sway), (rad/s)/(N m) (yaw); m kg, kg, kg m^2; d N s/m, N s/m, N m s/rad")
+    if result.get("current_ned") is not None:
+        vn, ve = result["current_ned"]
+        lines.append(f"bias: a current constant in NED, fitted as V_n = {vn:.4g} m/s, V_e = {ve:.4g} m/s")
     if "stability_on_input_vehicle" in result and not result["stability_on_input_vehicle"]["ok"]:
         lines.append(f"warning: {result['stability_on_input_vehicle']['message']}")
     return "\n".join(lines)

@@ -60,31 +60,57 @@ class FirstOrderFit:
     fitted: np.ndarray = field(repr=False)
     residuals: np.ndarray = field(repr=False)
     iterations: int = 0
+    #: ``c_j / (1 - a)``: the velocity offset per unit of each bias regressor (m/s or rad/s).
+    offset: tuple[float, ...] = ()
 
 
-def _simulate(a: float, b: float, c: float, x0: float, tau: np.ndarray):
-    """The OE model's response and its sensitivities to ``(a, b, c, x0)``, at ``k = 0 .. N``."""
-    N = len(tau)
+def _simulate(theta: np.ndarray, tau: np.ndarray, Z: np.ndarray):
+    """The OE model's response and its sensitivities to ``theta = (a, b, c_1..c_p, x0)``, at ``k = 0 .. N``.
+
+    ``y[k+1] = a y[k] + b tau[k] + sum_j c_j Z[k, j]``, ``y[0] = x0``.
+    """
+    a, b = float(theta[0]), float(theta[1])
+    c = theta[2:-1]
+    N, p = Z.shape
+    offset = (Z @ c).tolist() if p else [0.0] * N
     y = np.empty(N + 1)
-    J = np.empty((N + 1, 4))
-    y[0] = x0
-    J[0] = (0.0, 0.0, 0.0, 1.0)
-    yk, ja, jb, jc, jx = x0, 0.0, 0.0, 0.0, 1.0
+    J = np.empty((N + 1, 3 + p))
+    yk = float(theta[-1])
+    y[0] = yk
+    J[0] = 0.0
+    J[0, -1] = 1.0
+    ja = jb = 0.0
+    jx = 1.0
     for k, t in enumerate(tau.tolist()):
         ja = yk + a * ja          # d y[k+1] / d a, using y[k] before it is replaced
         jb = t + a * jb
-        jc = 1.0 + a * jc
         jx = a * jx
-        yk = a * yk + b * t + c
+        yk = a * yk + b * t + offset[k]
         y[k + 1] = yk
-        J[k + 1] = (ja, jb, jc, jx)
+        J[k + 1, 0] = ja
+        J[k + 1, 1] = jb
+        J[k + 1, -1] = jx
+    if p:
+        # d y / d c_j is Z[:, j] filtered by 1 / (1 - a q^-1), delayed one step.
+        Jc = np.zeros((N + 1, p))
+        acc = np.zeros(p)
+        for k in range(N):
+            acc = Z[k] + a * acc
+            Jc[k + 1] = acc
+        J[:, 2:2 + p] = Jc
     return y, J
 
 
-def fit_first_order(nu, tau, dt: float, dof: str = "surge", max_iterations: int = 50) -> FirstOrderFit:
-    """Fit (22) to one DOF: ``nu`` at ``k = 0 .. N`` (m/s or rad/s), ``tau`` over ``[t_k, t_k+1)`` (N or N m)."""
+def fit_first_order(nu, tau, dt: float, dof: str = "surge", offsets=None, max_iterations: int = 50) -> FirstOrderFit:
+    """Fit (22) to one DOF: ``nu`` at ``k = 0 .. N`` (m/s or rad/s), ``tau`` over ``[t_k, t_k+1)`` (N or N m).
+
+    ``offsets`` (``(N, p)``) are the regressors of the bias term, ``sum_j c_j
+    offsets[k, j]``; None is one constant. A current constant in NED enters
+    surge and sway through ``cos psi[k]`` and ``sin psi[k]`` (see :func:`identify`).
+    """
     nu = np.asarray(nu, dtype=float).ravel()
     tau = np.asarray(tau, dtype=float).ravel()
+    Z = np.ones((len(tau), 1)) if offsets is None else np.asarray(offsets, dtype=float).reshape(len(tau), -1)
     if not (math.isfinite(dt) and dt > 0.0):
         raise InputError(f"dt must be finite and > 0, got {dt}")
     if len(nu) != len(tau) + 1:
@@ -96,15 +122,15 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", max_iterations: int 
     if np.ptp(tau) <= 1e-12 * max(1.0, np.abs(tau).max()):
         raise IdentificationError(f"{dof}: the force is constant ({tau[0]:.6g}) over the record: no excitation to fit (22) to")
 
-    # ARX (equation error) start: nu[k+1] = a nu[k] + b tau[k] + c.
-    Phi = np.column_stack([nu[:-1], tau, np.ones_like(tau)])
-    (a, b, c), *_ = np.linalg.lstsq(Phi, nu[1:], rcond=None)
-    if not 0.0 < a < 1.0:
-        a = min(max(a, 1e-6), 1.0 - 1e-9)
-    theta = np.array([a, b, c, nu[0]])
+    # ARX (equation error) start: nu[k+1] = a nu[k] + b tau[k] + c . z[k].
+    Phi = np.column_stack([nu[:-1], tau, Z])
+    start, *_ = np.linalg.lstsq(Phi, nu[1:], rcond=None)
+    start[0] = min(max(start[0], 1e-6), 1.0 - 1e-9)
+    theta = np.concatenate([start, [nu[0]]])
+    n_par = len(theta)
 
     # Output error by Gauss-Newton with a Levenberg-Marquardt safeguard.
-    y, J = _simulate(*theta, tau)
+    y, J = _simulate(theta, tau, Z)
     r = nu - y
     cost = float(r @ r)
     floor = 1e-26 * max(float(np.sum((nu - nu.mean()) ** 2)), 1e-300)  # an exact fit, to rounding
@@ -118,11 +144,11 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", max_iterations: int 
         scale = np.sqrt(np.diag(JtJ)) + 1e-300
         improved = False
         for _ in range(30):
-            A = JtJ / np.outer(scale, scale) + lam * np.eye(4)
+            A = JtJ / np.outer(scale, scale) + lam * np.eye(n_par)
             step = np.linalg.solve(A, g / scale) / scale
             trial = theta + step
             if 0.0 < trial[0] < 1.0:
-                y_t, J_t = _simulate(*trial, tau)
+                y_t, J_t = _simulate(trial, tau, Z)
                 r_t = nu - y_t
                 cost_t = float(r_t @ r_t)
                 if cost_t <= cost:
@@ -137,11 +163,11 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", max_iterations: int 
         lam = max(lam / 10.0, 1e-12)
         if converged:
             break
-    a, b, c, _ = theta.tolist()
+    a, b = float(theta[0]), float(theta[1])
+    c = theta[2:-1]
     if not 0.0 < a < 1.0:
         raise IdentificationError(f"{dof}: no stable first-order model fits (a = {a:.6g}, needs 0 < a < 1)")
 
-    n_par = 4
     dof_res = max(len(r) - n_par, 1)
     s2 = cost / dof_res
     try:
@@ -167,7 +193,9 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", max_iterations: int 
     ci95 = {k: (values[k] - Z95 * std[k], values[k] + Z95 * std[k]) for k in values}
     ss_tot = float(np.sum((nu - nu.mean()) ** 2))
     r2 = 1.0 - cost / ss_tot if ss_tot > 0.0 else 0.0
-    return FirstOrderFit(dof, T_v, K_v, m, d, float(c) / (1.0 - a), ci95, std, float(r2), y, r, iterations)
+    offset = c / (1.0 - a)  # the steady velocity offset per unit regressor
+    return FirstOrderFit(dof, T_v, K_v, m, d, float(np.mean(Z @ offset)), ci95, std, float(r2), y, r, iterations,
+                         tuple(float(v) for v in offset))
 
 
 @dataclass(frozen=True)
@@ -176,6 +204,13 @@ class Identification:
 
     fits: tuple[FirstOrderFit, FirstOrderFit, FirstOrderFit]
     dt: float
+    #: True: surge and sway were fitted with a current constant in NED (see :func:`identify`).
+    current_model: bool = False
+
+    @property
+    def current_ned(self) -> tuple[float, float] | None:
+        """The current ``(V_n, V_e)`` (m/s) the surge fit implies, with the current model; else None."""
+        return self.fits[0].offset[:2] if self.current_model else None
 
     @property
     def T_v(self) -> tuple[float, float, float]:
@@ -197,16 +232,42 @@ class Identification:
             "dof": list(DOF),
             "dt": self.dt,
             "samples": len(self.fits[0].residuals),
+            "bias_model": "current constant in NED (surge, sway)" if self.current_model else "constant",
+            "current_ned": None if self.current_ned is None else list(self.current_ned),
         }
 
 
-def identify(nu, tau, dt: float) -> Identification:
-    """Fit (22) to each DOF: ``nu`` is ``(N+1, 3)`` (u, v, r), ``tau`` is ``(N, 3)`` (X, Y, N)."""
+#: Heading excursion (rad) above which surge and sway are fitted with a current constant in NED.
+CURRENT_MODEL_MIN_HEADING_RANGE = math.radians(10.0)
+
+
+def identify(nu, tau, dt: float, psi=None) -> Identification:
+    """Fit (22) to each DOF: ``nu`` is ``(N+1, 3)`` (u, v, r), ``tau`` is ``(N, 3)`` (X, Y, N).
+
+    The bias is one constant per DOF, unless the heading ``psi`` (``(N+1,)``,
+    rad) is given and turns by more than 10 deg: then surge and sway carry a
+    current constant in NED, ``d (nu - nu_c)`` with ``nu_c = R^T(psi) v_c``
+    (5), whose discrete form adds ``c_1 cos psi[k] + c_2 sin psi[k]``. A
+    closed-loop run in a current that turns the vehicle (the paper's) is fitted
+    without the bias the turning current would otherwise leave; with the
+    heading constant the two terms are one constant and the plain bias is used.
+    """
     nu = np.asarray(nu, dtype=float)
     tau = np.asarray(tau, dtype=float)
     if nu.ndim != 2 or nu.shape[1] != 3 or tau.ndim != 2 or tau.shape[1] != 3:
         raise InputError(f"nu must be (N+1, 3) and tau (N, 3), got {nu.shape} and {tau.shape}")
-    return Identification(tuple(fit_first_order(nu[:, i], tau[:, i], dt, dof) for i, dof in enumerate(DOF)), float(dt))
+    offsets = [None, None, None]
+    current_model = False
+    if psi is not None:
+        psi = np.unwrap(np.asarray(psi, dtype=float).ravel())
+        if len(psi) != len(nu):
+            raise InputError(f"psi needs {len(nu)} samples, got {len(psi)}")
+        if np.ptp(psi) > CURRENT_MODEL_MIN_HEADING_RANGE:
+            Z = np.column_stack([np.cos(psi[:-1]), np.sin(psi[:-1])])
+            offsets[0] = offsets[1] = Z
+            current_model = True
+    fits = tuple(fit_first_order(nu[:, i], tau[:, i], dt, dof, offsets[i]) for i, dof in enumerate(DOF))
+    return Identification(fits, float(dt), current_model)
 
 
 # ---------------------------------------------------------------- the manoeuvre
