@@ -14,6 +14,9 @@ vehicle_sim:
     current:
       speed: 0.3                        # m/s, current speed V_c
       direction_deg: 30.0               # deg, NED direction the water flows toward
+    wind:
+      speed: 0.0                        # m/s, wind speed; > 0 needs the vehicle file's wind: section
+      direction_deg: 0.0                # deg, NED direction the wind comes FROM (clockwise from north)
     initial:
       n: 0.0                            # m, initial north position
       e: 0.0                            # m, initial east position
@@ -33,6 +36,8 @@ motion_controller:
   ros__parameters:
     controller_file: config/controller.yaml   # gains (Table 1), or auto: true for rules (22)-(25)
     stop_time: 0.0                      # s of sim time from which no demand is computed; 0: never
+    # open_loop: {t: [...], X: [...], Y: [...], N: [...]}   # optional (s, N, N, N m): bypass the loops and
+    #   demand these forces, each from its time (identification; dp-run sets it from a scenario's open_loop:)
 
 allocator:
   ros__parameters:
