@@ -41,8 +41,12 @@ class UnderactuatedError(ValueError):
 
 
 class TuningError(ValueError):
-    """Controller parameters violate a stability condition (20), (21) or (29)."""
+    """Controller parameters violate a stability condition: (20), (21), (29), or positive realness of (27)/(28)."""
 
     def __init__(self, condition: str, message: str):
         self.condition = condition
         super().__init__(f"condition {condition} violated: {message}")
+
+
+class IdentificationError(ValueError):
+    """Data cannot identify the model (22): too short, no excitation, or no stable first-order fit."""

@@ -29,15 +29,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError
+from .errors import IdentificationError, InputError
 from .vehicle import DOF
 
 #: Two-sided 95 % quantile of the normal distribution.
 Z95 = 1.959963984540054
 
 
-class IdentificationError(ValueError):
-    """The data cannot identify the model: too short, no excitation, or no stable first-order fit."""
+__all__ = ["FirstOrderFit", "Identification", "IdentificationError", "Manoeuvre", "design_manoeuvre", "fit_first_order", "identify"]
 
 
 @dataclass(frozen=True)
