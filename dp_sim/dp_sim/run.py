@@ -118,6 +118,7 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
         "fault_detection": scenario.fault_detection,
         "feedback": {"present": scenario.feedback.present, "noise_std": scenario.feedback.noise_std, "seed": scenario.feedback.seed},
         "mode": "realtime" if realtime else "lockstep",
+        "open_loop": scenario.open_loop is not None,
     }
     common = {
         "vehicle_file": str(scenario.vehicle.source),
@@ -135,11 +136,14 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
                          "noise_std": scenario.feedback.noise_std, "seed": scenario.feedback.seed},
             "detector_gate": scenario.fault_detection and not realtime,
             "detector_delay": DetectorParams().delay_steps,
+            **({"wind": {"speed": scenario.wind.speed, "direction_deg": scenario.degrees["wind.direction_deg"]}}
+               if scenario.wind is not None else {}),
         }},
         "fault_detector": {"ros__parameters": {"feedback_present": "true" if scenario.feedback.present else "false"}},
         "motion_controller": {"ros__parameters": {
             "controller_file": str(scenario.controller.source),
             "stop_time": 0.0 if realtime else scenario.duration,
+            **({"open_loop": scenario.open_loop.arrays()} if scenario.open_loop is not None else {}),
         }},
         "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup, "method": scenario.vehicle.method}},
         "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
@@ -183,8 +187,11 @@ class Progress:
 
 
 class Runner:
-    def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float):
+    def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float,
+                 extra_parameters: dict | None = None):
         self.scenario = scenario
+        #: ``{node: {parameter: value}}`` added to the run's parameters (e.g. the navigation noise).
+        self.extra_parameters = extra_parameters or {}
         self.out = out
         self.bag = out / "bag"
         self.domain_id = domain_id
@@ -199,7 +206,10 @@ class Runner:
 
     def start_nodes(self) -> None:
         params = self.out / "params.yaml"
-        params.write_text(yaml.safe_dump(node_parameters(self.scenario, self.bag, self.realtime), sort_keys=False))
+        data = node_parameters(self.scenario, self.bag, self.realtime)
+        for node, values in self.extra_parameters.items():
+            data.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(values)
+        params.write_text(yaml.safe_dump(data, sort_keys=False))
         for name, module in nodes_for(self.scenario).items():
             self.group.start_module(name, module, ["--ros-args", "--params-file", str(params)])
 

@@ -19,10 +19,11 @@ from .allocation import DEFAULT_MAX_CONDITION, Allocator, QPSettings, strategy_c
 from .controller import ControllerGains
 from .errors import ConfigError, TuningError, UnderactuatedError
 from .kinematics import as_transmitted
+from .open_loop import ForceStep, OpenLoopSchedule, first_step_at
 from .plant import FAULT_KINDS, Feedback, ThrusterFault
 from .thrusters import Thruster, ThrusterConfig
 from .tuning import check_conditions, tune
-from .vehicle import DOF, Current, VehicleModel
+from .vehicle import DOF, Current, VehicleModel, Wind, WindCoefficients, WindLoad
 
 #: The project's default files, used when a scenario names none.
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
@@ -146,7 +147,7 @@ def _rekey(exc: ConfigError, section: _Section) -> ConfigError:
 
 @dataclass(frozen=True)
 class VehicleConfig:
-    """The vehicle file: model (5)/(22), thrusters (8) and allocation weights (9)."""
+    """The vehicle file: model (5)/(22), thrusters (8), allocation weights (9) and optional wind data."""
 
     model: VehicleModel
     thrusters: ThrusterConfig
@@ -158,6 +159,8 @@ class VehicleConfig:
     qp: QPSettings = QPSettings()
     #: The thrusters' force feedback (/dp/sim/thruster_force): present, noise, seed.
     feedback: Feedback = Feedback()
+    #: Wind load coefficients (``wind:``), or None for a vehicle without wind data.
+    wind: WindCoefficients | None = None
 
     def allocator(self, method: str | None = None) -> Allocator:
         """A fresh allocator; ``method`` overrides the file's ``allocation.method``."""
@@ -174,6 +177,10 @@ class ControllerConfig:
     beta: float = 0.2
     rho: float = 0.99
     source: str = ""
+    #: ``designed_for.T_v``: the model the gains were tuned for, when given
+    #: (s, surge, sway, yaw); (20) and (21) are checked against it and (29)
+    #: against the vehicle's own ``m`` and ``d``.
+    design_T_v: tuple[float, float, float] | None = None
 
 
 def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
@@ -226,9 +233,11 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
     fb = root.section("feedback", {})
     feedback = Feedback(fb.boolean("present", True), fb.number("noise_std", 0.0, minimum=0.0), fb.integer("seed", 0, minimum=0))
     fb.done()
+    wind = _wind_coefficients(root.section("wind")) if "wind" in root.data else None
+    root.seen.add("wind")
     root.done()
-    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file), method, qp,
-                            feedback)
+    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file),
+                            method=method, qp=qp, feedback=feedback, wind=wind)
     try:
         vehicle.allocator()
     except UnderactuatedError as exc:
@@ -271,6 +280,16 @@ def _qp_settings(alloc: _Section) -> QPSettings:
     return QPSettings(tuple(float(q) for q in Q), epsilon)
 
 
+def _wind_coefficients(sec: _Section) -> WindCoefficients:
+    values = {}
+    for name in ("area_frontal", "area_lateral", "length"):
+        values[name] = sec.number(name, positive=True)
+    for name in ("c_x", "c_y", "c_n"):
+        values[name] = sec.number(name, minimum=0.0)
+    sec.done()
+    return WindCoefficients(**values)
+
+
 def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfig | None = None) -> ControllerConfig:
     """Read a controller file; ``auto: true`` derives the gains from ``vehicle`` with (22)-(25)."""
     root = _read(Path(path))
@@ -281,6 +300,8 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
     if auto:
         if "gains" in root.data:
             raise root.error("gains", "must be omitted when auto: true (the gains are derived)")
+        if "designed_for" in root.data:
+            raise root.error("designed_for", "must be omitted when auto: true (the gains are tuned for this vehicle)")
         root.done()
         if vehicle is None:
             raise root.error("auto", "auto: true needs the vehicle model to tune against")
@@ -289,6 +310,16 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
         except TuningError as exc:
             raise root.error("auto", str(exc)) from None
         return ControllerConfig(gains, True, beta, rho, str(root.file))
+    design_T_v = None
+    if "designed_for" in root.data:
+        design = root.section("designed_for")
+        values = design.raw("T_v")
+        if (not isinstance(values, list) or len(values) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in values)):
+            raise design.error("T_v", f"must be a list of 3 finite numbers > 0 (s, surge, sway, yaw), got {values!r}")
+        design.done()
+        design_T_v = tuple(float(v) for v in values)
+    root.seen.add("designed_for")
     gains_sec = root.section("gains")
     per_dof = {}
     for dof in DOF:
@@ -300,10 +331,10 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
     gains = ControllerGains(*(tuple(per_dof[d][j] for d in DOF) for j in range(3)))
     if check and vehicle is not None:
         try:
-            check_conditions(vehicle.model, gains)
+            check_conditions(vehicle.model, gains, design_T_v)
         except TuningError as exc:
             raise root.error("gains", str(exc)) from None
-    return ControllerConfig(gains, False, beta, rho, str(root.file))
+    return ControllerConfig(gains, False, beta, rho, str(root.file), design_T_v)
 
 
 @dataclass(frozen=True)
@@ -362,6 +393,10 @@ class Scenario:
     feedback: Feedback = Feedback()
     #: true: the fault detector (dp_core.fdi) runs and accommodates what it confirms.
     fault_detection: bool = False
+    #: The wind, or None (no ``wind:`` key: the paper's runs); needs the vehicle's wind data.
+    wind: Wind | None = None
+    #: ``open_loop:``: the controller is bypassed and ``tau_uc`` follows this schedule (identification).
+    open_loop: OpenLoopSchedule | None = None
     #: The angles as the file gives them, in degrees: handed to the nodes
     #: verbatim so that they convert to radians exactly as the loader did.
     degrees: dict = field(default_factory=dict, compare=False)
@@ -377,7 +412,7 @@ class Scenario:
 
     def step_of(self, t: float) -> int:
         """The first control step ``k`` with ``t_k >= t``."""
-        return max(0, math.ceil(t * self.control_rate - 1e-9))
+        return first_step_at(t, self.control_rate)
 
     def setpoint_schedule(self) -> list[tuple[int, tuple[float, float, float]]]:
         """``(k, eta_ref)`` pairs: each set-point applies from step ``k`` on."""
@@ -385,6 +420,11 @@ class Scenario:
 
     def fault_schedule(self) -> list[tuple[int, Fault]]:
         return [(self.step_of(f.t), f) for f in self.faults]
+
+    @property
+    def wind_load(self) -> WindLoad | None:
+        """The wind's load on this vehicle; None without a ``wind:`` key or in a calm (what the simulator node does too)."""
+        return None if self.wind is None or self.wind.speed == 0.0 else WindLoad(self.vehicle.wind, self.wind)
 
 
 def load_scenario(path: Path | str) -> Scenario:
@@ -404,10 +444,37 @@ def load_scenario(path: Path | str) -> Scenario:
     current = Current(cur.number("speed", minimum=0.0), math.radians(direction_deg))
     cur.done()
 
+    wind, wind_deg = None, None
+    if "wind" in root.data:
+        wind_sec = root.section("wind")
+        wind_deg = wind_sec.number("direction_deg")
+        wind = Wind(wind_sec.number("speed", minimum=0.0), math.radians(wind_deg))
+        wind_sec.done()
+    root.seen.add("wind")
+
     init = root.section("initial", {"n": 0.0, "e": 0.0, "psi_deg": 0.0})
     psi_deg = init.number("psi_deg")
     initial = (init.number("n"), init.number("e"), math.radians(psi_deg))
     init.done()
+
+    open_loop = None
+    if "open_loop" in root.data:
+        if "setpoints" in root.data:
+            raise root.error("setpoints", "must be omitted with open_loop: (the controller's loops are bypassed)")
+        force_steps = []
+        for item in root.items("open_loop"):
+            step = ForceStep(item.number("t", minimum=0.0), (item.number("X"), item.number("Y"), item.number("N")))
+            item.done()
+            if force_steps and step.t <= force_steps[-1].t:
+                raise item.error("t", f"open-loop times must increase, {step.t} follows {force_steps[-1].t}")
+            if step.t > duration:
+                raise item.error("t", f"force step at t = {step.t} s lies after the end ({duration} s)")
+            force_steps.append(step)
+        try:
+            open_loop = OpenLoopSchedule(tuple(force_steps))
+        except ConfigError as exc:
+            raise _rekey(exc, root) from None
+    root.seen.add("open_loop")
 
     setpoints = []
     for item in root.items("setpoints", [{"t": 0.0, **dict(zip(("n", "e"), initial[:2])), "psi_deg": math.degrees(initial[2])}]):
@@ -425,6 +492,8 @@ def load_scenario(path: Path | str) -> Scenario:
 
     vehicle_path = _relative(path, root.raw("vehicle", None), DEFAULT_VEHICLE, root, "vehicle")
     vehicle = load_vehicle(vehicle_path)
+    if wind is not None and vehicle.wind is None:
+        raise root.error("wind", f"the vehicle file {vehicle.source} has no wind: section (areas, length, coefficients)")
     controller_path = _relative(path, root.raw("controller", None), DEFAULT_CONTROLLER, root, "controller")
     method = root.raw("allocation", None)
     if method is not None:
@@ -463,7 +532,9 @@ def load_scenario(path: Path | str) -> Scenario:
         anti_windup=anti_windup,
         current=current,
         initial=initial,
-        degrees={"current.direction_deg": direction_deg, "initial.psi_deg": psi_deg},
+        degrees={"current.direction_deg": direction_deg, "initial.psi_deg": psi_deg, "wind.direction_deg": wind_deg},
+        wind=wind,
+        open_loop=open_loop,
         setpoints=tuple(setpoints),
         faults=tuple(f for f, _ in sorted(faults, key=lambda fi: fi[0].t)),
         vehicle=vehicle,

@@ -10,7 +10,7 @@ import numpy as np
 from . import _validate
 from .errors import ConfigError, InputError
 from .thrusters import ThrusterConfig
-from .vehicle import Current, VehicleModel
+from .vehicle import Current, VehicleModel, WindLoad
 
 #: The physical fault kinds of a thruster (scenario key ``kind``).
 FAULT_KINDS = ("failed", "stuck", "degraded")
@@ -62,7 +62,7 @@ class ThrusterFault:
 
 
 class Plant:
-    """Vehicle (1)/(5) driven by thruster forces through the nominal ``B`` (8).
+    """Vehicle (1)/(5) driven by thruster forces through the nominal ``B`` (8), in current and wind.
 
     Commanded forces are clipped to each thruster's ``[L, U]`` before they
     act, and then changed by a physical fault (0 N failed, a constant force
@@ -71,11 +71,16 @@ class Plant:
     """
 
     def __init__(self, vehicle: VehicleModel, thrusters: ThrusterConfig, current: Current = Current(),
-                 eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0), feedback: Feedback = Feedback()):
+                 eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0), feedback: Feedback = Feedback(),
+                 wind: WindLoad | None = None):
         self.vehicle = vehicle
         self.thrusters = thrusters
         self.current = current
         self._vc = current.ned
+        #: The wind load, or None (no wind section or no wind): it turns with psi, so it
+        #: enters the integrator's every stage rather than tau.
+        self.wind = wind
+        self._wind = None if wind is None else wind.terms
         self._B_rows = tuple(tuple(row) for row in thrusters.B.tolist())
         self._L = tuple(thrusters.L.tolist())
         self._U = tuple(thrusters.U.tolist())
@@ -163,7 +168,7 @@ class Plant:
     def step(self, u_cmd, dt: float, substeps: int) -> tuple[float, ...]:
         """Hold the commanded forces over ``dt`` and integrate; returns the applied (true) forces."""
         u = self.last_applied = tuple(self.applied_forces(u_cmd))
-        self.x = self.vehicle.integrate(self.x, self.generalised_force(u), dt, substeps, self._vc)
+        self.x = self.vehicle.integrate(self.x, self.generalised_force(u), dt, substeps, self._vc, self._wind)
         return u
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:

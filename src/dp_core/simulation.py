@@ -6,11 +6,12 @@ reproduces exactly):
 1. faults and set-points scheduled for step ``k`` take effect;
 2. the controller sees the state at ``t_k`` (its heading as a quaternion
    carries it, :func:`dp_core.kinematics.as_transmitted`) and the set-point
-   active at ``t_k``;
+   active at ``t_k``; in open loop ``tau_uc`` is instead the schedule's value
+   at step ``k`` (:mod:`dp_core.open_loop`);
 3. alpha, ``tau_d`` and ``u`` are computed from that;
 4. ``u``, clipped to the limits and changed by a physical fault, is held over
    ``[t_k, t_{k+1})`` while the plant takes ``sim_substeps`` RK4 steps;
-5. the anti-windup filter is updated with ``tau_d(k)``;
+5. the anti-windup filter is updated with ``tau_d(k)`` (not in open loop);
 6. with ``fault_detection``, the detector (:mod:`dp_core.fdi`) takes the data
    of step ``k`` (the command, the thruster feedback, the motion from ``t_k``
    to ``t_{k+1}``); what it confirms is accommodated from step
@@ -39,7 +40,8 @@ class ClosedLoop:
                  fault_detection: bool | None = None):
         self.scenario = scenario
         vehicle = scenario.vehicle
-        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial, feedback=scenario.feedback)
+        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial,
+                           feedback=scenario.feedback, wind=scenario.wind_load)
         self.controller = MotionController(scenario.controller.gains, scenario.dt)
         self.allocator: Allocator = vehicle.allocator()
         self.accommodation = Accommodation(self.allocator)
@@ -48,6 +50,8 @@ class ClosedLoop:
         for k, fault in scenario.fault_schedule():
             self._faults.setdefault(k, []).append(fault)
         self.eta_ref = scenario.setpoints[0].eta
+        #: Open loop (identification): tau_uc from the schedule; the controller is bypassed.
+        self.open_loop = None if scenario.open_loop is None else scenario.open_loop.indexed(scenario.control_rate)
         self.k = 0
         enabled = scenario.fault_detection if fault_detection is None else fault_detection
         self.detector: FaultDetector | None = None
@@ -98,11 +102,15 @@ class ClosedLoop:
         nu = self.plant.nu
         # The controller sees the heading as the navigation message carries it.
         psi_seen = as_transmitted(psi)
-        tau_uc = self.controller.demand(self.eta_ref, (n, e, psi_seen), nu)
+        if self.open_loop is not None:
+            tau_uc = self.open_loop.at(self.k)
+        else:
+            tau_uc = self.controller.demand(self.eta_ref, (n, e, psi_seen), nu)
         allocation = self.accommodation.allocate(tau_uc, scenario.anti_windup)
         u_applied = self.plant.step(allocation.u, scenario.dt, scenario.sim_substeps)
         measured = self.last_measured = self.plant.measure(u_applied)
-        self.controller.update(allocation.tau_d)
+        if self.open_loop is None:
+            self.controller.update(allocation.tau_d)
         if self.detector is not None:
             psi_next = as_transmitted(self.plant.eta[2])
             for detection in self.detector.step(allocation.u, measured, nu, self.plant.nu, psi_seen, psi_next):

@@ -76,8 +76,11 @@ class Zonotope:
             if size <= PLANAR_TOL * norms[i] * norms[j]:
                 continue  # parallel columns span no facet together
             c = c / size
-            if any(abs(float(c @ m)) > 1.0 - 1e-12 for m in normals):
-                continue  # the same plane, from another pair of its generators
+            # The same plane, from another pair of its generators. Judged by the
+            # angle between the normals (|c x m|), not by 1 - |c . m|, which cannot
+            # tell apart the thin facets of two columns a microradian apart.
+            if any(np.linalg.norm(np.cross(c, m)) <= PLANAR_TOL for m in normals):
+                continue
             normals.append(c)
         facets = []
         lo = []
