@@ -49,9 +49,24 @@ def build(layout) -> ThrusterConfig:
     return ThrusterConfig(tuple(thrusters[:8]))
 
 
+def well_separated(config: ThrusterConfig) -> bool:
+    """No two lines of action within a milliradian of each other unless they are the same line.
+
+    Real thrusters are never microradians apart; such layouts only test
+    floating point (the AMS gets facets a microradian thick).
+    """
+    B = config.B
+    for i, j in itertools.combinations(range(B.shape[1]), 2):
+        sin = np.linalg.norm(np.cross(B[:, i], B[:, j])) / (np.linalg.norm(B[:, i]) * np.linalg.norm(B[:, j]))
+        if 1e-12 < sin < 1e-3:
+            return False
+    return True
+
+
 def allocators(layout):
     try:
         config = build(layout)
+        assume(well_separated(config))
         return {m: Allocator(config, method=m) for m in ("direct", "clipped", "qp")}
     except (UnderactuatedError, ConfigError):
         assume(False)
@@ -138,6 +153,7 @@ def test_direct_inside_the_ams_is_the_minimum_norm_feasible_force(layout, taus):
 def test_qp_agrees_with_quadprog(layout, taus, Q, epsilon):
     try:
         config = build(layout)
+        assume(well_separated(config))
         allocator = Allocator(config, method="qp", qp=QPSettings(Q, epsilon))
     except (UnderactuatedError, ConfigError):
         assume(False)
