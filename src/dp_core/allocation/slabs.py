@@ -107,5 +107,6 @@ class Slabs:
         f = self.A @ np.asarray(tau, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
             up = np.where(f > 0.0, f / self.hi, 0.0)
-            down = np.where(f < 0.0, f / self.lo, 0.0)
+            # |f| / |lo|, not f / lo: with lo = 0 (a one-way thruster) f / lo is -inf, not +inf.
+            down = np.where(f < 0.0, np.abs(f) / np.abs(self.lo), 0.0)
         return float(np.max(np.concatenate([up, down, [0.0]])))

@@ -235,6 +235,28 @@ class Direct(Strategy):
         self._solve = daqp.solve
         self._prepared: dict[int, tuple] = {}
 
+    def _null(self, cfg) -> tuple[float, ...] | None:
+        """A vector spanning ``null(B)`` when it is one-dimensional (4 thrusters in use), else None.
+
+        Then every ``u`` with ``B u = tau`` is ``B† tau + t z``, and since
+        ``B† tau`` is ``W``-orthogonal to ``null(B)`` (10),
+        ``|u|_W^2 = |B† tau|_W^2 + t^2 |z|_W^2``: the minimum-``W``-norm ``u``
+        in the box is the ``t`` of the box's interval closest to 0, in closed
+        form instead of a QP. Cached per configuration.
+        """
+        entry = self._prepared.get(id(cfg))
+        if entry is None or entry[0] is not cfg:
+            idx = list(cfg.indices)
+            z = None
+            if len(idx) == 4:
+                _, _, vt = np.linalg.svd(cfg.B[:, idx])
+                full = np.zeros(len(cfg.healthy))
+                full[idx] = vt[-1]
+                z = tuple(full.tolist())
+            entry = (cfg, z)
+            self._prepared[id(cfg)] = entry
+        return entry[1]
+
     def allocate(self, cfg, tau_uc):
         f = cfg.pinv_box.project(tau_uc)
         inside = True
@@ -248,10 +270,83 @@ class Direct(Strategy):
         X, Y, N = tau_uc
         target = (alpha * X, alpha * Y, alpha * N)
         if j < 0:
-            u = self._min_norm(cfg, target)
+            u = self._interior(cfg, f, target)
         else:
             u = self._on_facet(cfg, j, g[j] > 0.0, target)
         return Allocation(alpha, tau_uc, target, u, 0.0, True)
+
+    def _interior(self, cfg, f, target) -> tuple[float, ...]:
+        """``tau_uc`` in the AMS, ``f = B† tau_uc`` outside the box: the minimum-``W``-norm ``u`` in the box."""
+        z = self._null(cfg)
+        if z is None:
+            return self._min_norm(cfg, target)
+        t_lo, t_hi = -math.inf, math.inf
+        for v, zk, lo, hi in zip(f, z, cfg.pinv_box.lo_values, cfg.pinv_box.hi_values):
+            if zk > 0.0:
+                t_lo, t_hi = max(t_lo, (lo - v) / zk), min(t_hi, (hi - v) / zk)
+            elif zk < 0.0:
+                t_lo, t_hi = max(t_lo, (hi - v) / zk), min(t_hi, (lo - v) / zk)
+        if t_lo > t_hi:
+            # tau_uc on the AMS boundary, a hair outside by round-off: the QP's fallback decides.
+            return self._min_norm(cfg, target)
+        t = min(max(0.0, t_lo), t_hi)
+        L, U = cfg.pinv_box.lo_values, cfg.pinv_box.hi_values
+        return tuple(min(max(v + t * zk, lo), hi) for v, zk, lo, hi in zip(f, z, L, U))
+
+    def allocate_batch(self, cfg, tau):
+        """Vectorised :meth:`allocate`: rows grouped by case and by binding facet; the rare QP rows one by one."""
+        k = len(tau)
+        f = tau @ cfg.B_pinv.T
+        L, U = np.asarray(cfg.L), np.asarray(cfg.U)
+        inside = np.all((f >= L) & (f <= U), axis=1)
+        alpha, g, j = cfg.ams.slabs.scale_batch(tau)
+        alpha = np.where(inside, 1.0, alpha)
+        u = f.copy()
+        slow: list[int] = []
+        # Inside the AMS, B† tau outside the box: the closed form along null(B), or the QP.
+        rows = np.flatnonzero(~inside & (j < 0))
+        z = self._null(cfg)
+        if len(rows) and z is not None:
+            zv = np.array(z)
+            fr = f[rows]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a = (L - fr) / zv
+                b = (U - fr) / zv
+            pos, neg = zv > 0.0, zv < 0.0
+            t_lo = np.max(np.where(pos, a, np.where(neg, b, -np.inf)), axis=1)
+            t_hi = np.min(np.where(pos, b, np.where(neg, a, np.inf)), axis=1)
+            ok = t_lo <= t_hi
+            t = np.minimum(np.maximum(0.0, t_lo), t_hi)
+            u[rows] = np.clip(fr + t[:, None] * zv, L, U)
+            slow += rows[~ok].tolist()
+        else:
+            slow += rows.tolist()
+        # Outside the AMS: on the binding facet, fixed generators at their limits, the two free ones solved for.
+        rows = np.flatnonzero(~inside & (j >= 0))
+        if len(rows):
+            target = tau[rows] * alpha[rows, None]
+            upper = g[rows, j[rows]] > 0.0
+            for facet_index in np.unique(j[rows]):
+                facet = cfg.ams.facets[facet_index]
+                for side in (True, False):
+                    sel = np.flatnonzero((j[rows] == facet_index) & (upper == side))
+                    if not len(sel):
+                        continue
+                    if facet.free_pinv is None:
+                        slow += rows[sel].tolist()
+                        continue
+                    base = np.array(facet.upper_tau if side else facet.lower_tau)
+                    uu = np.tile(np.array(facet.upper_u if side else facet.lower_u), (len(sel), 1))
+                    free = list(facet.free)
+                    v = (target[sel] - base) @ facet.free_pinv.T
+                    slack = FACET_SLACK * (U[free] - L[free])
+                    ok = np.all((v <= U[free] + slack) & (v >= L[free] - slack), axis=1)
+                    uu[:, free] = np.clip(v, L[free], U[free])
+                    u[rows[sel]] = uu
+                    slow += rows[sel][~ok].tolist()
+        for r in slow:
+            u[r] = self.allocate(cfg, tuple(tau[r].tolist())).u
+        return alpha, u
 
     def _on_facet(self, cfg, j: int, upper: bool, target) -> tuple[float, ...]:
         facet = cfg.ams.facets[j]
