@@ -18,6 +18,11 @@ to ``bench/results-quick.json`` unless ``--out`` says otherwise):
   does not, the QP minimises the residual while α-scaling keeps the direction:
   different answers by design, not compared. P, the bounds and every q are
   built before timing; only the solve call per τ is timed.
+- ``strategies``: the four allocation methods (scaled, clipped, qp, direct)
+  and an LP (HiGHS) for direct allocation's α, on 10 000 τ of which half lie
+  outside the attainable set, nominal and with stern_port failed; the volume
+  ratio and worst-direction gain of direct over scaled per health mask, for
+  this vehicle and the six-thruster one (``bench/strategies.py``).
 - ``batch``: ``Allocator.allocate_batch`` on the same 10 000 τ.
 - ``refsim``: ``dp_core.simulation.simulate`` on paper-1 (control steps/s).
 - ``probes``: two facts about rclpy's EventsExecutor (idle CPU of ``spin()``;
@@ -69,12 +74,13 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import numpy as np  # noqa: E402
 
 from procfs import cpu_seconds, status_kb  # noqa: E402  (bench/ is on sys.path: this script's own directory)
+from strategies import bench_strategies  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 PY = sys.executable
 SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
-SECTIONS = ["alloc", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder"]
+SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder"]
 
 #: ROS domain ids this benchmark may use, one per measurement.
 DOMAINS = {
@@ -89,6 +95,9 @@ TARGETS = [
     ("alloc_alpha_us", 3.0, "<=", "µs", "α + allocation per call"),
     ("alloc_daqp_ratio", 5.0, ">=", "×", "speed-up over daqp (daqp / α)"),
     ("alloc_batch_per_s", 1.0e6, ">=", "/s", "batch allocation"),
+    ("alloc_direct_us", 5.0, "<=", "µs", "direct allocation per call"),
+    ("alloc_direct_lp_ratio", 10.0, ">=", "×", "direct's speed-up over the LP (LP / direct)"),
+    ("alloc_direct_lp_alpha_max_abs_diff", 1.0e-7, "<=", "", "direct's α against the LP's, max |Δ|"),
     ("ref_sim_steps_per_s", 2.0e4, ">=", "steps/s", "reference simulation"),
     ("graph_steps_per_s", 500.0, ">=", "steps/s", "lock-step graph (dp-run, 20 Hz)"),
     ("node_rss_mb_max", 100.0, "<=", "MB", "peak RSS of the largest node"),
@@ -854,6 +863,7 @@ def main(argv=None) -> int:
         log(f"warning: load average {res['loadavg_start']:.2f} before start: other work on this machine skews the figures")
     fns = {
         "alloc": lambda: bench_alloc(res, args.quick),
+        "strategies": lambda: bench_strategies(res, args.quick),
         "batch": lambda: bench_batch(res, args.quick),
         "refsim": lambda: bench_refsim(res, args.quick),
         "probes": lambda: bench_probes(res, args.quick),

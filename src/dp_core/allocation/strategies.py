@@ -235,44 +235,73 @@ class Direct(Strategy):
         self._solve = daqp.solve
         self._prepared: dict[int, tuple] = {}
 
-    def _null(self, cfg) -> tuple[float, ...] | None:
-        """A vector spanning ``null(B)`` when it is one-dimensional (4 thrusters in use), else None.
+    def _prepare(self, cfg) -> tuple:
+        """Per configuration, cached: ``(cfg, B† rows with the box, AMS slab rows, z)``, plain Python.
 
-        Then every ``u`` with ``B u = tau`` is ``B† tau + t z``, and since
-        ``B† tau`` is ``W``-orthogonal to ``null(B)`` (10),
-        ``|u|_W^2 = |B† tau|_W^2 + t^2 |z|_W^2``: the minimum-``W``-norm ``u``
-        in the box is the ``t`` of the box's interval closest to 0, in closed
-        form instead of a QP. Cached per configuration.
+        The rows are ``(a, b, c, lo, hi)``, so that the per-step path tests
+        ``B† tau`` against the box and applies the alpha law of :mod:`.slabs`
+        on the AMS in one loop each, with the same arithmetic as
+        :meth:`.Slabs.scale`. ``z`` spans ``null(B)`` when it is
+        one-dimensional (4 thrusters in use), else None: then every ``u`` with
+        ``B u = tau`` is ``B† tau + t z``, and since ``B† tau`` is
+        ``W``-orthogonal to ``null(B)`` (10), ``|u|_W^2 = |B† tau|_W^2 +
+        t^2 |z|_W^2``; the minimum-``W``-norm ``u`` in the box is the ``t`` of
+        the box's interval closest to 0, in closed form instead of a QP.
         """
         entry = self._prepared.get(id(cfg))
-        if entry is None or entry[0] is not cfg:
-            idx = list(cfg.indices)
-            z = None
-            if len(idx) == 4:
-                _, _, vt = np.linalg.svd(cfg.B[:, idx])
-                full = np.zeros(len(cfg.healthy))
-                full[idx] = vt[-1]
-                z = tuple(full.tolist())
-            entry = (cfg, z)
-            self._prepared[id(cfg)] = entry
-        return entry[1]
+        if entry is not None and entry[0] is cfg:
+            return entry
+        idx = list(cfg.indices)
+        z = None
+        if len(idx) == 4:
+            _, _, vt = np.linalg.svd(cfg.B[:, idx])
+            full = np.zeros(len(cfg.healthy))
+            full[idx] = vt[-1]
+            z = tuple(full.tolist())
+        box, ams = cfg.pinv_box, cfg.ams.slabs
+        entry = (
+            cfg,
+            tuple((*r, lo, hi) for r, lo, hi in zip(box.A.tolist(), box.lo_values, box.hi_values)),
+            tuple((*r, lo, hi) for r, lo, hi in zip(ams.A.tolist(), ams.lo_values, ams.hi_values)),
+            z,
+        )
+        self._prepared[id(cfg)] = entry
+        return entry
+
+    def _null(self, cfg) -> tuple[float, ...] | None:
+        return self._prepare(cfg)[3]
 
     def allocate(self, cfg, tau_uc):
-        f = cfg.pinv_box.project(tau_uc)
+        entry = self._prepared.get(id(cfg))
+        if entry is None or entry[0] is not cfg:
+            entry = self._prepare(cfg)
+        X, Y, N = tau_uc
+        f = []
         inside = True
-        for v, lo, hi in zip(f, cfg.pinv_box.lo_values, cfg.pinv_box.hi_values):
+        for a, b, c, lo, hi in entry[1]:
+            v = a * X + b * Y + c * N
             if v > hi or v < lo:
                 inside = False
-                break
+            f.append(v)
         if inside:
             return Allocation(1.0, tau_uc, tau_uc, tuple(f))
-        alpha, g, j = cfg.ams.slabs.scale(tau_uc)
-        X, Y, N = tau_uc
+        # The alpha law on the AMS's slabs (Slabs.scale, inlined).
+        alpha, j, upper = 1.0, -1, False
+        for k, (a, b, c, lo, hi) in enumerate(entry[2]):
+            g = a * X + b * Y + c * N
+            if g > hi:
+                r = hi / g
+            elif g < lo:
+                r = lo / g
+            else:
+                continue
+            if r < alpha:
+                alpha, j, upper = r, k, g > 0.0
         target = (alpha * X, alpha * Y, alpha * N)
         if j < 0:
             u = self._interior(cfg, f, target)
         else:
-            u = self._on_facet(cfg, j, g[j] > 0.0, target)
+            u = self._on_facet(cfg, j, upper, target)
         return Allocation(alpha, tau_uc, target, u, 0.0, True)
 
     def _interior(self, cfg, f, target) -> tuple[float, ...]:
