@@ -107,6 +107,9 @@ def write_short_scenarios(directory: Path) -> None:
             "vehicle": str(CONFIG / "vehicle.yaml"), "controller": str(CONFIG / "controller.yaml"),
         }
         (directory / f"{name}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    worst = dict(data, name="short-worst", faults=[], anti_windup=True,
+                 setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 10.0, "e": 10.0, "psi_deg": 45.0}])
+    (directory / "methods-worst-direction.yaml").write_text(yaml.safe_dump(worst, sort_keys=False))
 
 
 def run_paper(*args, timeout: float = 240.0) -> subprocess.CompletedProcess:

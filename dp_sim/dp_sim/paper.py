@@ -5,7 +5,9 @@ through the node graph (``dp-run`` as subprocesses, one after another, each on
 its own fresh ``ROS_DOMAIN_ID``), so that ``OUT/<scenario>/`` holds each run's
 ``summary.json``, ``bag``, ``figures/`` and ``dp-run.log``; then writes
 ``OUT/report.md`` (see :mod:`dp_sim.report`) and prints the verdicts and the
-total wall time. Exit codes: 0 ok, 1 a run failed (the report says which),
+total wall time. Then (unless ``--methods none``) the allocation methods are
+compared in the same closed loop on three cases (:mod:`dp_sim.methods`), in
+``OUT/methods/``, and the report gains that section. Exit codes: 0 ok, 1 a run failed (the report says which),
 2 bad input (a scenario file, or the output directory exists without --force).
 """
 
@@ -23,6 +25,7 @@ from pathlib import Path
 from dp_core.config import load_scenario
 from dp_core.errors import ConfigError
 from dp_core.metrics import summary
+from dp_sim.methods import METHOD_ORDER
 
 PROG = "dp-paper"
 SCENARIO_FILES = (
@@ -48,6 +51,19 @@ def _domain_ids(given: str | None, count: int) -> list[int | None]:
         if d not in chosen:
             chosen.append(d)
     return chosen
+
+
+def _methods(given: str) -> tuple[str, ...]:
+    """``--methods``: known method names, or none."""
+    from dp_core.allocation import METHODS
+
+    if given.strip().lower() == "none":
+        return ()
+    names = tuple(m.strip() for m in given.split(",") if m.strip())
+    unknown = [m for m in names if m not in METHODS]
+    if unknown or not names:
+        raise ValueError(f"--methods: unknown allocation method(s) {unknown or given!r}; known: {', '.join(METHODS)}, or none")
+    return names
 
 
 def run_graph(scenario_file: Path, out: Path, domain_id: int | None, timeout: float) -> tuple[int, str, float]:
@@ -79,6 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario-dir", type=Path, default=DEFAULT_SCENARIO_DIR, help="where the four paper-*.yaml files are")
     parser.add_argument("--domain-ids", help="four ROS_DOMAIN_IDs, comma-separated (default: a fresh one per run)")
     parser.add_argument("--timeout", type=float, default=60.0, help="dp-run's --timeout per graph event (s)")
+    parser.add_argument("--methods", default=",".join(METHOD_ORDER),
+                        help="allocation methods compared in the closed loop, comma-separated, or 'none' to skip the "
+                             f"comparison (default {','.join(METHOD_ORDER)})")
     args = parser.parse_args(argv)
     start = time.monotonic()
 
@@ -88,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenarios = {k: load_scenario(f) for k, f in enumerate(files, start=1)}
         domain_ids = _domain_ids(args.domain_ids, len(files))
+        methods = _methods(args.methods)
     except (ConfigError, ValueError) as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return 2
@@ -137,6 +157,16 @@ def main(argv: list[str] | None = None) -> int:
         res.reference_diff = report.compare(res.run, reference)
         print(f"{PROG}: {scenario.name} done in {wall:.1f} s (x{res.summary.get('real_time_factor', 0):.1f} real time)", file=sys.stderr, flush=True)
 
+    comparison = None
+    if methods:
+        from dp_sim import methods as compare
+
+        try:
+            comparison = compare.run_comparison(out / "methods", args.scenario_dir, results, args.timeout, methods,
+                                                log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr, flush=True))
+        except (ConfigError, OSError, ValueError) as exc:
+            print(f"{PROG}: the allocation comparison FAILED: {exc}", file=sys.stderr)
+
     run4_graph = report.stability(results[4].run) if results[4].ok else None
     extended = report.extended_reference(scenarios[4])
     sens = report.sensitivity(scenarios[4], own=extended)
@@ -144,10 +174,19 @@ def main(argv: list[str] | None = None) -> int:
     wall_time = time.monotonic() - start
     text = report.render(results, scenarios, verdict_list, out_dir=out, wall_time=wall_time,
                          run4_graph=run4_graph, extended=extended, sens=sens)
+    if comparison is not None:
+        from dp_sim import methods as compare
+
+        text += compare.render(comparison, methods, report_dir=out)
     path = report.write_report(out / "report.md", text)
     for v in verdict_list:
         print(f"claim {v.claim} ({v.paper}): {v.outcome}")
     failed = [r.name for r in results.values() if not r.ok]
+    if comparison is not None:
+        failed += [f"{mr.case}/{mr.method}" for mr in comparison.runs.values()
+                   if not mr.ok and not (mr.error or "").startswith(f"{mr.method} refuses")]
+    elif methods:
+        failed.append("the allocation comparison")
     print(f"{PROG}: wrote {path}; total wall time {time.monotonic() - start:.1f} s"
           + (f"; FAILED: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0

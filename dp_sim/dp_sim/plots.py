@@ -218,3 +218,66 @@ def png_size(path: Path) -> tuple[int, int]:
     if head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
         raise ValueError(f"{path} is not a PNG file")
     return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+# ---------------------------------------------------------------- allocation methods (issue 7)
+
+#: Colour of each allocation method in the comparison figures.
+METHOD_COLORS = {"scaled": "tab:blue", "clipped": "tab:orange", "qp": "tab:green", "direct": "tab:red"}
+
+
+def plot_allocation_sets(configs: dict, path: Path, slices=((2, 0.0), (0, 0.0))) -> Path:
+    """The AMS against the scaled set ``{L <= B† tau <= U}`` as planar slices, one row per configuration.
+
+    ``configs``: label -> :class:`dp_core.allocation.AllocatorConfiguration`;
+    ``slices``: ``(axis, value)`` pairs, one column each: axis 2 cuts at
+    ``N = value`` (drawn in X, Y), axis 0 at ``X = value`` (in Y, N), axis 1
+    at ``Y = value`` (in X, N).
+    """
+    from dp_core.allocation import slice_polygon
+
+    fig, axes = plt.subplots(len(configs), len(slices), figsize=FIGSIZE, dpi=DPI, squeeze=False)
+    labels = ("X [N]", "Y [N]", "N [N m]")
+    for row, (label, cfg) in zip(axes, configs.items()):
+        for ax, (axis, value) in zip(row, slices):
+            keep = [i for i in range(3) if i != axis]
+            for slabs, name, color, hatch in ((cfg.ams.slabs, "attainable set (direct)", "tab:red", None),
+                                              (cfg.pinv_box, "scaled set {L ≤ B†τ ≤ U}", "tab:blue", "//")):
+                poly = slice_polygon(slabs.A, slabs.lo, slabs.hi, axis=axis, value=value)
+                if not len(poly):
+                    continue
+                closed = np.vstack([poly, poly[:1]])
+                ax.fill(closed[:, 0], closed[:, 1], color=color, alpha=0.15, hatch=hatch)
+                ax.plot(closed[:, 0], closed[:, 1], color=color, label=name,
+                        linestyle="-" if hatch is None else "--")
+            ax.set_title(f"{label}: {labels[axis].split()[0]} = {value:.3g} {labels[axis].split()[1][1:-1]}",
+                         fontsize="medium")
+            ax.set_xlabel(labels[keep[0]])
+            _finish(ax, labels[keep[1]], legend_size="x-small")
+    return _save(fig, path, "Attainable set (AMS) against the scaled set, planar slices")
+
+
+def plot_method_alpha(runs: dict, path: Path, title: str) -> Path:
+    """One plot for every method of a case: alpha (or the scale s of tau_d along tau_uc) and the direction error."""
+    fig, (top, bottom) = _figure(2)
+    for method, run in runs.items():
+        color = METHOD_COLORS.get(method)
+        ts = _step_times(run)
+        top.step(ts, run.alpha, where="post", color=color, label=method)
+        err = run.direction_error if run.direction_error is not None else np.zeros(run.steps)
+        bottom.step(ts, np.degrees(err), where="post", color=color, label=method)
+    # Zoom on where anything happens: up to 10 s after the last step a method was saturated or turned tau_d.
+    last = 0.0
+    for run in runs.values():
+        err = run.direction_error if run.direction_error is not None else np.zeros(run.steps)
+        busy = np.flatnonzero((run.alpha < 1.0) | (err > 0.0))
+        if len(busy):
+            last = max(last, float(_step_times(run)[busy[-1]]))
+    end = max(float(run.t[-1]) for run in runs.values())
+    if 0.0 < last < end - 10.0:
+        top.set_xlim(0.0, last + 10.0)
+    top.set_ylim(-0.05, 1.1)
+    _finish(top, "α or scale s [-]", legend_loc="lower right")
+    _finish(bottom, "direction error [deg]", legend_loc="upper right")
+    bottom.set_xlabel("time t [s]")
+    return _save(fig, path, title)
