@@ -4,6 +4,7 @@ end to end on four short runs (not the 200 s paper set) on ROS_DOMAIN_IDs 80..83
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -24,6 +25,9 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"
 PY = sys.executable
 DOMAINS = (80, 81, 82, 83)
+#: The methods the end-to-end report compares: three of four keeps the test short (qp's graph runs are
+#: covered by the graph-equals-reference tests); scaled is reused from runs 1 and 3.
+COMPARED = ("scaled", "clipped", "direct")
 
 
 # ---------------------------------------------------------------- synthetic runs
@@ -135,7 +139,8 @@ def paper_out(tmp_path_factory):
     root = tmp_path_factory.mktemp("paper")
     write_short_scenarios(root / "scenarios")
     out = root / "out"
-    result = run_paper("--out", out, "--scenario-dir", root / "scenarios", "--domain-ids", ",".join(map(str, DOMAINS)))
+    result = run_paper("--out", out, "--scenario-dir", root / "scenarios", "--domain-ids", ",".join(map(str, DOMAINS)),
+                       "--methods", ",".join(COMPARED))
     assert result.returncode == 0, result.stdout + result.stderr
     return {"out": out, "result": result, "root": root}
 
@@ -152,7 +157,7 @@ def test_report_names_all_four_runs(paper_out):
     # One table row per run, every figure linked relatively, one verdict per claim.
     assert len(re.findall(r"^\| [1-4] `short-[1-4]` \|", text, flags=re.M)) >= 4
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert len(links) == 4 * len(FIGURES)
+    assert len([x for x in links if not x.startswith("methods/")]) == 4 * len(FIGURES)
     for link in links:
         assert not Path(link).is_absolute() and (out / link).is_file(), link
     verdicts = re.findall(r"Verdict: (agrees|does not agree|partly agrees|not evaluated)\.", text)
@@ -177,4 +182,53 @@ def test_existing_output_is_not_overwritten(paper_out):
 def test_bad_scenario_dir(tmp_path):
     result = run_paper("--out", tmp_path / "out", "--scenario-dir", tmp_path / "none", "--domain-ids", "84,85,86,87")
     assert result.returncode == 2 and "paper-1-nominal-aw.yaml" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def _section(text: str, heading: str) -> str:
+    start = text.index(heading)
+    end = text.find("\n### ", start + len(heading))
+    return text[start:] if end < 0 else text[start:end]
+
+
+def test_report_compares_the_methods(paper_out):
+    out = paper_out["out"]
+    text = (out / "report.md").read_text()
+    assert "## Allocation methods side by side" in text
+    # The known answers of the paper's layout, computed, not typed in.
+    assert re.search(r"^\| nominal \| 0\.6667 \| 1\.5000 \| no \|", text, flags=re.M)
+    assert re.search(r"^\| stern_port failed \| 1\.0000 \| 1\.0000 \| yes \|", text, flags=re.M)
+    figures = re.findall(r"!\[[^\]]*\]\((methods/[^)]+)\)", text)
+    assert len(figures) == 1 + 3
+    for link in figures:
+        assert png_size(out / link) == PIXELS
+    cases = {"exp1": "(`short-1`)", "exp3": "(`short-3`)", "worst": "(`short-worst`)"}
+    for key, name in cases.items():
+        part = _section(text, f"### {report_case_title(key)} {name}")
+        rows = {m: re.search(rf"^\| {m} \|(.*)$", part, flags=re.M) for m in COMPARED}
+        assert all(rows.values()) and "not run" not in part, part
+        cells = {m: [c.strip() for c in re.split(r"(?<!\\)\|", r.group(1).rstrip(" |"))] for m, r in rows.items()}
+        # Direction error: 0 for the direction-preserving methods, > 0 for clipped once it clips.
+        assert cells["scaled"][5] == "0" and cells["direct"][5] == "0"
+        assert float(cells["clipped"][5]) > 0.0
+        # Each method ran as itself, through the graph, equal to its reference simulation.
+        for m in COMPARED:
+            run_dir = out / cells[m][-1].split("`")[1]
+            assert json.loads((run_dir / "summary.json").read_text())["allocation"] == m
+            ref = re.fullmatch(r"from step \d+, rel\. (\S+), max \\\|Δη\\\| (\S+)", cells[m][8])
+            assert cells[m][8] == "identical" or (float(ref.group(1)) < 1e-9 and float(ref.group(2)) < 1e-6), cells[m][8]
+    # After the failure B is square: direct gives what scaled gives, and the report says so.
+    assert "direct gains nothing here" in _section(text, f"### {report_case_title('exp3')}")
+    assert "direct gains nothing here" not in _section(text, f"### {report_case_title('exp1')}")
+
+
+def report_case_title(key: str) -> str:
+    from dp_sim.methods import CASES
+
+    return next(c.title for c in CASES if c.key == key)
+
+
+def test_unknown_method_is_refused(tmp_path):
+    result = run_paper("--out", tmp_path / "out", "--methods", "scaled,bogus", "--domain-ids", "84,85,86,87")
+    assert result.returncode == 2 and "bogus" in result.stderr
     assert not (tmp_path / "out").exists()

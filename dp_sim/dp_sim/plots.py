@@ -250,8 +250,8 @@ def plot_allocation_sets(configs: dict, path: Path, slices=((2, 0.0), (0, 0.0)))
                 ax.fill(closed[:, 0], closed[:, 1], color=color, alpha=0.15, hatch=hatch)
                 ax.plot(closed[:, 0], closed[:, 1], color=color, label=name,
                         linestyle="-" if hatch is None else "--")
-            ax.set_title(f"{label}: {labels[axis].split()[0]} = {value:.3g} {labels[axis].split()[1][1:-1]}",
-                         fontsize="medium")
+            sym = (("X", "N"), ("Y", "N"), ("N", "N m"))
+            ax.set_title(f"{label}: slice at {sym[axis][0]} = {value:.3g} {sym[axis][1]}", fontsize="medium")
             ax.set_xlabel(labels[keep[0]])
             _finish(ax, labels[keep[1]], legend_size="x-small")
     return _save(fig, path, "Attainable set (AMS) against the scaled set, planar slices")
