@@ -114,6 +114,9 @@ def write_short_scenarios(directory: Path) -> None:
     worst = dict(data, name="short-worst", faults=[], anti_windup=True,
                  setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 10.0, "e": 10.0, "psi_deg": 45.0}])
     (directory / "methods-worst-direction.yaml").write_text(yaml.safe_dump(worst, sort_keys=False))
+    six = dict(worst, name="short-six", vehicle=str(CONFIG / "vehicle_six.yaml"), controller=str(CONFIG / "controller_auto.yaml"),
+               setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 20.0, "e": 20.0, "psi_deg": 90.0}])
+    (directory / "methods-six-thrusters.yaml").write_text(yaml.safe_dump(six, sort_keys=False))
 
 
 def run_paper(*args, timeout: float = 240.0) -> subprocess.CompletedProcess:
@@ -199,7 +202,7 @@ def test_report_compares_the_methods(paper_out):
     assert re.search(r"^\| nominal \| 0\.6667 \| 1\.5000 \| no \|", text, flags=re.M)
     assert re.search(r"^\| stern_port failed \| 1\.0000 \| 1\.0000 \| yes \|", text, flags=re.M)
     figures = re.findall(r"!\[[^\]]*\]\((methods/[^)]+)\)", text)
-    assert len(figures) == 1 + 3
+    assert len(figures) == 1 + 4
     for link in figures:
         assert png_size(out / link) == PIXELS
     cases = {"exp1": "(`short-1`)", "exp3": "(`short-3`)", "worst": "(`short-worst`)"}
@@ -217,6 +220,14 @@ def test_report_compares_the_methods(paper_out):
             assert json.loads((run_dir / "summary.json").read_text())["allocation"] == m
             ref = re.fullmatch(r"from step \d+, rel\. (\S+), max \\\|Δη\\\| (\S+)", cells[m][8])
             assert cells[m][8] == "identical" or (float(ref.group(1)) < 1e-9 and float(ref.group(2)) < 1e-6), cells[m][8]
+    # The six-thruster vehicle: scaled refuses it by name, the others run it and direct keeps the direction.
+    part = _section(text, f"### {report_case_title('six')} (`short-six`)")
+    assert re.search(r"^\| scaled \| \*\*not run\*\*: .*jet_port", part, flags=re.M), part
+    assert "volume ratio 0.0e+00" in part or "is flat" in part
+    for m in ("clipped", "direct"):
+        row = re.search(rf"^\| {m} \|(.*)$", part, flags=re.M)
+        assert row and "not run" not in row.group(1)
+    assert re.search(r"^\| direct \|([^|]*\|){5} 0 \|", part, flags=re.M), part
     # After the failure B is square: direct gives what scaled gives, and the report says so.
     assert "direct gains nothing here" in _section(text, f"### {report_case_title('exp3')}")
     assert "direct gains nothing here" not in _section(text, f"### {report_case_title('exp1')}")

@@ -8,7 +8,9 @@ recorded) once per method, the method chosen by the scenario's top-level
 - ``exp3``: experiment 3 (stern_port failed from t = 0 and accommodated);
 - ``worst``: ``methods-worst-direction.yaml``, a step whose first demand
   points along the direction where the scaled set reaches only 2/3 of the
-  attainable set (see that file).
+  attainable set (see that file);
+- ``six``: ``methods-six-thrusters.yaml``, experiment 1's step on
+  ``config/vehicle_six.yaml`` (scaled refuses it: one-way jets).
 
 The ``scaled`` run of a paper experiment is that experiment's own run
 (the same scenario with the vehicle file's default method), not run again.
@@ -62,6 +64,8 @@ CASES = (
     Case("exp1", "paper-1-nominal-aw.yaml", "experiment 1: nominal, anti-windup on", 1),
     Case("exp3", "paper-3-fault-aw.yaml", "experiment 3: stern_port failed from t = 0 and accommodated", 3),
     Case("worst", "methods-worst-direction.yaml", "case 3: a step along the direction where direct gains most"),
+    Case("six", "methods-six-thrusters.yaml", "case 4: the six-thruster vehicle (one-way jets, asymmetric mains), "
+         "experiment 1's step"),
 )
 
 
@@ -92,6 +96,7 @@ class Comparison:
     figures: dict[str, Path] = field(default_factory=dict)
     demand: dict | None = None                         # the worst case's first demand against the worst direction
     slices: tuple = ()                                 # (axis, value) of each slice drawn and measured
+    six: dict | None = None                            # case 4's vehicle: its sets and one-way thrusters
 
 
 # ---------------------------------------------------------------- measures
@@ -187,7 +192,7 @@ def variant_file(source: Path, method: str, name: str, directory: Path) -> Path:
 
 
 def case_file(case: Case, scenario_dir: Path) -> Path:
-    """The case's scenario in ``scenario_dir``; case 3 falls back to the repository's own file."""
+    """The case's scenario in ``scenario_dir``; cases 3 and 4 fall back to the repository's own files."""
     path = Path(scenario_dir) / case.file
     if not path.is_file() and case.paper_run is None:
         return DEFAULT_SCENARIO_DIR / case.file
@@ -222,7 +227,7 @@ def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeo
             try:
                 variant = with_method(base.vehicle, method)
             except ConfigError as exc:
-                mr.error = f"{method} refuses this vehicle: {exc}"
+                mr.error = f"{method} refuses this vehicle: {exc.reason}"
                 continue
             paper = paper_results.get(case.paper_run) if case.paper_run else None
             if paper is not None and paper.ok and base.vehicle.method == method:
@@ -277,6 +282,15 @@ def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeo
             comp.figures[f"alpha_{key}"] = plot_method_alpha(
                 runs, fig_dir / f"alpha_{key}.png", f"{scenarios[key].name}: α (or the scale s of τ_d along τ_uc) "
                 f"and direction error per method")
+    if "six" in scenarios:
+        six = scenarios["six"].vehicle
+        cfg = six.allocator(method="direct").cache.nominal
+        ratio, gain = set_ratios(cfg)
+        one_way = [t.name for t in six.thrusters.thrusters if t.lower == 0.0 or t.upper == 0.0]
+        runs = [comp.runs[("six", m)] for m in methods if comp.runs[("six", m)].ok]
+        comp.six = {"volume_ratio": ratio, "worst_gain": gain, "one_way": one_way,
+                    "duration": scenarios["six"].duration,
+                    "limited": {mr.method: mr.summary["limited_time"] for mr in runs}}
     worst = comp.runs.get(("worst", "scaled"))
     if worst is not None and worst.ok:
         comp.demand = first_demand(worst.run, allocator)
@@ -295,6 +309,21 @@ def _f(v, digits: int = 3) -> str:
     if abs(v) >= 1e4 or abs(v) < 1e-3:
         return f"{v:.2e}"
     return f"{v:.{digits}g}"
+
+
+def _six_text(six: dict) -> str:
+    flat = six["volume_ratio"] < 1e-12
+    text = ("scaled refuses this vehicle (one-way thrusters: " + ", ".join(six["one_way"]) + "). Its scaled set "
+            + (f"is flat (volume ratio {six['volume_ratio']:.1e} to the AMS): with both antiparallel jets in use, "
+               "B† τ gives them forces of opposite signs, so one of them would have to pull"
+               if flat else f"holds {100 * six['volume_ratio']:.1f} % of the AMS's volume")
+            + (", and the worst-direction gain of direct over it is infinite." if not math.isfinite(six["worst_gain"])
+               else f", worst-direction gain {six['worst_gain']:.3f}."))
+    full = [m for m, t in six["limited"].items() if t >= six["duration"] - 1e-9]
+    if full:
+        text += (f" A one-way thruster idling at 0 N sits at its lower limit, so 'time at a limit' is the whole run "
+                 f"({six['duration']:g} s) for {', '.join(full)}: for this vehicle that column says nothing.")
+    return text
 
 
 def _slice_name(axis: int, value: float) -> str:
@@ -439,6 +468,8 @@ def render(comp: Comparison, methods=METHOD_ORDER, report_dir: Path | None = Non
                       f"gains most ({d['worst_gain']:.3f}×); along τ_uc itself direct reaches {d['gain']:.3f} times "
                       f"what scaled reaches. The step is half of experiment 1's, so the thrusters saturate for a "
                       f"shorter part of the transient.", ""]
+        if key == "six" and comp.six:
+            lines += [_six_text(comp.six), ""]
         lines += _table(comp, key, methods) + [""]
         lines += [f"- {s}" for s in _findings(comp, key, methods)] + [""]
         fig = comp.figures.get(f"alpha_{key}")
