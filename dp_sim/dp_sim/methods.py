@@ -477,7 +477,8 @@ def render(comp: Comparison, methods=METHOD_ORDER, report_dir: Path | None = Non
             rel = Path(os.path.relpath(fig, report_dir)).as_posix()
             lines += [f"![{comp.scenarios[key].name}: α per method]({rel})", ""]
     wall = [mr.wall_time for mr in comp.runs.values() if mr.wall_time is not None]
-    lines += [f"{len(wall)} graph runs for this section ({sum(wall):.1f} s of wall time); the scaled runs of "
-              "experiments 1 and 3 are the paper runs above.", ""]
+    reused = sorted({mr.reused for mr in comp.runs.values() if mr.reused})
+    lines += [f"{len(wall)} graph runs for this section ({sum(wall):.1f} s of wall time)"
+              + (f"; reused from the paper runs above: {', '.join(f'`{r}`' for r in reused)}." if reused else "."), ""]
     return "\n".join(lines)
 
