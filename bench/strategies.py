@@ -15,8 +15,8 @@ same ``n`` seeded random τ (10 000; 2 000 with ``--quick``):
   ``alloc_direct_residual_max``: ``max`` of ``u`` outside ``[L, U]`` and of
   ``|B u − α τ|``;
 - ``alloc_direct_batch_per_s``: ``Allocator.allocate_batch`` with direct;
-- ``alloc_direct_us_by_case``: per-call µs and count of direct's three
-  cases (``B† τ`` in the box; τ in the AMS but ``B† τ`` outside the box;
+- ``alloc_direct_us_by_case``: per-call µs (fastest of 5 interleaved
+  passes) and count of direct's three cases (``B† τ`` in the box; τ in the AMS but ``B† τ`` outside the box;
   τ outside the AMS), to show which dominates.
 
 The τ are ``s · a ⊙ z`` with ``z ~ N(0, I₃)`` and ``a`` the nominal
@@ -159,19 +159,21 @@ def time_methods(vehicle, healthy, taus, chunk: int, passes: int, with_lp: bool 
     out["direct_residual_max"] = float(np.abs(u @ np.asarray(cfg.B).T - alpha[:, None] * taus).max())
     failed = [i for i, h in enumerate(healthy) if not h]
     out["direct_failed_max_abs_n"] = float(np.abs(u[:, failed]).max()) if failed else 0.0
-    # Where the time goes: each of direct's cases timed apart.
+    # Where the time goes: each of direct's cases timed apart, interleaved, the fastest of 5 passes
+    # (a single pass is at the mercy of the other work on the machine).
     case = _cases(cfg, taus)
-    by_case = {}
-    for k, label in enumerate(("pinv_in_box", "in_ams_pinv_outside", "outside_ams")):
-        rows = [tau_list[i] for i in np.flatnonzero(case == k)]
-        if not rows:
-            by_case[label] = {"count": 0, "us": None}
-            continue
-        t0 = time.perf_counter()
-        for tau in rows:
-            direct.allocate(tau)
-        by_case[label] = {"count": len(rows), "us": (time.perf_counter() - t0) * 1e6 / len(rows)}
-    out["direct_us_by_case"] = by_case
+    labels = ("pinv_in_box", "in_ams_pinv_outside", "outside_ams")
+    groups = {label: [tau_list[i] for i in np.flatnonzero(case == k)] for k, label in enumerate(labels)}
+    best = {label: math.inf for label in labels}
+    for _ in range(5):
+        for label, rows in groups.items():
+            if rows:
+                t0 = time.perf_counter()
+                for tau in rows:
+                    direct.allocate(tau)
+                best[label] = min(best[label], (time.perf_counter() - t0) * 1e6 / len(rows))
+    out["direct_us_by_case"] = {label: {"count": len(groups[label]), "us_min_of_5": best[label] if groups[label] else None}
+                                for label in labels}
     out["outside_ams_frac"] = float(np.mean(case == 2))
     out["outside_scaled_set_frac"] = float(np.mean(case != 0))
     # The batch form: rate, and agreement with the per-call form.

@@ -309,18 +309,28 @@ class Direct(Strategy):
         z = self._null(cfg)
         if z is None:
             return self._min_norm(cfg, target)
+        L, U = cfg.pinv_box.lo_values, cfg.pinv_box.hi_values
         t_lo, t_hi = -math.inf, math.inf
-        for v, zk, lo, hi in zip(f, z, cfg.pinv_box.lo_values, cfg.pinv_box.hi_values):
+        for v, zk, lo, hi in zip(f, z, L, U):
             if zk > 0.0:
-                t_lo, t_hi = max(t_lo, (lo - v) / zk), min(t_hi, (hi - v) / zk)
+                a, b = (lo - v) / zk, (hi - v) / zk
             elif zk < 0.0:
-                t_lo, t_hi = max(t_lo, (hi - v) / zk), min(t_hi, (lo - v) / zk)
+                a, b = (hi - v) / zk, (lo - v) / zk
+            else:
+                continue
+            if a > t_lo:
+                t_lo = a
+            if b < t_hi:
+                t_hi = b
         if t_lo > t_hi:
             # tau_uc on the AMS boundary, a hair outside by round-off: the QP's fallback decides.
             return self._min_norm(cfg, target)
-        t = min(max(0.0, t_lo), t_hi)
-        L, U = cfg.pinv_box.lo_values, cfg.pinv_box.hi_values
-        return tuple(min(max(v + t * zk, lo), hi) for v, zk, lo, hi in zip(f, z, L, U))
+        t = t_hi if t_hi < 0.0 else (t_lo if t_lo > 0.0 else 0.0)
+        u = []
+        for v, zk, lo, hi in zip(f, z, L, U):
+            x = v + t * zk
+            u.append(lo if x < lo else (hi if x > hi else x))
+        return tuple(u)
 
     def allocate_batch(self, cfg, tau):
         """Vectorised :meth:`allocate`: rows grouped by case and by binding facet; the rare QP rows one by one."""
