@@ -6,9 +6,10 @@ its own fresh ``ROS_DOMAIN_ID``), so that ``OUT/<scenario>/`` holds each run's
 ``summary.json``, ``bag``, ``figures/`` and ``dp-run.log``; then writes
 ``OUT/report.md`` (see :mod:`dp_sim.report`) and prints the verdicts and the
 total wall time. Then (unless ``--methods none``) the allocation methods are
-compared in the same closed loop on three cases (:mod:`dp_sim.methods`), in
-``OUT/methods/``, and the report gains that section. Exit codes: 0 ok, 1 a run failed (the report says which),
-2 bad input (a scenario file, or the output directory exists without --force).
+compared in the same closed loop on four cases (:mod:`dp_sim.methods`), in
+``OUT/methods/``, and the report gains that section. Exit codes: 0 ok, 1 a
+run failed (the report says which), 2 bad input (a scenario file, an unknown
+``--methods`` name, or the output directory exists without --force).
 """
 
 from __future__ import annotations
