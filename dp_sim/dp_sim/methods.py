@@ -380,8 +380,9 @@ def _findings(comp: Comparison, key: str, methods) -> list[str]:
     out = []
     best = []
     for ax, label, scale in zip(AXES, ("n", "e", "ψ"), (1.0, 1.0, DEG)):
-        m = min(x, key=lambda k: x[k]["iae"][ax])
-        best.append(f"{label}: {m} ({_f(x[m]['iae'][ax] * scale)})")
+        low = min(x[k]["iae"][ax] for k in x)
+        ties = [k for k in x if x[k]["iae"][ax] <= low * (1.0 + 1e-9)]  # methods that give the same run
+        best.append(f"{label}: {', '.join(ties)} ({_f(low * scale)})")
     out.append("Lowest IAE per DOF — " + "; ".join(best) + ".")
     if "direct" in x and "scaled" in x:
         d, s = x["direct"], x["scaled"]
