@@ -4,6 +4,7 @@ end to end on four short runs (not the 200 s paper set) on ROS_DOMAIN_IDs 80..83
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -24,6 +25,9 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"
 PY = sys.executable
 DOMAINS = (80, 81, 82, 83)
+#: The methods the end-to-end report compares: three of four keeps the test short (qp's graph runs are
+#: covered by the graph-equals-reference tests); scaled is reused from runs 1 and 3.
+COMPARED = ("scaled", "clipped", "direct")
 
 
 # ---------------------------------------------------------------- synthetic runs
@@ -107,6 +111,12 @@ def write_short_scenarios(directory: Path) -> None:
             "vehicle": str(CONFIG / "vehicle.yaml"), "controller": str(CONFIG / "controller.yaml"),
         }
         (directory / f"{name}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    worst = dict(data, name="short-worst", faults=[], anti_windup=True,
+                 setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 10.0, "e": 10.0, "psi_deg": 45.0}])
+    (directory / "methods-worst-direction.yaml").write_text(yaml.safe_dump(worst, sort_keys=False))
+    six = dict(worst, name="short-six", vehicle=str(CONFIG / "vehicle_six.yaml"), controller=str(CONFIG / "controller_auto.yaml"),
+               setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 20.0, "e": 20.0, "psi_deg": 90.0}])
+    (directory / "methods-six-thrusters.yaml").write_text(yaml.safe_dump(six, sort_keys=False))
 
 
 def run_paper(*args, timeout: float = 240.0) -> subprocess.CompletedProcess:
@@ -132,7 +142,8 @@ def paper_out(tmp_path_factory):
     root = tmp_path_factory.mktemp("paper")
     write_short_scenarios(root / "scenarios")
     out = root / "out"
-    result = run_paper("--out", out, "--scenario-dir", root / "scenarios", "--domain-ids", ",".join(map(str, DOMAINS)))
+    result = run_paper("--out", out, "--scenario-dir", root / "scenarios", "--domain-ids", ",".join(map(str, DOMAINS)),
+                       "--methods", ",".join(COMPARED))
     assert result.returncode == 0, result.stdout + result.stderr
     return {"out": out, "result": result, "root": root}
 
@@ -149,7 +160,7 @@ def test_report_names_all_four_runs(paper_out):
     # One table row per run, every figure linked relatively, one verdict per claim.
     assert len(re.findall(r"^\| [1-4] `short-[1-4]` \|", text, flags=re.M)) >= 4
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert len(links) == 4 * len(FIGURES)
+    assert len([x for x in links if not x.startswith("methods/")]) == 4 * len(FIGURES)
     for link in links:
         assert not Path(link).is_absolute() and (out / link).is_file(), link
     verdicts = re.findall(r"Verdict: (agrees|does not agree|partly agrees|not evaluated)\.", text)
@@ -174,4 +185,61 @@ def test_existing_output_is_not_overwritten(paper_out):
 def test_bad_scenario_dir(tmp_path):
     result = run_paper("--out", tmp_path / "out", "--scenario-dir", tmp_path / "none", "--domain-ids", "84,85,86,87")
     assert result.returncode == 2 and "paper-1-nominal-aw.yaml" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def _section(text: str, heading: str) -> str:
+    start = text.index(heading)
+    end = text.find("\n### ", start + len(heading))
+    return text[start:] if end < 0 else text[start:end]
+
+
+def test_report_compares_the_methods(paper_out):
+    out = paper_out["out"]
+    text = (out / "report.md").read_text()
+    assert "## Allocation methods side by side" in text
+    # The known answers of the paper's layout, computed, not typed in.
+    assert re.search(r"^\| nominal \| 0\.6667 \| 1\.5000 \| no \|", text, flags=re.M)
+    assert re.search(r"^\| stern_port failed \| 1\.0000 \| 1\.0000 \| yes \|", text, flags=re.M)
+    figures = re.findall(r"!\[[^\]]*\]\((methods/[^)]+)\)", text)
+    assert len(figures) == 1 + 4
+    for link in figures:
+        assert png_size(out / link) == PIXELS
+    cases = {"exp1": "(`short-1`)", "exp3": "(`short-3`)", "worst": "(`short-worst`)"}
+    for key, name in cases.items():
+        part = _section(text, f"### {report_case_title(key)} {name}")
+        rows = {m: re.search(rf"^\| {m} \|(.*)$", part, flags=re.M) for m in COMPARED}
+        assert all(rows.values()) and "not run" not in part, part
+        cells = {m: [c.strip() for c in re.split(r"(?<!\\)\|", r.group(1).rstrip(" |"))] for m, r in rows.items()}
+        # Direction error: 0 for the direction-preserving methods, > 0 for clipped once it clips.
+        assert cells["scaled"][5] == "0" and cells["direct"][5] == "0"
+        assert float(cells["clipped"][5]) > 0.0
+        # Each method ran as itself, through the graph, equal to its reference simulation.
+        for m in COMPARED:
+            run_dir = out / cells[m][-1].split("`")[1]
+            assert json.loads((run_dir / "summary.json").read_text())["allocation"] == m
+            ref = re.fullmatch(r"from step \d+, rel\. (\S+), max \\\|Δη\\\| (\S+)", cells[m][8])
+            assert cells[m][8] == "identical" or (float(ref.group(1)) < 1e-9 and float(ref.group(2)) < 1e-6), cells[m][8]
+    # The six-thruster vehicle: scaled refuses it by name, the others run it and direct keeps the direction.
+    part = _section(text, f"### {report_case_title('six')} (`short-six`)")
+    assert re.search(r"^\| scaled \| \*\*not run\*\*: .*jet_port", part, flags=re.M), part
+    assert "volume ratio 0.0e+00" in part or "is flat" in part
+    for m in ("clipped", "direct"):
+        row = re.search(rf"^\| {m} \|(.*)$", part, flags=re.M)
+        assert row and "not run" not in row.group(1)
+    assert re.search(r"^\| direct \|([^|]*\|){5} 0 \|", part, flags=re.M), part
+    # After the failure B is square: direct gives what scaled gives, and the report says so.
+    assert "direct gains nothing here" in _section(text, f"### {report_case_title('exp3')}")
+    assert "direct gains nothing here" not in _section(text, f"### {report_case_title('exp1')}")
+
+
+def report_case_title(key: str) -> str:
+    from dp_sim.methods import CASES
+
+    return next(c.title for c in CASES if c.key == key)
+
+
+def test_unknown_method_is_refused(tmp_path):
+    result = run_paper("--out", tmp_path / "out", "--methods", "scaled,bogus", "--domain-ids", "84,85,86,87")
+    assert result.returncode == 2 and "bogus" in result.stderr
     assert not (tmp_path / "out").exists()
