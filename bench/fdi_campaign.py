@@ -52,13 +52,29 @@ def _scenario(rng, duration, fault=None, present=True, sp_every=(8.0, 12.0), fir
     )
 
 
+#: A fault is *observable* from the first step on which the faulty thruster's clipped command
+#: exceeds this many sigma of the feedback noise: before that, a thruster that gives nothing and
+#: one that gives the near-zero force it was asked for cannot be told apart by any test.
+OBSERVABLE_K_SIGMA = 3.0
+
+
 def _run(scenario):
     from dp_core.simulation import ClosedLoop
 
     loop = ClosedLoop(scenario)
+    loop.u_history = []
     for _ in range(scenario.steps):
-        loop.step()
+        allocation, _u, _h = loop.step()
+        loop.u_history.append(allocation.u)
     return loop
+
+
+def _observable_step(loop, sc, index: int, k_f: int) -> int | None:
+    """The first step >= k_f at which thruster ``index``'s clipped command exceeds OBSERVABLE_K_SIGMA sigma."""
+    thr = sc.vehicle.thrusters
+    x = np.clip(np.array([u[index] for u in loop.u_history[k_f:]]), thr.L[index], thr.U[index])
+    big = np.flatnonzero(np.abs(x) > OBSERVABLE_K_SIGMA * SIGMA)
+    return k_f + int(big[0]) if len(big) else None
 
 
 def fault_case(args):
@@ -76,7 +92,10 @@ def fault_case(args):
     k_f = sc.step_of(t_f)
     dets = [d for d in loop.detector.detections]
     first = dets[0] if dets else None
+    k_obs = _observable_step(loop, sc, index, k_f) if kind == "failed" else None
     return {
+        "observable_after_s": (k_obs - k_f) * sc.dt if k_obs is not None else None,
+        "latency_observable": (first.step - k_obs) * sc.dt if first is not None and k_obs is not None else None,
         "kind": kind, "index": index, "t_fault": t_f, "present": present, **extra,
         "detected": first is not None,
         "before_fault": bool(first is not None and first.step < k_f),
@@ -132,6 +151,15 @@ def summarise(faults, motions, sweeps, free, sweep) -> dict:
     res["fdi_noise_std_n"] = SIGMA
     res["fdi_latency_failed_s"] = _median(lat["failed"])
     res["fdi_latency_failed_p95_s"] = float(np.percentile(lat["failed"], 95)) if lat["failed"] else None
+    # Failed faults timed from the first step at which they are observable (the command above
+    # OBSERVABLE_K_SIGMA sigma), beside the honest fault -> confirmed keys above; not a substitute.
+    obs = [c["latency_observable"] for c in by_kind["failed"] if c["right"] and c.get("latency_observable") is not None]
+    res["fdi_observable_k_sigma"] = OBSERVABLE_K_SIGMA
+    res["fdi_latency_failed_from_observable_s"] = _median(obs)
+    res["fdi_latency_failed_from_observable_p95_s"] = float(np.percentile(obs, 95)) if obs else None
+    hidden = [c["observable_after_s"] for c in by_kind["failed"] if c.get("observable_after_s") is not None]
+    res["fdi_failed_unobservable_p95_s"] = float(np.percentile(hidden, 95)) if hidden else None
+    res["fdi_failed_unobservable_max_s"] = float(max(hidden)) if hidden else None
     res["fdi_latency_stuck_s"] = _median(lat["stuck"])
     res["fdi_latency_stuck_p95_s"] = float(np.percentile(lat["stuck"], 95)) if lat["stuck"] else None
     low = [c["latency"] for c in by_kind["degraded"] if c["right"] and c["efficiency"] <= 0.5]

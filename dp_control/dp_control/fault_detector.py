@@ -101,7 +101,7 @@ class FaultDetectorNode(Node):
         self._refused = 0
         self._last_action = ""
         self._confirmed: set[int] = set()
-        self._health = [True] * self.n
+        self._effectiveness = [1.0] * self.n   # the accommodated effectiveness last announced
         self.pub_status = self.create_publisher(FaultDetectorStatus, ros.TOPIC_FDI_STATUS, ros.QOS_STEP)
         self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.QOS_STEP)
         self.create_subscription(ThrusterCommand, ros.TOPIC_SIM_FORCE, self.on_force, ros.QOS_STEP)
@@ -144,19 +144,25 @@ class FaultDetectorNode(Node):
         self._drain()
 
     def on_health(self, msg: ThrusterHealth) -> None:
-        """An announced repair (removed, then in use again) resets that thruster from the step it acts.
+        """An announced repair resets a thruster the detector confirmed, from the step it acts.
 
-        ThrusterHealth carries no effectiveness: the repair of a *degraded*
-        thruster (in use throughout) is not seen here (known limitation).
+        A repair is the accommodated effectiveness returning to 1 from below
+        (removed, or degraded and in use throughout); a publisher without
+        ``effectiveness`` is read from ``healthy`` alone (1 in use, 0 removed).
         """
         k = ros.step_of(msg.header.stamp, self.rate) if self.lockstep else self._next
         healthy = list(msg.healthy[: self.n])
-        for i, h in enumerate(healthy):
-            if h and not self._health[i] and i in self._confirmed:
+        effectiveness = list(msg.effectiveness[: self.n])
+        if len(effectiveness) != self.n:
+            if len(healthy) != self.n:
+                self.rejections.reject("thruster health", f"{len(healthy)} entries, expected {self.n}")
+                return
+            effectiveness = [1.0 if h else 0.0 for h in healthy]
+        for i, e in enumerate(effectiveness):
+            if e >= 1.0 and self._effectiveness[i] < 1.0 and i in self._confirmed:
                 self._confirmed.discard(i)
                 self._resets.setdefault(max(k, self._next), []).append(i)
-        if len(healthy) == self.n:
-            self._health = healthy
+        self._effectiveness = [float(e) for e in effectiveness]
 
     # ------------------------------------------------------------ stepping
 

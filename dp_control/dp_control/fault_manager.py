@@ -32,8 +32,9 @@ from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
 class FaultManagerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("fault_manager", **kwargs)
-        common = ros.declare_common(self, lockstep=False)
+        common = ros.declare_common(self)
         self.rate = common["control_rate"]
+        self.lockstep = common["lockstep"]
         self.allocator_timeout = ros.declare(
             self, "allocator_timeout", 5.0, "how long to wait for the allocator to adopt a configuration (s)",
             low=0.1, high=120.0,
@@ -54,15 +55,18 @@ class FaultManagerNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.client = self.create_client(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, callback_group=self.wait_group)
         self.create_service(SetThrusterFault, ros.SRV_FAULT, self.on_set_fault)
-        self._publish_health(0)
+        # The nominal state at start: in lock-step it holds from step 0 (sim time 0).
+        self._publish_health(0, at_start=self.lockstep)
 
-    def _publish_health(self, effective_step: int) -> None:
+    def _publish_health(self, effective_step: int, at_start: bool = False) -> None:
         """The accommodated health, stamped with the time of the step from which it acts (lock-step), else now."""
         msg = ThrusterHealth()
-        msg.header.stamp = ros.step_stamp(effective_step, self.rate) if effective_step > 0 else self.get_clock().now().to_msg()
+        stepped = effective_step > 0 or at_start
+        msg.header.stamp = ros.step_stamp(effective_step, self.rate) if stepped else self.get_clock().now().to_msg()
         msg.header.frame_id = ros.BODY_FRAME
         msg.names = list(self.thrusters.names)
         msg.healthy = list(self.healthy)
+        msg.effectiveness = [float(e) for e in self.effectiveness]
         msg.fully_actuated = True  # only fully actuated sets are ever adopted
         self.pub_health.publish(msg)
 

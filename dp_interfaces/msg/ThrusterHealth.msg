@@ -10,5 +10,10 @@ string[] names
 # Health mask, one entry per thruster in configuration order (true = in use).
 bool[] healthy
 
+# Effectiveness per thruster in configuration order: 1 healthy, 0 removed (failed or
+# stuck), e in (0, 1) a degraded thruster used as B diag(e). From the fault manager: the
+# accommodated value; from the simulator (/dp/sim/thruster_failure): the physical one.
+float64[] effectiveness
+
 # True when the healthy thrusters still span surge, sway and yaw (rank 3).
 bool fully_actuated

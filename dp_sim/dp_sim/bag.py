@@ -23,7 +23,7 @@ ROS_DISTRO = "jazzy"
 CUSTOM_DATA_FILE = "custom_data.json"
 BAG_VERSION = 9
 
-#: Every topic of the graph with its type: what ``dp-run`` records.
+#: Every topic of the graph with its type: what ``dp-run`` records (see also :data:`DETECTOR_TOPICS`).
 TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
     "/dp/sim/odom": "nav_msgs/msg/Odometry",
@@ -38,8 +38,17 @@ TOPICS = {
     "/dp/thruster_cmd": "dp_interfaces/msg/ThrusterCommand",
     "/dp/allocation": "dp_interfaces/msg/AllocationStatus",
     "/dp/thruster_health": "dp_interfaces/msg/ThrusterHealth",
+}
+#: Recorded only when the run has fault detection (``fault_detection: true``): a
+#: run without a detector must not list a topic nobody publishes.
+DETECTOR_TOPICS = {
     "/dp/fault_detector/status": "dp_interfaces/msg/FaultDetectorStatus",
 }
+
+
+def topics_for(fault_detection: bool) -> dict[str, str]:
+    """The topics a run records: :data:`TOPICS`, plus the detector's when it runs."""
+    return TOPICS | DETECTOR_TOPICS if fault_detection else dict(TOPICS)
 
 #: Topics that carry exactly one message per control step in a lock-step run
 #: (``/dp/sim/odom`` and ``/clock`` carry one more: the final state).

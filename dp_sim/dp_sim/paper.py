@@ -1,6 +1,8 @@
 """``python -m dp_sim.paper [--out runs/paper] [--force]``: the paper's four experiments, reported.
 
 Runs ``config/scenarios/paper-{1-nominal-aw,2-nominal-no-aw,3-fault-aw,4-fault-no-aw}.yaml``
+(and experiment 5, ``exp-5-fdi-{none,feedback,motion}.yaml``, when they are in the
+scenario directory; :mod:`dp_sim.detection_report`)
 through the node graph (``dp-run`` as subprocesses, one after another, each on
 its own fresh ``ROS_DOMAIN_ID``), so that ``OUT/<scenario>/`` holds each run's
 ``summary.json``, ``bag``, ``figures/`` and ``dp-run.log``; then writes
@@ -72,6 +74,33 @@ def run_graph(scenario_file: Path, out: Path, domain_id: int | None, timeout: fl
     return proc.returncode, output.decode(errors="replace"), time.monotonic() - start
 
 
+def run_experiment5(scenario_dir: Path, out: Path, timeout: float):
+    """Experiment 5's three graph runs (fresh domain ids), analysed; ``([], missing)`` if its files are absent."""
+    from dp_sim import detection_report
+
+    missing = detection_report.missing_files(scenario_dir)
+    if missing:
+        print(f"{PROG}: experiment 5 not run: {', '.join(missing)} not in {scenario_dir}", file=sys.stderr)
+        return [], missing
+    results = []
+    for key, name in detection_report.FILES.items():
+        path = Path(scenario_dir) / name
+        scenario = load_scenario(path)
+        res = detection_report.DetectionRun(key, path, out / scenario.name, scenario)
+        results.append(res)
+        print(f"{PROG}: experiment 5, {res.label}: {scenario.name}", file=sys.stderr, flush=True)
+        code, output, res.wall_time = run_graph(path, res.out_dir, None, timeout)
+        res.out_dir.mkdir(parents=True, exist_ok=True)
+        (res.out_dir / "dp-run.log").write_text(output)
+        if code != 0:
+            tail = "\n".join(output.strip().splitlines()[-5:])
+            res.error = f"dp-run exited with code {code} ({res.out_dir / 'dp-run.log'}): {tail}"
+            print(f"{PROG}: {scenario.name} FAILED: {res.error}", file=sys.stderr)
+            continue
+        detection_report.analyse(res)
+    return results, []
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m dp_sim.paper", description="Run the paper's four experiments through the node graph and write report.md.")
     parser.add_argument("--out", type=Path, default=Path("runs/paper"), help="output directory (default runs/paper)")
@@ -82,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     start = time.monotonic()
 
-    from dp_sim import report
+    from dp_sim import detection_report, report
 
     files = [args.scenario_dir / f for f in SCENARIO_FILES]
     try:
@@ -141,13 +170,20 @@ def main(argv: list[str] | None = None) -> int:
     extended = report.extended_reference(scenarios[4])
     sens = report.sensitivity(scenarios[4], own=extended)
     verdict_list = report.verdicts(results, extended, sens)
+    exp5, exp5_missing = run_experiment5(args.scenario_dir, out, args.timeout)
     wall_time = time.monotonic() - start
     text = report.render(results, scenarios, verdict_list, out_dir=out, wall_time=wall_time,
                          run4_graph=run4_graph, extended=extended, sens=sens)
+    text += "\n" + "\n".join(detection_report.render_section(exp5, out, exp5_missing))
     path = report.write_report(out / "report.md", text)
     for v in verdict_list:
         print(f"claim {v.claim} ({v.paper}): {v.outcome}")
-    failed = [r.name for r in results.values() if not r.ok]
+    for res in exp5:
+        m = res.measures
+        print(f"experiment 5, {res.label}: " + (res.error or (
+            f"detection {'-' if m['detection_s'] is None else format(m['detection_s'], '.2f') + ' s'}, "
+            f"largest excursion {m['max_excursion_m']:.2f} m")))
+    failed = [r.name for r in results.values() if not r.ok] + [f"experiment 5 ({r.label})" for r in exp5 if not r.ok]
     print(f"{PROG}: wrote {path}; total wall time {time.monotonic() - start:.1f} s"
           + (f"; FAILED: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0

@@ -17,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from dp_control import ros
-from dp_sim.bag import TOPICS, BagWriter
+from dp_sim.bag import BagWriter, topics_for
 
 STATUS_TOPIC = "/dp/recorder/status"
 #: Deeper than any backlog a lock-step run builds (a few messages per topic).
@@ -39,11 +39,12 @@ class RecorderNode(Node):
         output = ros.declare(self, "output", "", "bag directory to create (must not exist)")
         self.discover = ros.declare(self, "discover", True, "also record /dp/ topics that appear later")
         run_info = ros.declare(self, "run_info", "", "JSON run description stored as custom data 'dp_run' in metadata.yaml")
+        detection = ros.declare(self, "fault_detection", False, "also record the fault detector's topics from the start (the run has one)")
         if not output:
             raise ValueError("parameter 'output' (bag directory) is required")
         self.bag = BagWriter(Path(output), custom_data={"dp_run": run_info} if run_info else None)
         self._subs = {}
-        for topic, msgtype in TOPICS.items():
+        for topic, msgtype in topics_for(detection).items():
             self._record(topic, msgtype)
         self.pub_status = self.create_publisher(DiagnosticStatus, STATUS_TOPIC, ros.QOS_LATCHED)
         self.create_timer(0.1, self._publish_status)

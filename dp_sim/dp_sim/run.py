@@ -142,7 +142,8 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
             "stop_time": 0.0 if realtime else scenario.duration,
         }},
         "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup, "method": scenario.vehicle.method}},
-        "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
+        "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info),
+                                         "fault_detection": scenario.fault_detection}},
     }
 
 

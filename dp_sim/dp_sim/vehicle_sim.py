@@ -102,7 +102,10 @@ class VehicleSimNode(Node):
         self._publish_health()
         self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.QOS_STEP)
         self.create_service(SetThrusterFault, ros.SRV_SIM_FAILURE, self.on_set_failure)
-        self.create_subscription(FaultDetectorStatus, ros.TOPIC_FDI_STATUS, self.on_fdi_status, ros.QOS_STEP)
+        if self.gate:
+            # Only a gated run listens: without a detector the topic must not exist in the graph
+            # (the recorder would discover it and list it with no messages).
+            self.create_subscription(FaultDetectorStatus, ros.TOPIC_FDI_STATUS, self.on_fdi_status, ros.QOS_STEP)
         self.add_on_set_parameters_callback(self._on_parameters)
         if self.lockstep:
             self.create_timer(0.1, self._gate_watch, clock=self.steady)
@@ -238,6 +241,7 @@ class VehicleSimNode(Node):
         msg.header.frame_id = ros.BODY_FRAME
         msg.names = self.names
         msg.healthy = [not f for f in self.plant.failed]
+        msg.effectiveness = [1.0 if f is None else f.efficiency if f.kind == "degraded" else 0.0 for f in self.plant.faults]
         try:
             self.configurations.configuration_for(msg.healthy)
             msg.fully_actuated = True

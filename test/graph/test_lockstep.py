@@ -127,8 +127,12 @@ def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, proc
         # /dp/thruster_health is stamped with the sim time of the step the change acts from.
         stamps = sorted(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * scenario.control_rate)
                         for m in messages["/dp/thruster_health"])
-        # (The first message, the nominal state at start, carries the wall time the fault manager started at.)
-        assert [d.effective_step for d in loop.accommodated] == [s for s in stamps if 0 < s <= scenario.steps]
+        # The first message, the nominal state at start, holds from step 0 (sim time 0, not wall time).
+        assert stamps == [0] + [d.effective_step for d in loop.accommodated]
+        health = sorted(messages["/dp/thruster_health"], key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+        assert list(health[0].effectiveness) == [1.0] * 4
+        for d, m in zip(loop.accommodated, health[1:]):
+            assert m.effectiveness[d.index] == pytest.approx(d.effectiveness, abs=1e-12)
         results[kind_case] = [(d.kind, d.step) for d in loop.accommodated]
     assert [k for k, _ in results["degraded+stuck"]] == ["degraded", "stuck"]
     assert [k for k, _ in results["failed"]] == ["failed"]

@@ -17,8 +17,9 @@ from rclpy.parameter import Parameter
 
 from dp_control import ros
 from dp_control.allocator import AllocatorNode
+from dp_control.fault_detector import FaultDetectorNode
 from dp_control.motion_controller import MotionControllerNode
-from dp_interfaces.msg import AllocationStatus, ControllerStatus, ThrusterCommand
+from dp_interfaces.msg import AllocationStatus, ControllerStatus, FaultDetectorStatus, ThrusterCommand
 from dp_interfaces.srv import SetAllocatorConfig
 
 from .helpers import wait_until
@@ -185,6 +186,11 @@ def test_controller_rejects_bad_odometry_and_setpoints(controller):
         ("dp_control.allocator", "watchdog_timeout", "100.0", "60"),
         ("dp_control.motion_controller", "control_rate", "0.0", "0.1"),
         ("dp_sim.vehicle_sim", "sim_substeps", "0", "1"),
+        ("dp_control.fault_detector", "cusum_threshold", "0.0", "0.1"),
+        ("dp_control.fault_detector", "forgetting", "1.5", "1.0"),
+        ("dp_control.fault_detector", "delay_steps", "1", ">= 2"),
+        ("dp_control.fault_detector", "min_samples", "500", "window (400)"),
+        ("dp_control.fault_detector", "feedback_present", "maybe", "true, false or vehicle"),
     ],
 )
 def test_out_of_range_parameter_exits_nonzero(domain_id, module, parameter, value, range_text):
@@ -217,5 +223,83 @@ def test_realtime_watchdog_commands_zero_thrust(domain_id):
         mark = len(status)
         pub.publish(_wrench(1, 200.0, 0.0, 0.0))
         wait_until(lambda: any(not m.watchdog_tripped and any(abs(f) > 1 for f in m.force) for m in status[mark:]), 10, "recovery")
+    finally:
+        h.close()
+
+
+# ---------------------------------------------------------------- fault detector
+
+def _detector_data(steps: int):
+    """A healthy, consistent record of ``steps`` steps: commands, the forces that acted, the states.
+
+    The paper's vehicle in still water under a constant command, integrated by
+    the core's plant, so that both channels see data a healthy vehicle gives.
+    """
+    from dp_core.config import load_vehicle
+    from dp_core.plant import Plant
+
+    vehicle = load_vehicle(ros.DEFAULT_VEHICLE)
+    plant = Plant(vehicle.model, vehicle.thrusters)
+    u = (60.0, -40.0, 30.0, -20.0)
+    states = [(plant.eta, plant.nu)]
+    forces = []
+    for _ in range(steps):
+        forces.append(plant.step(u, 1.0 / 20.0, 10))
+        states.append((plant.eta, plant.nu))
+    return u, forces, states
+
+
+def _thrusters(k, values):
+    msg = ThrusterCommand()
+    msg.header.stamp = ros.step_stamp(k, 20.0)
+    msg.force = [float(v) for v in values]
+    return msg
+
+
+def test_detector_bad_input_is_counted_never_detected(domain_id):
+    """NaN feedback, wrong thruster counts, stale feedback and NaN odometry: counted, reported, no detection.
+
+    Each bad input, read naively, looks like a fault: NaN or a missing entry as
+    0 N is a total failure, a stale all-zero feedback too.
+    """
+    h = Harness(domain_id, FaultDetectorNode, [Parameter("lockstep", value=True), Parameter("control_rate", value=20.0),
+                                               Parameter("feedback_present", value="true")])
+    try:
+        h.listen(ros.TOPIC_FDI_STATUS, FaultDetectorStatus)
+        status = h.got[ros.TOPIC_FDI_STATUS]
+        cmd = h.publisher(ros.TOPIC_THRUSTER_CMD, ThrusterCommand)
+        force = h.publisher(ros.TOPIC_SIM_FORCE, ThrusterCommand)
+        odom = h.publisher(ros.TOPIC_NAV_ODOM, Odometry)
+        steps = 100   # 5 s: past channel 2's warm-up (2 s), so both channels are live
+        u, forces, states = _detector_data(steps)
+        nan = float("nan")
+        bad_force = {10: (nan, nan, nan, nan), 20: (0.0, 0.0, 0.0), 70: (0.0, 0.0, nan, 0.0, 0.0)}
+        bad_cmd = {30: (60.0, -40.0, 30.0)}
+        expected_rejections = 0
+        for k in range(steps):
+            eta, nu = states[k]
+            msg = ros.odometry(eta, nu, ros.step_stamp(k, 20.0))
+            if k == 60:
+                msg.twist.twist.linear.x = nan
+                expected_rejections += 1
+            odom.publish(msg)
+            cmd.publish(_thrusters(k, bad_cmd.get(k, u)))
+            force.publish(_thrusters(k, bad_force.get(k, forces[k])))
+            expected_rejections += (k in bad_force) + (k in bad_cmd)
+            if k == 50:
+                wait_until(lambda: status and status[-1].step == 49, 20, "the status of step 49")
+                # Step 45's feedback again, long after it was used, saying every thruster gives 0 N.
+                force.publish(_thrusters(45, (0.0,) * 4))
+                expected_rejections += 1
+        eta, nu = states[steps]
+        odom.publish(ros.odometry(eta, nu, ros.step_stamp(steps, 20.0)))
+        wait_until(lambda: status and status[-1].step == steps - 1, 30, f"the status of step {steps - 1}")
+        assert [m.step for m in status] == list(range(steps)), "a step was skipped or repeated"
+        assert all(m.detections == 0 for m in status)
+        assert all(list(m.state) == ["ok"] * 4 for m in status), [list(m.state) for m in status if list(m.state) != ["ok"] * 4][:3]
+        assert status[-1].rejected_inputs == expected_rejections == 6
+        # Each is counted on the step it arrived with (stale: when it arrived), and the count never falls.
+        counts = [m.rejected_inputs for m in status]
+        assert counts == sorted(counts) and counts[9] == 0 and counts[10] == 1
     finally:
         h.close()
