@@ -107,9 +107,20 @@ def write_short_scenarios(directory: Path) -> None:
             "vehicle": str(CONFIG / "vehicle.yaml"), "controller": str(CONFIG / "controller.yaml"),
         }
         (directory / f"{name}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    # Experiment 5, short: an unannounced stern_port failure 3 s into the step, without, with and without feedback.
+    for key, detection, present in (("none", False, True), ("feedback", True, True), ("motion", True, False)):
+        data = {
+            "name": f"short-5-{key}", "duration": 12.0, "control_rate": 20.0, "sim_substeps": 10, "anti_windup": True,
+            "current": {"speed": 0.5, "direction_deg": 20.0}, "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
+            "setpoints": [{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 3.0, "e": 2.0, "psi_deg": 30.0}],
+            "faults": [{"t": 5.0, "thruster": "stern_port", "kind": "failed"}],
+            "fault_detection": detection, "feedback_present": present, "feedback_noise": 2.0, "feedback_seed": 5,
+            "vehicle": str(CONFIG / "vehicle.yaml"), "controller": str(CONFIG / "controller.yaml"),
+        }
+        (directory / f"exp-5-fdi-{key}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
 
 
-def run_paper(*args, timeout: float = 240.0) -> subprocess.CompletedProcess:
+def run_paper(*args, timeout: float = 480.0) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     proc = subprocess.Popen([PY, "-m", "dp_sim.paper", *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -149,7 +160,7 @@ def test_report_names_all_four_runs(paper_out):
     # One table row per run, every figure linked relatively, one verdict per claim.
     assert len(re.findall(r"^\| [1-4] `short-[1-4]` \|", text, flags=re.M)) >= 4
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert len(links) == 4 * len(FIGURES)
+    assert len(links) == 4 * len(FIGURES) + 1 + 3   # experiment 5: the comparison and one figure per run
     for link in links:
         assert not Path(link).is_absolute() and (out / link).is_file(), link
     verdicts = re.findall(r"Verdict: (agrees|does not agree|partly agrees|not evaluated)\.", text)
@@ -175,3 +186,28 @@ def test_bad_scenario_dir(tmp_path):
     result = run_paper("--out", tmp_path / "out", "--scenario-dir", tmp_path / "none", "--domain-ids", "84,85,86,87")
     assert result.returncode == 2 and "paper-1-nominal-aw.yaml" in result.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_experiment_5_section(paper_out):
+    """Three runs through the graph: a table row each, detection times from the bags, text from the numbers."""
+    out = paper_out["out"]
+    text = (out / "report.md").read_text()
+    section = text[text.index("## Experiment 5"):]
+    rows = {key: re.search(rf"^\| {label} \|(.*)$", section, flags=re.M)
+            for key, label in (("none", "no detection"), ("feedback", "detection with feedback"),
+                               ("motion", "motion-only detection"))}
+    assert all(rows.values()), section
+    assert "no detector" in rows["none"].group(1)
+    for key in ("feedback", "motion"):
+        cells = [c.strip() for c in rows[key].group(1).split("|")]
+        assert re.fullmatch(r"\d+\.\d\d s", cells[0]) and float(cells[0].split()[0]) <= 5.0, cells
+        assert cells[2] == "failed", cells
+        assert f"{LABEL[key]}: stern_port confirmed **failed**" in section
+    assert "without detection" in section and "no healthy thruster was blamed" in section
+    for key in ("none", "feedback", "motion"):
+        assert png_size(out / f"short-5-{key}" / "figures" / "detection.png") == PIXELS
+    assert png_size(out / "exp-5-excursion.png") == PIXELS
+    assert re.findall(r"^experiment 5, .*: detection", paper_out["result"].stdout, flags=re.M).__len__() == 3
+
+
+LABEL = {"feedback": "detection with feedback", "motion": "motion-only detection"}

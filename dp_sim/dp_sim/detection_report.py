@@ -124,6 +124,7 @@ def measure(res: DetectionRun, free: RunData) -> dict:
         "t_max_excursion": float(res.run.t[int(np.argmax(res.excursion))]),
         "final_excursion_m": float(res.excursion[-1]),
         "min_alpha_after_fault": float(res.run.alpha[k_fault:].min(initial=1.0)),
+        "mean_alpha_after_fault": float(res.run.alpha[k_fault:].mean()) if res.run.steps > k_fault else 1.0,
         "detected": None, "detection_s": None, "accommodated_t": None, "kind": "", "blamed": [],
     }
     trace = res.trace
@@ -276,7 +277,18 @@ def findings(results: list[DetectionRun]) -> list[str]:
             iae_b = sum(b["iae"][a] for a in ("n", "e"))
             sentence += (f". Its largest excursion from the fault-free path is {m['max_excursion_m']:.2f} m against "
                          f"{b['max_excursion_m']:.2f} m without detection ({ratio:.2f}×), its position IAE "
-                         f"{iae:.1f} against {iae_b:.1f} m s ({iae / iae_b:.2f}×)" if iae_b > 0 else "")
+                         f"{iae:.1f} against {iae_b:.1f} m s ({iae / iae_b:.2f}×), its largest heading difference "
+                         f"{m['max_heading_excursion_deg']:.1f}° against {b['max_heading_excursion_deg']:.1f}°"
+                         if iae_b > 0 else "")
+            worse = [what for what, a, c in (("position", m["max_excursion_m"], b["max_excursion_m"]),
+                                             ("heading", m["max_heading_excursion_deg"], b["max_heading_excursion_deg"]))
+                     if a > c]
+            if worse:
+                sentence += (f". Detection did **not** reduce the largest {' and '.join(worse)} excursion here: "
+                             f"with {m['thruster']}'s column removed the allocator gives what three thrusters can along "
+                             f"the demand's direction (α scales it: mean α after the fault {m['mean_alpha_after_fault']:.2f} "
+                             f"against {b['mean_alpha_after_fault']:.2f} without detection, where α is computed for four "
+                             f"thrusters and the dead one's share is simply missing)")
         out.append(sentence + ".")
     if base is not None:
         b = base.measures
