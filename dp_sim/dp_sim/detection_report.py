@@ -43,6 +43,8 @@ FILES = {
 LABELS = {"none": "no detection", "feedback": "detection with feedback", "motion": "motion-only detection"}
 STATE_CODES = {"ok": 0, "suspect": 1, "confirmed": 2}
 DEG = 180.0 / math.pi
+#: s shown before and after the fault in the figures.
+ZOOM_BEFORE, ZOOM_AFTER = 10.0, 50.0
 
 
 @dataclass
@@ -170,15 +172,16 @@ def plot(res: DetectionRun, path: Path) -> Path:
         tr = res.trace
         ts = tr["step"] / res.scenario.control_rate
         for i, name in enumerate(tr["names"]):
-            axes[2].plot(ts, np.maximum(tr["statistic"][:, i], 1e-3), label=name)
+            axes[2].plot(ts, tr["statistic"][:, i], label=name)
             axes[3].step(ts, tr["state"][:, i] + 0.06 * (i - 1.5), where="post", label=name)
-        axes[2].set_yscale("log")
         _events(axes[2], m)
         plots._finish(axes[2], "statistic")
         axes[3].set_yticks([0, 1, 2], ["ok", "suspect", "confirmed"])
         axes[3].set_ylim(-0.4, 2.4)
         _events(axes[3], m)
         plots._finish(axes[3], "state")
+    # Around the fault: before it nothing happens, and 50 s after it every run is back on the fault-free path.
+    axes[-1].set_xlim(max(0.0, m["fault_t"] - ZOOM_BEFORE), min(float(t[-1]), m["fault_t"] + ZOOM_AFTER))
     axes[-1].set_xlabel("t [s]")
     return plots._save(fig, path, f"experiment 5, {res.label}: {m['thruster']} fails at t = {m['fault_t']:g} s")
 
@@ -193,6 +196,9 @@ def plot_comparison(results: list[DetectionRun], path: Path) -> Path:
             axes[1].plot(res.run.t, res.heading_excursion, label=res.label)
     plots._finish(axes[0], "distance to the fault-free run [m]")
     plots._finish(axes[1], "heading difference [deg]")
+    fault_t = next((r.measures["fault_t"] for r in results if r.ok), None)
+    if fault_t is not None:
+        axes[-1].set_xlim(max(0.0, fault_t - ZOOM_BEFORE), min(float(results[0].run.t[-1]), fault_t + ZOOM_AFTER))
     axes[-1].set_xlabel("t [s]")
     return plots._save(fig, path, "experiment 5: what the unannounced failure cost, per run")
 
@@ -284,26 +290,29 @@ def findings(results: list[DetectionRun]) -> list[str]:
                                              ("heading", m["max_heading_excursion_deg"], b["max_heading_excursion_deg"]))
                      if a > c]
             if worse:
-                sentence += (f". Detection did **not** reduce the largest {' and '.join(worse)} excursion here: "
-                             f"with {m['thruster']}'s column removed the allocator gives what three thrusters can along "
-                             f"the demand's direction (α scales it: mean α after the fault {m['mean_alpha_after_fault']:.2f} "
-                             f"against {b['mean_alpha_after_fault']:.2f} without detection, where α is computed for four "
-                             f"thrusters and the dead one's share is simply missing)")
+                better = [w for w in ("position", "heading") if w not in worse]
+                sentence += (f". Detection did **not** reduce the largest {' and '.join(worse)} excursion here"
+                             + (f"; it did reduce the {better[0]} one" if better else ""))
         out.append(sentence + ".")
     if base is not None:
         b = base.measures
         settled = b["final_excursion_m"] < 0.1 and b["final_error"]["n"] <= 0.1 and b["final_error"]["e"] <= 0.1
-        out.append(f"- {base.label}: the allocator went on commanding the dead {b['thruster']} for the whole run; the "
-                   f"integral action of the PI controllers " + (
-                       "still brought the vehicle to the set-point by the end (final excursion "
-                       f"{b['final_excursion_m']:.3f} m), but the way there cost the largest excursion of the three"
-                       if settled and all(b["max_excursion_m"] >= r.measures["max_excursion_m"] for r in by.values())
-                       else f"left a final excursion of {b['final_excursion_m']:.3f} m from the fault-free run "
-                            f"and final errors n {b['final_error']['n']:.3f} m, e {b['final_error']['e']:.3f} m") + ".")
+        largest = all(b["max_excursion_m"] >= r.measures["max_excursion_m"] for r in by.values())
+        text = (f"- {base.label}: the allocator went on commanding the dead {b['thruster']} for the whole run; ")
+        if settled:
+            text += (f"the integral action of the PI controllers still brought the vehicle onto the fault-free path by "
+                     f"the end (final excursion {b['final_excursion_m']:.3f} m)")
+            text += ", but the way there cost the largest excursion of the three" if largest else ""
+        else:
+            text += (f"it ends {b['final_excursion_m']:.3f} m from the fault-free run, with final errors "
+                     f"n {b['final_error']['n']:.3f} m, e {b['final_error']['e']:.3f} m")
+        out.append(text + ".")
     fb, mo = by.get("feedback"), by.get("motion")
     if fb is not None and mo is not None and fb.measures["detected"] and mo.measures["detected"]:
-        out.append(f"- Without feedback the failure took {mo.measures['detection_s'] - fb.measures['detection_s']:.2f} s "
-                   f"longer to confirm ({mo.measures['detection_s']:.2f} s against {fb.measures['detection_s']:.2f} s); "
+        gap = mo.measures["detection_s"] - fb.measures["detection_s"]
+        out.append(f"- Without feedback the failure was confirmed "
+                   + (f"{gap:.2f} s later" if gap > 0 else f"{-gap:.2f} s earlier" if gap < 0 else "as fast")
+                   + f" ({mo.measures['detection_s']:.2f} s against {fb.measures['detection_s']:.2f} s with feedback); "
                    f"the largest excursion differs by {mo.measures['max_excursion_m'] - fb.measures['max_excursion_m']:+.2f} m.")
     return out
 
@@ -327,7 +336,9 @@ def render_section(results: list[DetectionRun], out_dir: Path, missing: list[str
                   f"Feedback noise σ = {sc.feedback.noise_std:g} N where feedback is present.", ""]
     lines += ["*Excursion* is the distance from the same scenario without the fault (in-process reference simulation, "
               "which a lock-step graph run reproduces to 1e-9): the position the fault cost. *Detection time*: fault to "
-              "the detector's `confirmed`; the accommodation (stern_port's column removed from B) acts two steps later. "
+              "the step whose data the detector confirmed it on (the data of step k include the motion over "
+              "[t_k, t_k+1), so 0 s is possible: the fault's own step); the accommodation (the thruster's column "
+              "removed from B) acts two steps later. "
               "IAE is against the set-point, as in the paper runs' table.", ""]
     lines += _table(results) + [""]
     lines += ["What the numbers show:", ""] + findings(results) + [""]
