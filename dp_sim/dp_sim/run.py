@@ -146,7 +146,8 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
             **({"open_loop": scenario.open_loop.arrays()} if scenario.open_loop is not None else {}),
         }},
         "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup, "method": scenario.vehicle.method}},
-        "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
+        "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info),
+                                         "fault_detection": scenario.fault_detection}},
     }
 
 
