@@ -64,14 +64,17 @@ def direction_metrics(tau_uc, tau_d, authority) -> tuple[float, float]:
     """
     x0, x1, x2 = tau_uc[0] / authority[0], tau_uc[1] / authority[1], tau_uc[2] / authority[2]
     y0, y1, y2 = tau_d[0] / authority[0], tau_d[1] / authority[1], tau_d[2] / authority[2]
-    xx = x0 * x0 + x1 * x1 + x2 * x2
-    if xx == 0.0:
+    # Both divided by |x|'s largest component first, so that tiny demands neither underflow nor divide by 0.
+    m = max(abs(x0), abs(x1), abs(x2))
+    if m == 0.0:
         return 1.0, 0.0
+    x0, x1, x2, y0, y1, y2 = x0 / m, x1 / m, x2 / m, y0 / m, y1 / m, y2 / m
+    xx = x0 * x0 + x1 * x1 + x2 * x2
     yy = y0 * y0 + y1 * y1 + y2 * y2
     xy = x0 * y0 + x1 * y1 + x2 * y2
     if yy == 0.0:
         return 0.0, 0.0
-    cos = max(-1.0, min(1.0, xy / math.sqrt(xx * yy)))
+    cos = max(-1.0, min(1.0, xy / (math.sqrt(xx) * math.sqrt(yy))))
     return xy / xx, math.acos(cos)
 
 
