@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/dp_core"]),
         ("share/dp_core", ["package.xml"]),
+        # The default vehicle and controller files (dp_core.config finds them here via the ament index).
+        ("share/dp_core/config", ["../config/vehicle.yaml", "../config/controller.yaml", "../config/controller_auto.yaml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -1,10 +1,11 @@
 """``allocator`` node: alpha scaling (16)-(19) and pseudo-inverse allocation (10).
 
-Subscribes ``/dp/tau_uc``; publishes ``/dp/tau_d`` (fed back to the
-controller's anti-windup filter), ``/dp/thruster_cmd`` and ``/dp/allocation``
-(what was asked for beside what was achieved). Serves
-``/dp/allocator/set_config``, through which the fault manager swaps ``B`` and
-``B†`` among the configurations precomputed at start (§3.5).
+Subscribes ``dp/tau_uc``; publishes ``dp/tau_d`` (fed back to the
+controller's anti-windup filter), ``dp/thruster_cmd``, ``dp/allocation``
+(what was asked for beside what was achieved) and ``diagnostics``. Serves
+``dp/allocator/set_config``, through which the fault manager swaps ``B`` and
+``B†`` among the configurations precomputed at start (§3.5). Names are
+relative: resolved in the node's namespace.
 
 Real time: a watchdog commands zero thrust when ``/dp/tau_uc`` is older than
 ``watchdog_timeout`` and says so in ``/dp/allocation``.
@@ -20,6 +21,7 @@ from rclpy.parameter import Parameter
 from rcl_interfaces.msg import SetParametersResult
 
 from dp_control import ros
+from dp_control.allocator_diagnostics import AllocatorDiagnostics
 from dp_core.allocation import Allocation
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError, UnderactuatedError
@@ -42,6 +44,7 @@ class AllocatorNode(Node):
         )
         vehicle = load_vehicle(common["vehicle_file"])
         self.names = list(vehicle.thrusters.names)
+        self.vehicle_thrusters = vehicle.thrusters
         self.allocator = vehicle.allocator()  # precomputes nominal and every single failure
         self.rejections = ros.Rejections(self)
         self._last = Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
@@ -50,6 +53,7 @@ class AllocatorNode(Node):
         self._step = 0
         self._b_pinv_for = None   # the configuration _b_pinv was flattened from
         self._b_pinv: list[float] = []
+        self.diagnostics = AllocatorDiagnostics(self)
 
         self.pub_tau_d = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_D, ros.QOS_STEP)
         self.pub_cmd = self.create_publisher(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, ros.QOS_STEP)
@@ -153,6 +157,7 @@ class AllocatorNode(Node):
         status.watchdog_tripped = self._watchdog_tripped
         status.b_pinv = self._b_pinv_list()
         self.pub_status.publish(status)
+        self.diagnostics.after_step(allocation, ros.stamp_ns(stamp), tick=self.lockstep)
 
     def _b_pinv_list(self) -> list[float]:
         configuration = self.allocator.active

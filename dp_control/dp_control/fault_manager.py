@@ -1,8 +1,9 @@
 """``fault_manager`` node: fault accommodation by swapping ``B`` and ``B†`` at runtime (§3.5).
 
-Serves ``/dp/fault_manager/set_thruster_fault`` (SetThrusterFault) and
-publishes ``/dp/thruster_health`` (transient-local, so late joiners get the
-current state).
+Serves ``dp/fault_manager/set_thruster_fault`` (SetThrusterFault) and
+publishes ``dp/thruster_health`` (transient-local, so late joiners get the
+current state) and ``diagnostics`` (1 Hz, wall clock: a failed thruster is
+ERROR). Names are relative: resolved in the node's namespace.
 
 How it reaches the allocator: a service call, ``/dp/allocator/set_config``.
 A service gives an acknowledgement (the reply is sent only after the
@@ -25,6 +26,7 @@ from rclpy.node import Node
 from dp_control import ros
 from dp_core.config import load_vehicle
 from dp_core.errors import UnderactuatedError
+from dp_graph import diagnostics
 from dp_interfaces.msg import ThrusterHealth
 from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
 
@@ -52,6 +54,20 @@ class FaultManagerNode(Node):
         self.client = self.create_client(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, callback_group=self.wait_group)
         self.create_service(SetThrusterFault, ros.SRV_FAULT, self.on_set_fault)
         self._publish_health()
+        # Wall clock in both modes, like its time-outs: it has no steps to count.
+        self.diagnostics = diagnostics.Diagnostics(self, lockstep=False)
+        for i, name in enumerate(self.thrusters.names):
+            self.diagnostics.add(f"thruster {name}", self._thruster_task(i))
+
+    def _thruster_task(self, i: int):
+        def task(status) -> None:
+            status.add("accommodated_failed", not self.healthy[i])
+            status.add("fully_actuated", True)  # only fully actuated sets are ever adopted
+            if self.healthy[i]:
+                status.summary(diagnostics.OK, "healthy")
+            else:
+                status.summary(diagnostics.ERROR, "failed: accommodated, the allocator runs without it")
+        return task
 
     def _publish_health(self) -> None:
         msg = ThrusterHealth()

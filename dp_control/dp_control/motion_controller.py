@@ -1,10 +1,11 @@
 """``motion_controller`` node: P position loop and PI velocity loop in anti-windup form (Fig. 4).
 
-Subscribes ``/dp/nav/odom`` (Odometry), ``/dp/setpoint`` (PoseStamped) and
-``/dp/tau_d`` (WrenchStamped, the scaled demand fed back to the filter);
-publishes ``/dp/tau_uc`` (WrenchStamped), ``/dp/controller/status`` and, on
-each accepted set-point, ``/dp/controller/setpoint`` (transient-local: the
-acknowledgement that scripts wait for).
+Subscribes ``dp/nav/odom`` (Odometry), ``dp/setpoint`` (PoseStamped) and
+``dp/tau_d`` (WrenchStamped, the scaled demand fed back to the filter);
+publishes ``dp/tau_uc`` (WrenchStamped), ``dp/controller/status``,
+``diagnostics`` and, on each accepted set-point, ``dp/controller/setpoint``
+(transient-local: the acknowledgement that scripts wait for). Names are
+relative: resolved in the node's namespace.
 
 Lock-step: step ``k`` is computed once both the odometry of ``t_k`` and the
 ``tau_d`` of ``t_{k-1}`` are held, so every run is deterministic. Real time:
@@ -13,6 +14,7 @@ each odometry message is a step, with the latest ``tau_d`` received.
 
 from __future__ import annotations
 
+import math
 import sys
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -23,6 +25,7 @@ from dp_control import ros
 from dp_core.config import load_controller, load_vehicle
 from dp_core.controller import MotionController
 from dp_core.errors import InputError
+from dp_graph import diagnostics
 from dp_interfaces.msg import ControllerStatus
 
 
@@ -57,6 +60,11 @@ class MotionControllerNode(Node):
         self.create_subscription(WrenchStamped, ros.TOPIC_TAU_D, self.on_tau_d, ros.QOS_STEP)
         # Volatile, so that any reliable publisher matches; senders wait for the acknowledgement.
         self.create_subscription(PoseStamped, ros.TOPIC_SETPOINT, self.on_setpoint, ros.QOS_SETPOINT_IN)
+        self.step_rate = diagnostics.StepRate()
+        self.diagnostics = diagnostics.Diagnostics(self, lockstep=self.lockstep)
+        self.diagnostics.add("set-point", self._diagnose_setpoint)
+        self.diagnostics.add("rejected inputs", diagnostics.RejectionsTask(self.rejections))
+        self.diagnostics.add("step rate", diagnostics.step_rate_task(self.step_rate, self.rate, self.lockstep))
         self.get_logger().info(
             f"gains K_p={config.gains.K_p} T_I={config.gains.T_I} P={config.gains.P} "
             f"({'auto-tuned' if config.auto else config.source}); {'lock-step' if self.lockstep else 'real-time'}"
@@ -147,6 +155,23 @@ class MotionControllerNode(Node):
         status.rejected_inputs = self.rejections.count
         self.pub_status.publish(status)
         self._steps += 1
+        self.step_rate.step()
+        if self.lockstep:
+            self.diagnostics.tick(ros.stamp_ns(stamp))
+
+    def _diagnose_setpoint(self, status) -> None:
+        if self.eta_ref is None:
+            status.summary(diagnostics.OK, "no set-point yet (holding the first measured pose once odometry comes)")
+            return
+        e = self.controller.e_p
+        status.add("setpoint_n_m", self.eta_ref[0])
+        status.add("setpoint_e_m", self.eta_ref[1])
+        status.add("setpoint_psi_deg", math.degrees(self.eta_ref[2]))
+        status.add("error_surge_m", float(e[0]))
+        status.add("error_sway_m", float(e[1]))
+        status.add("error_yaw_deg", math.degrees(float(e[2])))
+        status.add("error_distance_m", math.hypot(float(e[0]), float(e[1])))
+        status.summary(diagnostics.OK, f"position error {math.hypot(float(e[0]), float(e[1])):.2f} m")
 
 
 def main(argv=None) -> int:

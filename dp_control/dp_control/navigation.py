@@ -1,4 +1,7 @@
-"""``navigation`` node: ``/dp/sim/odom`` to ``/dp/nav/odom``, a pass-through with optional noise.
+"""``navigation`` node: ``dp/sim/odom`` to ``dp/nav/odom``, a pass-through with optional noise.
+
+Names are relative: resolved in the node's namespace. ``diagnostics`` at 1 Hz
+of the wall clock (it forwards bytes and reads no stamps in lock-step).
 
 With every noise level 0 (the default) the serialized message is forwarded
 untouched, so lock-step runs stay bit-identical to the reference simulation.
@@ -18,6 +21,7 @@ from rclpy.serialization import deserialize_message
 from dp_control import ros
 from dp_core.errors import InputError
 from dp_core.measurement import MeasurementNoise
+from dp_graph import diagnostics
 
 
 class NavigationNode(Node):
@@ -35,8 +39,19 @@ class NavigationNode(Node):
         self.rejections = ros.Rejections(self)
         self.pub = self.create_publisher(Odometry, ros.TOPIC_NAV_ODOM, ros.QOS_STEP)
         self.create_subscription(Odometry, ros.TOPIC_SIM_ODOM, self.on_odom, ros.QOS_STEP, raw=True)
+        self.forwarded = diagnostics.StepRate()
+        self.diagnostics = diagnostics.Diagnostics(self, lockstep=False)
+        self.diagnostics.add("odometry", self._diagnose)
+
+    def _diagnose(self, status) -> None:
+        rate = self.forwarded.rate()
+        status.add("forward_rate_Hz", rate)
+        status.add("forwarded", self.forwarded.steps)
+        status.add("noise", self.noise is not None)
+        status.summary(diagnostics.OK, f"{rate:.1f} odometry messages/s forwarded" + (" with noise" if self.noise else ""))
 
     def on_odom(self, data: bytes) -> None:
+        self.forwarded.step()
         if self.noise is None:
             self.pub.publish(data)  # forwarded as serialized: no decode, no re-encode
             return

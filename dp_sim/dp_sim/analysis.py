@@ -1,7 +1,9 @@
 """Reading a recorded run back as numpy arrays: ``load_run(bag) -> RunData``.
 
 Needs no ROS graph and no ``dp_interfaces`` package: messages are decoded
-from the definitions embedded in the bag.
+from the definitions embedded in the bag. Bags of any namespace are read:
+recorded names (``/vessel1/dp/sim/odom``) are taken back to the contract's
+un-namespaced ones (``/dp/sim/odom``) on reading (:func:`bag_namespace`).
 
 The reader API, for scripts and notebooks (``dp-replay``, its figures and the
 paper report use exactly these)::
@@ -32,6 +34,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from dp_core.rundata import RunData
+from dp_graph import contract
 from dp_sim.bag import BagError, check_bag
 
 #: Topics a full analysis needs, and what each gives.
@@ -50,20 +53,34 @@ def custom_data(bag: Path) -> dict:
     return json.loads(raw) if raw else {}
 
 
+def bag_namespace(bag: Path, topic_names=None) -> str:
+    """The namespace a bag was recorded in: the run description's, else where ``dp/sim/odom`` sits."""
+    info = custom_data(bag)
+    if "namespace" in info:
+        return contract.namespace_of(info["namespace"])
+    if topic_names is None:
+        topic_names = message_counts(bag).keys()
+    return contract.namespace_of_topics(topic_names)
+
+
 def iter_messages(bag: Path, topics=None):
     """Yield ``(topic, log_time_ns, msg)`` for every message (or those of ``topics``) in recorded order.
 
-    Raises BagError naming what is missing for a path that is not a bag, and
+    Topics are named without the bag's namespace (``/dp/sim/odom``, see
+    :func:`bag_namespace`), both in ``topics`` and in what is yielded. Raises
+    BagError naming what is missing for a path that is not a bag, and
     suggesting ``dp-replay --repair`` for a damaged (truncated) one.
     """
     check_bag(bag)
     try:
         with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
-            wanted = [c for c in reader.connections if topics is None or c.topic in topics]
+            ns = bag_namespace(bag, [c.topic for c in reader.connections])
+            name = {c.topic: contract.canonical(c.topic, ns) for c in reader.connections}
+            wanted = [c for c in reader.connections if topics is None or name[c.topic] in topics]
             if not wanted:
                 return
             for connection, log_time, raw in reader.messages(connections=wanted):
-                yield connection.topic, log_time, reader.deserialize(raw, connection.msgtype)
+                yield name[connection.topic], log_time, reader.deserialize(raw, connection.msgtype)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for a damaged file
@@ -84,7 +101,11 @@ def message_counts(bag: Path) -> dict[str, int]:
 
 
 def read_messages(bag: Path, topics=None) -> tuple[dict[str, list], dict[str, int]]:
-    """Decode every message (or those of ``topics``) in recorded order: ``{topic: [msg, ...]}`` and counts."""
+    """Decode every message (or those of ``topics``) in recorded order: ``{topic: [msg, ...]}`` and counts.
+
+    Messages are keyed by un-namespaced topic (as :func:`iter_messages`), the
+    counts by the names as recorded.
+    """
     out = defaultdict(list)
     counts = message_counts(bag)
     for topic, _t, msg in iter_messages(bag, topics):

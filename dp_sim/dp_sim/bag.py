@@ -19,34 +19,24 @@ from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import StoragePlugin
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from dp_graph import contract
+
 ROS_DISTRO = "jazzy"
 CUSTOM_DATA_FILE = "custom_data.json"
 BAG_VERSION = 9
 
-#: Every topic of the graph with its type: what ``dp-run`` records.
-TOPICS = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "/dp/sim/odom": "nav_msgs/msg/Odometry",
-    "/dp/sim/thruster_force": "dp_interfaces/msg/ThrusterCommand",
-    "/dp/sim/thruster_failure": "dp_interfaces/msg/ThrusterHealth",
-    "/dp/nav/odom": "nav_msgs/msg/Odometry",
-    "/dp/setpoint": "geometry_msgs/msg/PoseStamped",
-    "/dp/controller/setpoint": "geometry_msgs/msg/PoseStamped",
-    "/dp/controller/status": "dp_interfaces/msg/ControllerStatus",
-    "/dp/tau_uc": "geometry_msgs/msg/WrenchStamped",
-    "/dp/tau_d": "geometry_msgs/msg/WrenchStamped",
-    "/dp/thruster_cmd": "dp_interfaces/msg/ThrusterCommand",
-    "/dp/allocation": "dp_interfaces/msg/AllocationStatus",
-    "/dp/thruster_health": "dp_interfaces/msg/ThrusterHealth",
-}
 
+def topics(namespace: str = "") -> dict[str, str]:
+    """Every recorded topic of the graph, resolved in ``namespace``, with its type (the contract's list)."""
+    return {contract.resolve(t, namespace): msgtype for t, msgtype in contract.TOPICS.items()}
+
+
+#: The topics under no namespace: today's names (``/dp/...``, ``/clock``, ``/diagnostics``).
+TOPICS = topics()
 #: Topics that carry exactly one message per control step in a lock-step run
 #: (``/dp/sim/odom`` and ``/clock`` carry one more: the final state).
-PER_STEP_TOPICS = (
-    "/dp/sim/thruster_force", "/dp/controller/status", "/dp/tau_uc", "/dp/tau_d",
-    "/dp/thruster_cmd", "/dp/allocation",
-)
-PER_STATE_TOPICS = ("/clock", "/dp/sim/odom", "/dp/nav/odom")
+PER_STEP_TOPICS = tuple(contract.resolve(t) for t in contract.PER_STEP_TOPICS)
+PER_STATE_TOPICS = tuple(contract.resolve(t) for t in contract.PER_STATE_TOPICS)
 
 
 class BagError(ValueError):
@@ -54,9 +44,22 @@ class BagError(ValueError):
 
 
 def _interface_dirs() -> list[Path]:
-    """Where the dp_interfaces .msg files are: the installed share dir, else the source tree."""
-    here = Path(__file__).resolve()
-    return [Path(sys.prefix) / "share" / "dp_interfaces" / "msg", here.parents[2] / "dp_interfaces" / "msg"]
+    """Where the installed dp_interfaces .msg files are: the ament index, then the installed package's prefix.
+
+    ``share/dp_interfaces/msg`` under each prefix of ``AMENT_PREFIX_PATH`` (a
+    colcon install space), then under the prefix the ``dp_interfaces`` Python
+    package is installed in, then ``sys.prefix``. Never the source tree.
+    """
+    import importlib.util
+    import os
+
+    prefixes = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    spec = importlib.util.find_spec("dp_interfaces")
+    if spec is not None and spec.submodule_search_locations:
+        # <prefix>/lib/pythonX.Y/site-packages/dp_interfaces
+        prefixes.append(Path(list(spec.submodule_search_locations)[0]).resolve().parents[3])
+    prefixes.append(Path(sys.prefix))
+    return [p / "share" / "dp_interfaces" / "msg" for p in prefixes]
 
 
 def typestore():
@@ -70,7 +73,8 @@ def typestore():
                 types.update(get_types_from_msg(f.read_text(), f"dp_interfaces/msg/{f.stem}"))
             store.register(types)
             return store
-    raise BagError("no dp_interfaces .msg files found; is the project installed?")
+    raise BagError("no dp_interfaces .msg files found (looked in " + ", ".join(map(str, _interface_dirs()))
+                   + "); is dp_interfaces installed, or its install space sourced?")
 
 
 class BagWriter:

@@ -1,10 +1,13 @@
-"""``recorder`` node: every ``/dp/...`` topic and ``/clock`` into a rosbag2 bag in MCAP storage.
+"""``recorder`` node: every topic of the graph and ``/clock`` into a rosbag2 bag in MCAP storage.
 
-Subscriptions are raw (the CDR bytes go to disk untouched), reliable, and as
-deep as a lock-step run can ever fall behind. Counts per topic are published
-on ``/dp/recorder/status`` (diagnostic_msgs/DiagnosticStatus, transient-local)
-so that a runner can wait until everything published has been recorded.
-Topics under ``/dp/`` that appear later are discovered and recorded too.
+Names are resolved in the node's namespace and recorded resolved
+(``/vessel1/dp/sim/odom`` under ``-r __ns:=/vessel1``); ``dp-replay`` reads
+bags of any namespace. Subscriptions are raw (the CDR bytes go to disk
+untouched), reliable, and as deep as a lock-step run can ever fall behind.
+Counts per topic are published on ``dp/recorder/status``
+(diagnostic_msgs/DiagnosticStatus, transient-local) so that a runner can wait
+until everything published has been recorded. Topics under ``dp/`` that
+appear later are discovered and recorded too.
 """
 
 from __future__ import annotations
@@ -16,15 +19,17 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from dp_control import ros
-from dp_sim.bag import TOPICS, BagWriter
+from dp_graph import ros
+from dp_graph.diagnostics import Diagnostics
+from dp_sim.bag import BagWriter
 
-STATUS_TOPIC = "/dp/recorder/status"
+STATUS_TOPIC = ros.TOPIC_RECORDER_STATUS
 #: Deeper than any backlog a lock-step run builds (a few messages per topic).
 QOS_RECORD = ros.reliable_qos(10000, transient_local=True)
 #: For topics that outside tools may publish volatile (a user's set-point).
 QOS_RECORD_VOLATILE = ros.reliable_qos(10000, transient_local=False)
-VOLATILE_TOPICS = {ros.TOPIC_SETPOINT}
+#: Volatile publishers are common for these (diagnostics, markers, a user's set-point).
+VOLATILE_TOPICS = {*ros.VOLATILE_TOPICS, ros.TOPIC_DIAGNOSTICS, ros.TOPIC_VISUALIZATION}
 
 
 def message_class(msgtype: str):
@@ -43,8 +48,13 @@ class RecorderNode(Node):
             raise ValueError("parameter 'output' (bag directory) is required")
         self.bag = BagWriter(Path(output), custom_data={"dp_run": run_info} if run_info else None)
         self._subs = {}
-        for topic, msgtype in TOPICS.items():
-            self._record(topic, msgtype)
+        self._volatile = {self.resolve_topic_name(t) for t in VOLATILE_TOPICS}
+        self._prefix = self.resolve_topic_name("dp") + "/"
+        self._status_topic = self.resolve_topic_name(STATUS_TOPIC)
+        for topic, msgtype in ros.TOPICS.items():
+            self._record(self.resolve_topic_name(topic), msgtype)
+        self.diagnostics = Diagnostics(self, lockstep=False)
+        self.diagnostics.add("recording", self._diagnose)
         self.pub_status = self.create_publisher(DiagnosticStatus, STATUS_TOPIC, ros.QOS_LATCHED)
         self.create_timer(0.1, self._publish_status)
         if self.discover:
@@ -59,12 +69,12 @@ class RecorderNode(Node):
         def callback(data: bytes, topic=topic) -> None:
             write(topic, clock.now().nanoseconds, data)
 
-        qos = QOS_RECORD_VOLATILE if topic in VOLATILE_TOPICS else QOS_RECORD
+        qos = QOS_RECORD_VOLATILE if topic in self._volatile else QOS_RECORD
         self._subs[topic] = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic.startswith("/dp/") and topic not in self._subs and topic != STATUS_TOPIC and len(types) == 1:
+            if topic.startswith(self._prefix) and topic not in self._subs and topic != self._status_topic and len(types) == 1:
                 try:
                     self._record(topic, types[0])
                     self.get_logger().info(f"discovered and recording {topic} ({types[0]})")
@@ -75,6 +85,12 @@ class RecorderNode(Node):
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name="recorder", message=str(self.bag.path))
         status.values = [KeyValue(key=t, value=str(n)) for t, n in self.bag.counts.items()]
         self.pub_status.publish(status)
+
+    def _diagnose(self, status) -> None:
+        counts = self.bag.counts
+        status.summary(status.OK, f"recording {len(counts)} topics to {self.bag.path}")
+        status.add("topics", len(counts))
+        status.add("messages", sum(counts.values()))
 
     def close(self) -> None:
         self.bag.close()

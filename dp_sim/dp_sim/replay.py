@@ -147,7 +147,7 @@ def republish(bag: Path, rate: float, wait_subscribers: int, wait_timeout: float
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile
 
-    from dp_control.ros import QOS_STEP
+    from dp_graph.contract import QOS_STEP
     from dp_sim.recorder import message_class
 
     rclpy.init(args=[PROG])

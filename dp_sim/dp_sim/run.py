@@ -1,13 +1,17 @@
-"""``dp-run SCENARIO.yaml [--out DIR] [--realtime]``: a scenario through the node graph, recorded.
+"""``dp-run SCENARIO.yaml [--out DIR] [--realtime] [--namespace NS]``: a scenario through the node graph, recorded.
 
 Every node runs as its own OS process on a fresh ``ROS_DOMAIN_ID`` (unless
-one is given) with loopback-only discovery. The runner waits until every
-node, topic and service is matched, plays the scenario's timeline, stops
-every process, and writes ``DIR/summary.json`` from the recorded bag.
+one is given) with loopback-only discovery, in namespace ``NS`` if given
+(every name but ``/clock`` is relative). The runner waits until every node,
+topic and service is matched, plays the scenario's timeline, stops every
+process, and writes ``DIR/summary.json`` from the recorded bag.
 
 Lock-step (default): the simulator's clock is held at each event's step
-(``/dp/sim/run_until``) while the event is applied, so set-points and faults
-act at exactly the step the reference simulation applies them.
+(``dp/sim/run_until``) while the event is applied, so set-points and faults
+act at exactly the step the reference simulation applies them. Real time:
+the simulator steps on the wall clock from the moment the runner asks it to
+run to the final step, and stops there (exactly ``duration * control_rate``
+steps).
 """
 
 from __future__ import annotations
@@ -31,35 +35,24 @@ import yaml  # noqa: E402
 from dp_core.config import Scenario, load_scenario  # noqa: E402
 from dp_core.errors import ConfigError  # noqa: E402
 from dp_core.metrics import summary as metric_summary  # noqa: E402
-from dp_sim.bag import PER_STATE_TOPICS, PER_STEP_TOPICS  # noqa: E402
+from dp_graph import contract  # noqa: E402
 from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
 
-#: name -> module of every process of the graph, in start order.
+#: name -> module of every process of the graph, in start order. The
+#: controller side is dp_control's: dp-run launches it (an exec dependency,
+#: as a bringup package has), it imports nothing from it.
 NODES = {
-    "recorder": "dp_sim.recorder",
-    "vehicle_sim": "dp_sim.vehicle_sim",
-    "navigation": "dp_control.navigation",
-    "motion_controller": "dp_control.motion_controller",
-    "allocator": "dp_control.allocator",
-    "fault_manager": "dp_control.fault_manager",
+    contract.NODE_RECORDER: "dp_sim.recorder",
+    contract.NODE_SIM: "dp_sim.vehicle_sim",
+    contract.NODE_NAVIGATION: "dp_control.navigation",
+    contract.NODE_CONTROLLER: "dp_control.motion_controller",
+    contract.NODE_ALLOCATOR: "dp_control.allocator",
+    contract.NODE_FAULT_MANAGER: "dp_control.fault_manager",
 }
-
-#: topic -> (publishing node, subscribing nodes) that must be matched before stepping.
-CONNECTIONS = {
-    "/clock": ("vehicle_sim", ["recorder"]),
-    "/dp/sim/odom": ("vehicle_sim", ["navigation", "recorder"]),
-    "/dp/sim/thruster_force": ("vehicle_sim", ["recorder"]),
-    "/dp/sim/thruster_failure": ("vehicle_sim", ["recorder"]),
-    "/dp/nav/odom": ("navigation", ["motion_controller", "recorder"]),
-    "/dp/tau_uc": ("motion_controller", ["allocator", "recorder"]),
-    "/dp/controller/status": ("motion_controller", ["recorder"]),
-    "/dp/controller/setpoint": ("motion_controller", ["recorder", "dp_run"]),
-    "/dp/tau_d": ("allocator", ["motion_controller", "recorder"]),
-    "/dp/thruster_cmd": ("allocator", ["vehicle_sim", "recorder"]),
-    "/dp/allocation": ("allocator", ["recorder"]),
-    "/dp/thruster_health": ("fault_manager", ["recorder"]),
-    "/dp/setpoint": ("dp_run", ["motion_controller", "recorder"]),
-}
+#: Started only when markers are asked for (``--viz-rate``; real time by default).
+VISUALIZER = (contract.NODE_VISUALIZER, "dp_sim.visualizer")
+#: Markers per second in real time unless --viz-rate says otherwise; lock-step: none.
+DEFAULT_VIZ_RATE = 5.0
 
 
 class RunError(RuntimeError):
@@ -70,8 +63,11 @@ class RunError(RuntimeError):
         self.exit_code = exit_code
 
 
-def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
-    """The ROS parameters file of a run: everything the nodes need from the scenario."""
+def node_parameters(scenario: Scenario, bag: Path, realtime: bool, namespace: str = "", viz_rate: float = 0.0) -> dict:
+    """The ROS parameters file of a run: everything the nodes need from the scenario.
+
+    Keyed ``/**`` and ``/**/<node>``, so the file applies to the nodes in any namespace.
+    """
     thrusters = scenario.vehicle.thrusters
     run_info = {
         "scenario": scenario.name,
@@ -83,29 +79,36 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool) -> dict:
         "lower": thrusters.L.tolist(),
         "upper": thrusters.U.tolist(),
         "B": thrusters.B.ravel().tolist(),
+        "positions": [list(t.position) for t in thrusters.thrusters],
+        "directions": [list(t.direction) for t in thrusters.thrusters],
         "setpoints": [{"t": s.t, "eta": list(s.eta)} for s in scenario.setpoints],
         "faults": [{"t": f.t, "thruster": f.thruster, "accommodate": f.accommodate, "failed": f.failed} for f in scenario.faults],
         "mode": "realtime" if realtime else "lockstep",
+        "namespace": namespace,
+        "current": {"speed": scenario.current.speed, "direction_deg": scenario.degrees["current.direction_deg"]},
     }
     common = {
         "vehicle_file": str(scenario.vehicle.source),
         "control_rate": scenario.control_rate,
         "lockstep": not realtime,
     }
+    current = {"speed": scenario.current.speed, "direction_deg": scenario.degrees["current.direction_deg"]}
     return {
         "/**": {"ros__parameters": common},
-        "vehicle_sim": {"ros__parameters": {
+        "/**/vehicle_sim": {"ros__parameters": {
             "sim_substeps": scenario.sim_substeps,
-            "current": {"speed": scenario.current.speed, "direction_deg": scenario.degrees["current.direction_deg"]},
+            "current": dict(current),
             "initial": {"n": scenario.initial[0], "e": scenario.initial[1], "psi_deg": scenario.degrees["initial.psi_deg"]},
             "duration": 0.0 if realtime else scenario.duration,
+            "autostart": False,
         }},
-        "motion_controller": {"ros__parameters": {
+        "/**/motion_controller": {"ros__parameters": {
             "controller_file": str(scenario.controller.source),
             "stop_time": 0.0 if realtime else scenario.duration,
         }},
-        "allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup}},
-        "recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
+        "/**/allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup}},
+        "/**/recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info)}},
+        "/**/visualizer": {"ros__parameters": {"rate": float(viz_rate), "current": dict(current)}},
     }
 
 
@@ -146,8 +149,11 @@ class Progress:
 
 
 class Runner:
-    def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float):
+    def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float,
+                 namespace: str = "", viz_rate: float | None = None):
         self.scenario = scenario
+        self.namespace = contract.namespace_of(namespace)
+        self.viz_rate = (DEFAULT_VIZ_RATE if realtime else 0.0) if viz_rate is None else viz_rate
         self.out = out
         self.bag = out / "bag"
         self.domain_id = domain_id
@@ -160,9 +166,16 @@ class Runner:
 
     def start_nodes(self) -> None:
         params = self.out / "params.yaml"
-        params.write_text(yaml.safe_dump(node_parameters(self.scenario, self.bag, self.realtime), sort_keys=False))
-        for name, module in NODES.items():
-            self.group.start_module(name, module, ["--ros-args", "--params-file", str(params)])
+        params.write_text(yaml.safe_dump(
+            node_parameters(self.scenario, self.bag, self.realtime, self.namespace, self.viz_rate), sort_keys=False))
+        args = ["--ros-args", "--params-file", str(params)]
+        if self.namespace:
+            args += ["-r", f"__ns:={self.namespace}"]
+        nodes = dict(NODES)
+        if self.viz_rate > 0:
+            nodes[VISUALIZER[0]] = VISUALIZER[1]
+        for name, module in nodes.items():
+            self.group.start_module(name, module, args)
 
     def check_alive(self) -> None:
         proc = self.group.crashed()
@@ -198,9 +211,9 @@ class Runner:
         node = None
         try:
             self.start_nodes()
-            node = RunnerNode(self.scenario, self.domain_id)
-            connections = {t: c for t, c in CONNECTIONS.items() if not (self.realtime and t == "/clock")}
-            self.wait_for(lambda: node.graph_ready(connections, self.realtime), "every node, topic and service to be matched")
+            node = RunnerNode(self.scenario, self.domain_id, self.namespace)
+            connections = {t: c for t, c in contract.CONNECTIONS.items() if not (self.realtime and t == contract.CLOCK)}
+            self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
             start = time.monotonic()
             self.play(node)
             wall = time.monotonic() - start
@@ -225,15 +238,21 @@ class Runner:
             events.setdefault(k, []).append(("setpoint", setpoint))
         for k, fault in scenario.fault_schedule():
             events.setdefault(k, []).append(("fault", fault))
+        ns = self.namespace
         if self.realtime:
             self._play_realtime(node, events)
+            # Every step's state and applied force is recorded (the control topics
+            # may carry one more: the demand computed on the final state).
+            expected = {contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1, contract.resolve(contract.TOPIC_SIM_FORCE, ns): N}
+            self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
             return
         self._apply(node, 0, events.get(0, []))
         for k in sorted(k for k in events if 0 < k < N):
             self._run_until(node, k)
             self._apply(node, k, events[k])
         self._run_until(node, N)
-        expected = {t: N for t in PER_STEP_TOPICS} | {t: N + 1 for t in PER_STATE_TOPICS}
+        expected = ({contract.resolve(t, ns): N for t in contract.PER_STEP_TOPICS}
+                    | {contract.resolve(t, ns): N + 1 for t in contract.PER_STATE_TOPICS})
         self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
         self.progress.show(scenario.duration, final=True)
 
@@ -273,18 +292,27 @@ class Runner:
               f"{' and accommodated' if fault.accommodate else ' (not accommodated)'}", file=sys.stderr)
 
     def _play_realtime(self, node, events) -> None:
-        start = time.monotonic()
+        """Events at their wall-clock times while the simulator steps to the final step on its own timer."""
         pending = sorted(events.items())
         duration = self.scenario.duration
-        while True:
+        N = self.scenario.steps
+        # Events at t = 0 first, before the first step is taken.
+        while pending and pending[0][0] == 0:
+            self._apply(node, *pending.pop(0))
+        future = node.run_until(N)
+        start = time.monotonic()
+        while not future.done():
             elapsed = time.monotonic() - start
             while pending and pending[0][0] / self.scenario.control_rate <= elapsed:
-                k, evs = pending.pop(0)
-                self._apply(node, k, evs)
+                self._apply(node, *pending.pop(0))
             self.progress.show(min(elapsed, duration))
-            if elapsed >= duration:
-                break
-            self.wait_for(lambda: time.monotonic() - start >= min(duration, elapsed + 0.1), "the next wall-clock tick")
+            self.wait_for(lambda: future.done() or time.monotonic() - start >= elapsed + 0.1, "the next wall-clock tick",
+                          timeout=self.timeout + duration * 2)
+        response = future.result()
+        if response is None or not response.success:
+            raise RunError(f"the simulator refused to run to step {N}: {getattr(response, 'message', 'no response')}")
+        for k, evs in pending:  # events on the last step, if the simulator got there first
+            self._apply(node, k, evs)
         self.progress.show(duration, final=True)
 
     # ------------------------------------------------------------ summary
@@ -303,6 +331,7 @@ class Runner:
         result["real_time_factor"] = result["sim_time"] / wall if wall > 0 else math.inf
         result["mode"] = "realtime" if self.realtime else "lockstep"
         result["domain_id"] = self.domain_id
+        result["namespace"] = self.namespace
         result["bag"] = str(self.bag)
         result["messages"] = dict(sorted(counts.items()))
         (self.out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -326,7 +355,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true", help="replace an existing output directory")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for any one graph event (default 60)")
+    parser.add_argument("--namespace", default="", metavar="NS",
+                        help="run every node in namespace NS (e.g. vessel1); names resolve under it, /clock stays global")
+    parser.add_argument("--viz-rate", type=float, metavar="HZ",
+                        help=f"markers on 'visualization' per second (default {DEFAULT_VIZ_RATE:g} in real time, 0 = off in lock-step)")
     args = parser.parse_args(argv)
+    try:
+        namespace = contract.namespace_of(args.namespace)
+    except ValueError as exc:
+        print(f"dp-run: --namespace: {exc}", file=sys.stderr)
+        return 2
+    if args.viz_rate is not None and not (0.0 <= args.viz_rate <= 100.0):
+        print(f"dp-run: --viz-rate must lie in 0..100 Hz, got {args.viz_rate}", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
     except ConfigError as exc:
@@ -343,8 +384,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     domain_id = args.domain_id if args.domain_id is not None else fresh_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-    print(f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id} ({'real time' if args.realtime else 'lock-step'}), output {out}", file=sys.stderr)
-    runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout)
+    where = f" in namespace {namespace}" if namespace else ""
+    print(f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id}{where} ({'real time' if args.realtime else 'lock-step'}), output {out}",
+          file=sys.stderr)
+    runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout, namespace, args.viz_rate)
     return runner.run()
 
 

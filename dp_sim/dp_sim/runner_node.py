@@ -16,17 +16,18 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from dp_control import ros
+from dp_graph import ros
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 from dp_sim.recorder import STATUS_TOPIC
 
 
 class RunnerNode:
-    def __init__(self, scenario, domain_id: int):
+    def __init__(self, scenario, domain_id: int, namespace: str = ""):
         self.scenario = scenario
+        self.namespace = ros.namespace_of(namespace)
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = Node("dp_run", context=self.context)
+        self.node = Node(ros.NODE_RUNNER, namespace=self.namespace or None, context=self.context)
         self.pub_setpoint = self.node.create_publisher(PoseStamped, ros.TOPIC_SETPOINT, ros.QOS_LATCHED)
         self.ack: PoseStamped | None = None
         self.counts: dict[str, int] = {}
@@ -54,19 +55,21 @@ class RunnerNode:
 
     # ------------------------------------------------------------ graph
 
-    def graph_ready(self, connections: dict, realtime: bool) -> bool:
-        """Every node up, every connection matched both ways, every service answering."""
+    def graph_ready(self, connections: dict) -> bool:
+        """Every node up in our namespace, every connection matched both ways, every service answering."""
         node = self.node
+        ns = self.namespace or "/"
         for topic, (publisher, subscribers) in connections.items():
-            pubs = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
-            subs = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
+            resolved = node.resolve_topic_name(topic)
+            pubs = {i.node_name for i in node.get_publishers_info_by_topic(resolved) if i.node_namespace == ns}
+            subs = {i.node_name for i in node.get_subscriptions_info_by_topic(resolved) if i.node_namespace == ns}
             if publisher not in pubs or not set(subscribers) <= subs:
                 return False
-        clients = [self.sim_failure, self.fault_manager] + ([] if realtime else [self.run_until_client])
+        clients = [self.sim_failure, self.fault_manager, self.run_until_client]
         if not all(c.service_is_ready() for c in clients):
             return False
-        services = {name for name, _ in node.get_service_names_and_types()}
-        if ros.SRV_ALLOCATOR_CONFIG not in services:
+        services = {name for name, _ in node.get_service_names_and_types_by_node(ros.NODE_ALLOCATOR, ns)}
+        if node.resolve_service_name(ros.SRV_ALLOCATOR_CONFIG) not in services:
             return False
         # Our own set-point publisher matched with the controller and the recorder,
         # and the recorder's counts reaching us (they are what the run's end waits on).
@@ -75,13 +78,7 @@ class RunnerNode:
     # ------------------------------------------------------------ actions
 
     def publish_setpoint(self, eta, k: int) -> None:
-        msg = PoseStamped()
-        msg.header.stamp = ros.step_stamp(k, self.scenario.control_rate)
-        msg.header.frame_id = ros.WORLD_FRAME
-        msg.pose.position.x = float(eta[0])
-        msg.pose.position.y = float(eta[1])
-        q = msg.pose.orientation
-        q.x, q.y, q.z, q.w = ros.yaw_to_quaternion(float(eta[2]))
+        msg = ros.pose_stamped(eta, ros.step_stamp(k, self.scenario.control_rate))
         self._sent = msg
         self.pub_setpoint.publish(msg)
 
@@ -97,7 +94,7 @@ class RunnerNode:
         return all(counts.get(topic, 0) >= n for topic, n in expected.items())
 
     def recorded_sim_time(self) -> float:
-        n = self.counts.get(ros.TOPIC_SIM_ODOM, 0)
+        n = self.counts.get(self.node.resolve_topic_name(ros.TOPIC_SIM_ODOM), 0)
         return max(0, n - 1) / self.scenario.control_rate
 
     def close(self) -> None:

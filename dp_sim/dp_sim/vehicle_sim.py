@@ -1,16 +1,19 @@
 """``vehicle_sim`` node: the vehicle (1)/(5) in a current, driven by ``/dp/thruster_cmd``.
 
-Publishes ``/dp/sim/odom`` (ground truth) and ``/dp/sim/thruster_force`` (the
+Publishes ``dp/sim/odom`` (ground truth) and ``dp/sim/thruster_force`` (the
 forces that acted: clipped to the limits, 0 N for a physically failed
-thruster). Serves ``/dp/sim/set_thruster_failure`` (physical fault injection,
-separate from accommodation) and, in lock-step, ``/dp/sim/run_until``.
+thruster), and ``diagnostics``. Serves ``dp/sim/set_thruster_failure``
+(physical fault injection, separate from accommodation) and
+``dp/sim/run_until``. Names are relative: resolved in the node's namespace.
 
 Lock-step (default): the simulator owns time and publishes ``/clock``. Step
 ``k`` completes only when the command stamped ``t_k`` has arrived; the plant
 then integrates over ``[t_k, t_{k+1})`` and the state at ``t_{k+1}`` goes out.
 ``run_until`` lets a script stop the clock at a step to apply events there.
 Real time: a wall-clock timer at ``control_rate`` integrates with the latest
-command held (zero-order hold).
+command held (zero-order hold). With ``autostart: false`` (what ``dp-run``
+sets) the timer starts only when ``run_until`` asks for a step, and stops
+there: a run of ``duration`` lasts exactly ``duration * control_rate`` steps.
 """
 
 from __future__ import annotations
@@ -24,11 +27,12 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from nav_msgs.msg import Odometry
 
-from dp_control import ros
+from dp_graph import ros
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError, UnderactuatedError
 from dp_core.plant import Plant
 from dp_core.vehicle import Current
+from dp_graph import diagnostics
 from dp_interfaces.msg import ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 
@@ -51,6 +55,10 @@ class VehicleSimNode(Node):
             self, "duration", 0.0, "lock-step: run length (s); the state at t_N = duration is the last; 0: no end",
             low=0.0, high=1.0e7,
         )
+        self.autostart = ros.declare(
+            self, "autostart", True,
+            "real time: start stepping at once; false: wait for run_until and stop at its step (dp-run)",
+        )
         vehicle = load_vehicle(common["vehicle_file"])
         self.names = list(vehicle.thrusters.names)
         self.thrusters = vehicle.thrusters
@@ -68,22 +76,43 @@ class VehicleSimNode(Node):
 
         self.pub_odom = self.create_publisher(Odometry, ros.TOPIC_SIM_ODOM, ros.QOS_STEP)
         self.pub_force = self.create_publisher(ThrusterCommand, ros.TOPIC_SIM_FORCE, ros.QOS_STEP)
-        self.pub_clock = self.create_publisher(Clock, "/clock", ros.QOS_STEP) if self.lockstep else None
+        self.pub_clock = self.create_publisher(Clock, ros.CLOCK, ros.QOS_STEP) if self.lockstep else None
         self.pub_health = self.create_publisher(ThrusterHealth, ros.TOPIC_SIM_HEALTH, ros.QOS_LATCHED)
         self._publish_health()
         self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.QOS_STEP)
         self.create_service(SetThrusterFault, ros.SRV_SIM_FAILURE, self.on_set_failure)
-        if self.lockstep:
-            # Its own group: the call stays pending while step callbacks run.
-            self.create_service(RunUntil, ros.SRV_RUN_UNTIL, self.on_run_until, callback_group=MutuallyExclusiveCallbackGroup())
-        else:
-            self._publish_state()
-            self.create_timer(self.dt, self._tick)
+        self._last_applied = (0.0,) * len(self.names)
+        self.step_rate = diagnostics.StepRate()
+        self.diagnostics = diagnostics.Diagnostics(self, lockstep=self.lockstep)
+        for i, name in enumerate(self.names):
+            self.diagnostics.add(f"thruster {name}", self._thruster_task(i))
+        self.diagnostics.add("rejected inputs", diagnostics.RejectionsTask(self.rejections))
+        self.diagnostics.add("step rate", diagnostics.step_rate_task(self.step_rate, self.rate, self.lockstep))
+        # Its own group: the call stays pending while step callbacks run.
+        self.create_service(RunUntil, ros.SRV_RUN_UNTIL, self.on_run_until, callback_group=MutuallyExclusiveCallbackGroup())
+        self._timer = None
+        if not self.lockstep and self.autostart:
+            self._start_realtime()
+
+    def _thruster_task(self, i: int):
+        def task(status) -> None:
+            failed = bool(self.plant.failed[i])
+            status.add("applied_force_N", float(self._last_applied[i]))
+            status.add("lower_limit_N", float(self.thrusters.L[i]))
+            status.add("upper_limit_N", float(self.thrusters.U[i]))
+            status.add("physically_failed", failed)
+            if failed:
+                status.summary(diagnostics.ERROR, "physically failed: gives 0 N whatever is commanded")
+            else:
+                status.summary(diagnostics.OK, "working")
+        return task
 
     # ------------------------------------------------------------ lock-step
 
     async def on_run_until(self, request, response):
         target = int(request.step)
+        if not self.lockstep:
+            return await self._run_realtime_until(target, response)
         already_out = target == self.k and self._published
         if target < self.k or already_out or (self.final_step is not None and target > self.final_step):
             response.success = False
@@ -133,19 +162,48 @@ class VehicleSimNode(Node):
         applied = self._step(self._held if forces is None else tuple(msg.force), msg.header.stamp)
         self._advance()  # the next state first: it is the lock-step critical path
         self.pub_force.publish(applied)
+        self.diagnostics.tick(ros.stamp_ns(msg.header.stamp))
 
     # ------------------------------------------------------------ real time
+
+    def _start_realtime(self) -> None:
+        self._publish_state()
+        self._timer = self.create_timer(self.dt, self._tick)
+
+    async def _run_realtime_until(self, target: int, response):
+        """Real time: step on the wall clock from now until step ``target``, then stop."""
+        if self._timer is not None or target <= self.k:
+            response.success = False
+            response.current_step = self.k
+            response.message = f"cannot run to step {target}: {'already running' if self._timer is not None else f'at step {self.k}'}"
+            return response
+        future = Future()
+        self._waiters.append((target, future))
+        self._limit = target
+        self._start_realtime()
+        await future
+        response.success = True
+        response.current_step = self.k
+        response.message = f"at step {self.k} after {self.k} real-time steps, stopped"
+        return response
 
     def _tick(self) -> None:
         applied = self._step(self._held, self.get_clock().now().to_msg())
         self._publish_state()
         self.pub_force.publish(applied)
+        if self._limit is not None and self.k >= self._limit:
+            self._timer.cancel()
+            for _, future in self._waiters:
+                future.set_result(self.k)
+            self._waiters = []
 
     # ------------------------------------------------------------ shared
 
     def _step(self, u_cmd, stamp) -> ThrusterCommand:
         """Integrate one step with ``u_cmd`` held; returns the applied-force message to publish."""
         applied = self.plant.step(u_cmd, self.dt, self.substeps)
+        self._last_applied = applied
+        self.step_rate.step()
         if self.lockstep:
             self._held = tuple(u_cmd)
         out = ThrusterCommand()

@@ -18,12 +18,48 @@ from .allocation import DEFAULT_MAX_CONDITION, Allocator
 from .controller import ControllerGains
 from .errors import ConfigError, TuningError, UnderactuatedError
 from .kinematics import as_transmitted
+from .timing import step_at
 from .thrusters import Thruster, ThrusterConfig
 from .tuning import check_conditions, tune
 from .vehicle import DOF, Current, VehicleModel
 
+#: Where the default files are installed under a prefix (colcon's install
+#: space, or a pip-installed environment): ``<prefix>/share/dp_core/config``.
+SHARE_SUBDIR = Path("share") / "dp_core" / "config"
+
+
+def config_dir_candidates() -> list[Path]:
+    """Where the default vehicle and controller files are looked for, in order.
+
+    1. The checkout this ``dp_core`` is imported from (an editable install: the
+       checkout's ``config/`` is the package data, and edits to it take effect).
+    2. ``share/dp_core/config`` under every prefix of ``AMENT_PREFIX_PATH`` (the
+       ament index: a colcon install space), then under ``sys.prefix`` (a pip
+       install). Never the current working directory.
+    """
+    import os
+    import sys
+
+    here = Path(__file__).resolve()
+    candidates = []
+    if here.parent.parent.name == "src" and (here.parents[2] / "src" / "package.xml").is_file():
+        candidates.append(here.parents[2] / "config")
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p] + [sys.prefix]
+    candidates += [Path(p) / SHARE_SUBDIR for p in prefixes]
+    return candidates
+
+
+def default_config_dir() -> Path:
+    """The first candidate holding ``vehicle.yaml`` (else the first candidate: loading then names the missing file)."""
+    candidates = config_dir_candidates()
+    for directory in candidates:
+        if (directory / "vehicle.yaml").is_file():
+            return directory
+    return candidates[0]
+
+
 #: The project's default files, used when a scenario names none.
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+CONFIG_DIR = default_config_dir()
 DEFAULT_VEHICLE = CONFIG_DIR / "vehicle.yaml"
 DEFAULT_CONTROLLER = CONFIG_DIR / "controller.yaml"
 
@@ -306,8 +342,8 @@ class Scenario:
         return round(self.duration * self.control_rate)
 
     def step_of(self, t: float) -> int:
-        """The first control step ``k`` with ``t_k >= t``."""
-        return max(0, math.ceil(t * self.control_rate - 1e-9))
+        """The first control step ``k`` with ``t_k >= t`` (the rule of :mod:`dp_core.timing`)."""
+        return step_at(t, self.control_rate)
 
     def setpoint_schedule(self) -> list[tuple[int, tuple[float, float, float]]]:
         """``(k, eta_ref)`` pairs: each set-point applies from step ``k`` on."""

@@ -1,0 +1,290 @@
+"""The graph's contract, written once: names, types, QoS, time stamps and message conversions.
+
+``dp_control`` (the controller side), ``dp_sim`` (simulator, recorder,
+runner, replay) and every CLI take their names from here.
+
+Names are **relative**: a node resolves them in its namespace, so with no
+namespace ``dp/tau_uc`` is today's ``/dp/tau_uc``, and under ``-r
+__ns:=/vessel2`` it is ``/vessel2/dp/tau_uc``. Only ``/clock`` is global (the
+lock-step simulator owns a domain's clock). :func:`resolve` gives the
+fully qualified name for a namespace without a node; :func:`canonical`
+takes a recorded name back to its un-namespaced form.
+
+Needs no ``dp_interfaces``: types are named as strings where the message
+package may be absent (the bag reader decodes from embedded definitions).
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Wrench
+from nav_msgs.msg import Odometry
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from dp_core.errors import InputError
+from dp_core.kinematics import quaternion_of_yaw, yaw_of_quaternion
+from dp_core.timing import step_of_ns, step_time_ns
+
+WORLD_FRAME = "ned"
+BODY_FRAME = "base_link"
+
+# ---------------------------------------------------------------- node names
+
+NODE_SIM = "vehicle_sim"
+NODE_NAVIGATION = "navigation"
+NODE_CONTROLLER = "motion_controller"
+NODE_ALLOCATOR = "allocator"
+NODE_FAULT_MANAGER = "fault_manager"
+NODE_RECORDER = "recorder"
+NODE_VISUALIZER = "visualizer"
+NODE_RUNNER = "dp_run"
+
+# ---------------------------------------------------------------- topic and service names
+
+CLOCK = "/clock"  # global: the lock-step simulator owns its domain's clock
+TOPIC_SIM_ODOM = "dp/sim/odom"
+TOPIC_SIM_FORCE = "dp/sim/thruster_force"
+TOPIC_SIM_HEALTH = "dp/sim/thruster_failure"
+TOPIC_NAV_ODOM = "dp/nav/odom"
+TOPIC_SETPOINT = "dp/setpoint"
+TOPIC_SETPOINT_ACTIVE = "dp/controller/setpoint"
+TOPIC_CONTROLLER_STATUS = "dp/controller/status"
+TOPIC_TAU_UC = "dp/tau_uc"
+TOPIC_TAU_D = "dp/tau_d"
+TOPIC_THRUSTER_CMD = "dp/thruster_cmd"
+TOPIC_ALLOCATION = "dp/allocation"
+TOPIC_HEALTH = "dp/thruster_health"
+TOPIC_RECORDER_STATUS = "dp/recorder/status"
+#: diagnostic_msgs/DiagnosticArray from every node, 1 Hz of the clock the node uses.
+TOPIC_DIAGNOSTICS = "diagnostics"
+#: visualization_msgs/MarkerArray in the world frame (the visualizer node).
+TOPIC_VISUALIZATION = "visualization"
+SRV_FAULT = "dp/fault_manager/set_thruster_fault"
+SRV_SIM_FAILURE = "dp/sim/set_thruster_failure"
+SRV_RUN_UNTIL = "dp/sim/run_until"
+SRV_ALLOCATOR_CONFIG = "dp/allocator/set_config"
+
+#: Every recorded topic of the graph with its type (what ``dp-run`` records).
+TOPICS = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    TOPIC_SIM_ODOM: "nav_msgs/msg/Odometry",
+    TOPIC_SIM_FORCE: "dp_interfaces/msg/ThrusterCommand",
+    TOPIC_SIM_HEALTH: "dp_interfaces/msg/ThrusterHealth",
+    TOPIC_NAV_ODOM: "nav_msgs/msg/Odometry",
+    TOPIC_SETPOINT: "geometry_msgs/msg/PoseStamped",
+    TOPIC_SETPOINT_ACTIVE: "geometry_msgs/msg/PoseStamped",
+    TOPIC_CONTROLLER_STATUS: "dp_interfaces/msg/ControllerStatus",
+    TOPIC_TAU_UC: "geometry_msgs/msg/WrenchStamped",
+    TOPIC_TAU_D: "geometry_msgs/msg/WrenchStamped",
+    TOPIC_THRUSTER_CMD: "dp_interfaces/msg/ThrusterCommand",
+    TOPIC_ALLOCATION: "dp_interfaces/msg/AllocationStatus",
+    TOPIC_HEALTH: "dp_interfaces/msg/ThrusterHealth",
+    TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    TOPIC_VISUALIZATION: "visualization_msgs/msg/MarkerArray",
+}
+
+#: Topics with exactly one message per control step in a lock-step run
+#: (``/clock`` and the odometry carry one more: the final state).
+PER_STEP_TOPICS = (TOPIC_SIM_FORCE, TOPIC_CONTROLLER_STATUS, TOPIC_TAU_UC, TOPIC_TAU_D, TOPIC_THRUSTER_CMD, TOPIC_ALLOCATION)
+PER_STATE_TOPICS = (CLOCK, TOPIC_SIM_ODOM, TOPIC_NAV_ODOM)
+#: Topics that outside tools may publish volatile (a user's set-point).
+VOLATILE_TOPICS = (TOPIC_SETPOINT,)
+
+#: topic -> (publishing node, subscribing nodes): what ``dp-run`` waits to see matched.
+CONNECTIONS = {
+    CLOCK: (NODE_SIM, [NODE_RECORDER]),
+    TOPIC_SIM_ODOM: (NODE_SIM, [NODE_NAVIGATION, NODE_RECORDER]),
+    TOPIC_SIM_FORCE: (NODE_SIM, [NODE_RECORDER]),
+    TOPIC_SIM_HEALTH: (NODE_SIM, [NODE_RECORDER]),
+    TOPIC_NAV_ODOM: (NODE_NAVIGATION, [NODE_CONTROLLER, NODE_RECORDER]),
+    TOPIC_TAU_UC: (NODE_CONTROLLER, [NODE_ALLOCATOR, NODE_RECORDER]),
+    TOPIC_CONTROLLER_STATUS: (NODE_CONTROLLER, [NODE_RECORDER]),
+    TOPIC_SETPOINT_ACTIVE: (NODE_CONTROLLER, [NODE_RECORDER, NODE_RUNNER]),
+    TOPIC_TAU_D: (NODE_ALLOCATOR, [NODE_CONTROLLER, NODE_RECORDER]),
+    TOPIC_THRUSTER_CMD: (NODE_ALLOCATOR, [NODE_SIM, NODE_RECORDER]),
+    TOPIC_ALLOCATION: (NODE_ALLOCATOR, [NODE_RECORDER]),
+    TOPIC_HEALTH: (NODE_FAULT_MANAGER, [NODE_RECORDER]),
+    TOPIC_SETPOINT: (NODE_RUNNER, [NODE_CONTROLLER, NODE_RECORDER]),
+}
+
+#: service -> the node that serves it.
+SERVICES = {
+    SRV_SIM_FAILURE: NODE_SIM,
+    SRV_RUN_UNTIL: NODE_SIM,
+    SRV_FAULT: NODE_FAULT_MANAGER,
+    SRV_ALLOCATOR_CONFIG: NODE_ALLOCATOR,
+}
+
+
+def namespace_of(value: str | None) -> str:
+    """A namespace as ROS spells it: ``''`` (none) or ``'/a/b'``; ``vessel1``, ``/vessel1/`` -> ``/vessel1``.
+
+    Raises ValueError naming the rule a bad namespace breaks.
+    """
+    if value is None:
+        return ""
+    ns = "/" + value.strip().strip("/")
+    if ns == "/":
+        return ""
+    for part in ns[1:].split("/"):
+        if not part or not (part[0].isalpha() or part[0] == "_") or not all(c.isalnum() or c == "_" for c in part):
+            raise ValueError(
+                f"namespace {value!r} is not a valid ROS namespace: tokens of letters, digits and '_', "
+                "not starting with a digit, separated by '/'"
+            )
+    return ns
+
+
+def resolve(name: str, namespace: str = "") -> str:
+    """The fully qualified name of a contract name under ``namespace`` (absolute names stay as they are)."""
+    if name.startswith("/"):
+        return name
+    return f"{namespace_of(namespace)}/{name}"
+
+
+def canonical(resolved: str, namespace: str) -> str:
+    """A recorded (resolved) name back to its un-namespaced form: ``/vessel1/dp/tau_uc`` -> ``/dp/tau_uc``."""
+    ns = namespace_of(namespace)
+    if ns and resolved.startswith(ns + "/"):
+        return resolved[len(ns):]
+    return resolved
+
+
+def namespace_of_topics(topics) -> str:
+    """The namespace a set of recorded topic names was resolved in, from where ``dp/sim/odom`` sits.
+
+    ``''`` when it sits at the root or is absent (then names are taken as they are).
+    """
+    suffix = "/" + TOPIC_SIM_ODOM
+    for topic in topics:
+        if topic.endswith(suffix):
+            return topic[: -len(suffix)]
+    for name in (TOPIC_ALLOCATION, TOPIC_CONTROLLER_STATUS, TOPIC_SIM_FORCE):
+        for topic in topics:
+            if topic.endswith("/" + name):
+                return topic[: -len(name) - 1]
+    return ""
+
+
+# ---------------------------------------------------------------- QoS
+
+def reliable_qos(depth: int, transient_local: bool) -> QoSProfile:
+    """A reliable keep-last profile; transient-local gives late joiners the last ``depth`` messages."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE,
+    )
+
+
+#: Per-step topics: reliable, transient-local (a reader matched a moment late
+#: still gets the first steps). Keep-last on the writer side is what bounds a
+#: slow reader's backlog before samples are overwritten: 1000 steps leaves the
+#: recorder seconds of slack where the critical path needs only a few.
+QOS_STEP = reliable_qos(1000, transient_local=True)
+#: State topics (health, set-point acknowledgements): the last value reaches late joiners.
+QOS_LATCHED = reliable_qos(1, transient_local=True)
+#: Incoming set-points: volatile, so that any reliable publisher (transient-local
+#: or not) matches; senders wait for the acknowledgement on dp/controller/setpoint.
+QOS_SETPOINT_IN = reliable_qos(10, transient_local=False)
+#: Diagnostics and markers: reliable, volatile, shallow (as ROS tools publish them).
+QOS_MONITOR = reliable_qos(10, transient_local=False)
+#: Live viewers (dp-status, the visualizer) of per-step topics: volatile so that
+#: joining does not replay a backlog; matches the transient-local writers.
+QOS_VIEW = reliable_qos(20, transient_local=False)
+
+
+# ---------------------------------------------------------------- time
+
+def stamp_ns(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def to_stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def step_stamp(k: int, rate: float) -> Time:
+    """The stamp of control step ``k``, ``t_k = k / rate``, to the nanosecond."""
+    return to_stamp(step_time_ns(k, rate))
+
+
+def step_of(stamp: Time, rate: float) -> int:
+    """The control step a stamp belongs to (:func:`dp_core.timing.step_of_ns`, the scenario's rule too)."""
+    return step_of_ns(stamp_ns(stamp), rate)
+
+
+# ---------------------------------------------------------------- conversions
+
+#: Quaternion <-> heading, shared with the reference simulation (see as_transmitted).
+yaw_to_quaternion = quaternion_of_yaw
+quaternion_to_yaw = yaw_of_quaternion
+
+
+def odometry(eta, nu, stamp: Time) -> Odometry:
+    """``nav_msgs/Odometry`` of the state: position n, e; yaw about z (down); body u, v, r."""
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = BODY_FRAME
+    msg.pose.pose.position.x = float(eta[0])
+    msg.pose.pose.position.y = float(eta[1])
+    q = msg.pose.pose.orientation
+    q.x, q.y, q.z, q.w = yaw_to_quaternion(float(eta[2]))
+    msg.twist.twist.linear.x = float(nu[0])
+    msg.twist.twist.linear.y = float(nu[1])
+    msg.twist.twist.angular.z = float(nu[2])
+    return msg
+
+
+def state_of(msg: Odometry) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """``(eta, nu)`` of an Odometry; raises InputError for NaN/inf or a bad quaternion."""
+    p = msg.pose.pose.position
+    q = msg.pose.pose.orientation
+    t = msg.twist.twist
+    values = (p.x, p.y, t.linear.x, t.linear.y, t.angular.z)
+    if not all(math.isfinite(v) for v in values):
+        raise InputError("odometry has a non-finite position or velocity")
+    psi = quaternion_to_yaw(q.x, q.y, q.z, q.w)
+    return (p.x, p.y, psi), (t.linear.x, t.linear.y, t.angular.z)
+
+
+def eta_of_pose(pose) -> tuple[float, float, float]:
+    """``eta_ref`` of a Pose (n, e, yaw); raises InputError for NaN/inf or a bad quaternion."""
+    p = pose.position
+    q = pose.orientation
+    if not (math.isfinite(p.x) and math.isfinite(p.y)):
+        raise InputError("set-point position is not finite")
+    return p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w)
+
+
+def pose_stamped(eta, stamp: Time):
+    """``geometry_msgs/PoseStamped`` of a set-point ``eta_ref = (n, e, psi)`` in the world frame."""
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.pose.position.x = float(eta[0])
+    msg.pose.position.y = float(eta[1])
+    q = msg.pose.orientation
+    q.x, q.y, q.z, q.w = yaw_to_quaternion(float(eta[2]))
+    return msg
+
+
+def wrench(tau) -> Wrench:
+    """``geometry_msgs/Wrench`` of ``tau = (X, Y, N)``: force.x, force.y, torque.z."""
+    msg = Wrench()
+    msg.force.x = float(tau[0])
+    msg.force.y = float(tau[1])
+    msg.torque.z = float(tau[2])
+    return msg
+
+
+def tau_of(msg: Wrench) -> tuple[float, float, float]:
+    """``(X, Y, N)`` of a Wrench; raises InputError if any component is non-finite."""
+    values = (msg.force.x, msg.force.y, msg.force.z, msg.torque.x, msg.torque.y, msg.torque.z)
+    if not all(math.isfinite(v) for v in values):
+        raise InputError("wrench has a non-finite component")
+    return msg.force.x, msg.force.y, msg.torque.z

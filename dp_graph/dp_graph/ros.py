@@ -1,0 +1,158 @@
+"""Shared plumbing of the nodes: environment, parameters, bad input, main(); and the contract.
+
+``from dp_graph import ros`` gives the node plumbing and, re-exported, every
+name of :mod:`dp_graph.contract` (topic and service names, QoS, conversions),
+so a node needs one import.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+# DDS must stay on loopback (shared/NOTES.md); our entry points default to it
+# before rclpy is imported, and a caller may still override it explicitly.
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import rclpy  # noqa: E402
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor  # noqa: E402
+from rclpy.exceptions import InvalidParameterValueException, ParameterException  # noqa: E402
+
+from dp_core.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE  # noqa: E402
+from dp_graph.contract import *  # noqa: E402,F401,F403 - the contract, re-exported for the nodes
+from dp_graph.contract import stamp_ns, to_stamp  # noqa: E402,F401
+
+
+class ParameterRangeError(ValueError):
+    """A parameter given at start lies outside its declared range."""
+
+
+# ---------------------------------------------------------------- parameters
+
+def declare(node, name: str, default, description: str, *, low=None, high=None, read_only: bool = True):
+    """Declare a parameter with a descriptor (description, range, read-only) and return its value.
+
+    Raises :class:`ParameterRangeError` naming the parameter and its range when
+    an override lies outside it; :func:`main` turns that into exit code 2.
+    """
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if low is not None or high is not None:
+        if isinstance(default, bool) or not isinstance(default, (int, float)):
+            raise TypeError(f"a range needs a numeric parameter: {name}")
+        if isinstance(default, int):
+            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    try:
+        value = node.declare_parameter(name, default, descriptor).value
+    except (InvalidParameterValueException, ParameterException) as exc:
+        raise ParameterRangeError(f"parameter '{name}' of node '{node.get_name()}': {exc}") from None
+    if low is not None and not (low <= value <= high):
+        # rclpy enforces ranges on set_parameters, and on overrides at declare time
+        # in recent releases; this keeps the contract whatever the release does.
+        raise ParameterRangeError(f"parameter '{name}' of node '{node.get_name()}' = {value} is outside [{low}, {high}]")
+    return value
+
+
+def declare_common(node, *, vehicle: bool = True, rate: bool = True, lockstep: bool = True) -> dict:
+    """The parameters most nodes share: config files, control rate, lock-step mode."""
+    out = {}
+    if vehicle:
+        out["vehicle_file"] = declare(node, "vehicle_file", str(DEFAULT_VEHICLE), "vehicle YAML (model, thrusters, allocation weights)")
+    if rate:
+        out["control_rate"] = declare(node, "control_rate", 20.0, "control step rate (Hz); t_k = k / control_rate", low=0.1, high=1000.0)
+    if lockstep:
+        out["lockstep"] = declare(node, "lockstep", True, "true: the simulator owns time and steps wait for each other; false: wall-clock timers")
+    return out
+
+
+def controller_file_parameter(node) -> str:
+    return declare(node, "controller_file", str(DEFAULT_CONTROLLER), "controller YAML (Table 1 gains, or auto: true)")
+
+
+# ---------------------------------------------------------------- bad input
+
+@dataclass
+class Rejections:
+    """Counts dropped inputs and warns, throttled, naming the latest reason."""
+
+    node: object
+    count: int = 0
+
+    def reject(self, what: str, reason: object) -> None:
+        self.count += 1
+        self.node.get_logger().warning(
+            f"dropped {what}: {reason} ({self.count} dropped so far); keeping the last safe command",
+            throttle_duration_sec=2.0,
+        )
+
+
+# ---------------------------------------------------------------- main
+
+#: How a node's process waits for work. ``events``: rclpy's EventsExecutor,
+#: driven by ``spin_once`` (its ``spin()`` busy-loops and delivers nothing in
+#: rclpy 7.1.6, and it cannot run ``async def`` service callbacks); several
+#: times cheaper per wake-up than ``single``, the SingleThreadedExecutor, which
+#: rebuilds its wait set in Python every time (bench/README.md).
+LOOPS = ("single", "events")
+
+
+def executor_for(loop: str):
+    """A fresh executor for ``loop`` (see LOOPS)."""
+    if loop == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if loop == "single":
+        return rclpy.executors.SingleThreadedExecutor()
+    raise ValueError(f"executor loop must be one of {', '.join(LOOPS)}, got {loop!r}")
+
+
+def spin(executor, loop: str) -> None:
+    """Process work until the context shuts down (Ctrl-C, SIGTERM)."""
+    if loop == "events":
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
+    else:
+        executor.spin()
+
+
+def main(node_factory: Callable[[], object], argv: list[str] | None = None, *,
+         loop: str = "single", coroutines: bool = False) -> int:
+    """Run one node until Ctrl-C or SIGTERM; exit 2 on a bad parameter or config at start.
+
+    ``loop`` is the node's executor loop; ``DP_EXECUTOR`` overrides it, except
+    for nodes with ``async def`` service callbacks (``coroutines``), which only
+    the SingleThreadedExecutor runs. rclpy's own signal handlers are kept:
+    they wake the executor's wait, which a plain Python handler cannot do while
+    rcl_wait blocks.
+    """
+    argv = sys.argv if argv is None else argv
+    if not coroutines:
+        loop = os.environ.get("DP_EXECUTOR", loop)
+    if loop not in LOOPS:
+        print(f"DP_EXECUTOR must be one of {', '.join(LOOPS)}, got {loop!r}", file=sys.stderr)
+        return 2
+    rclpy.init(args=argv)
+    node = None
+    try:
+        try:
+            node = node_factory()
+        except (ParameterRangeError, ValueError, OSError) as exc:
+            print(f"{Path(argv[0]).name}: {exc}", file=sys.stderr, flush=True)
+            return 2
+        executor = executor_for(loop)
+        executor.add_node(node)
+        try:
+            spin(executor, loop)
+        except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+            pass
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
