@@ -2,7 +2,15 @@
 
 Both use the domain of the environment (``ROS_DOMAIN_ID``), like any ROS tool,
 and loopback-only discovery unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says
-otherwise.
+otherwise; ``--namespace NS`` addresses the graph started with ``dp-run
+--namespace NS``.
+
+Reliable by construction: each waits until *the node that must act* is
+matched (the controller's set-point subscription, the fault manager's
+service), found by node name and namespace through the graph API, not merely
+any subscriber (the recorder matches first). It then sends once, waits for
+the acknowledgement, and sends again while none comes, until ``--timeout``.
+A repeated set-point or fault request is idempotent.
 """
 
 from __future__ import annotations
@@ -23,12 +31,19 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from dp_interfaces.srv import SetThrusterFault  # noqa: E402
 
 
+#: How long one attempt waits for its acknowledgement before sending again (s);
+#: doubled per attempt up to the maximum.
+FIRST_ATTEMPT_WAIT = 0.5
+MAX_ATTEMPT_WAIT = 6.0  # above the fault manager's own allocator_timeout (5 s)
+
+
 class _Session:
     """A short-lived node spun in a background thread."""
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, namespace: str = ""):
         rclpy.init()
-        self.node = rclpy.create_node(name)
+        self.namespace = ros.namespace_of(namespace)
+        self.node = rclpy.create_node(name, namespace=self.namespace or None)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -42,6 +57,25 @@ class _Session:
                 return False
             event.wait(0.01)
         return True
+
+    def where(self) -> str:
+        return f"ROS_DOMAIN_ID={_domain()}" + (f", namespace {self.namespace}" if self.namespace else ", no namespace")
+
+    def subscriber_matched(self, publisher, topic: str, node_name: str) -> bool:
+        """``node_name`` of our namespace subscribes to ``topic``, and our publisher has matched every subscription seen."""
+        infos = self.node.get_subscriptions_info_by_topic(self.node.resolve_topic_name(topic))
+        ns = self.namespace or "/"
+        if not any(i.node_name == node_name and i.node_namespace == ns for i in infos):
+            return False
+        return publisher.get_subscription_count() >= len(infos)
+
+    def server_matched(self, client, service: str, node_name: str) -> bool:
+        """``node_name`` of our namespace serves ``service``, and our client is matched with a server."""
+        try:
+            served = self.node.get_service_names_and_types_by_node(node_name, self.namespace or "/")
+        except Exception:  # noqa: BLE001 - rclpy raises while the node is not discovered yet
+            return False
+        return any(name == self.node.resolve_service_name(service) for name, _ in served) and client.service_is_ready()
 
     def close(self) -> None:
         # Stop the spin thread before anything it uses is destroyed.
@@ -62,23 +96,38 @@ def format_matrix(values, names, columns=("X", "Y", "N")) -> str:
 
 
 def fault_main(argv: list[str] | None = None) -> int:
-    """``dp-fault THRUSTER [--restore]``: fail (or restore) a thruster through the fault manager."""
+    """``dp-fault THRUSTER [--restore] [--namespace NS]``: fail (or restore) a thruster through the fault manager."""
     parser = argparse.ArgumentParser(prog="dp-fault", description="Accommodate a thruster failure: swap B and B-dagger in the allocator.")
     parser.add_argument("thruster", help="thruster name (e.g. stern_port) or decimal index")
     parser.add_argument("--restore", action="store_true", help="restore the thruster instead")
-    parser.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the fault manager (default 10)")
+    parser.add_argument("--namespace", default="", metavar="NS", help="namespace of the graph (as given to dp-run --namespace)")
+    parser.add_argument("--timeout", type=float, default=10.0, help="seconds to find the fault manager and get its answer (default 10)")
     args = parser.parse_args(argv)
-    session = _Session("dp_fault")
+    _check_timeout(parser, args.timeout)
+    namespace = _namespace(parser, args.namespace)
+    session = _Session("dp_fault", namespace)
     try:
+        deadline = time.monotonic() + args.timeout
         client = session.node.create_client(SetThrusterFault, ros.SRV_FAULT)
-        if not session.wait(client.service_is_ready, args.timeout):
-            print(f"dp-fault: no fault manager ({ros.SRV_FAULT}) on ROS_DOMAIN_ID={_domain()} within {args.timeout} s", file=sys.stderr)
+        manager = ros.NODE_FAULT_MANAGER
+        if not session.wait(lambda: session.server_matched(client, ros.SRV_FAULT, manager), args.timeout):
+            print(f"dp-fault: no fault manager serving {session.node.resolve_service_name(ros.SRV_FAULT)} "
+                  f"on {session.where()} within {args.timeout:g} s", file=sys.stderr)
             return 3
-        future = client.call_async(SetThrusterFault.Request(thruster=args.thruster, failed=not args.restore))
-        if not session.wait(future.done, args.timeout):
-            print("dp-fault: the fault manager did not answer", file=sys.stderr)
+        request = SetThrusterFault.Request(thruster=args.thruster, failed=not args.restore)
+        reply, attempts = None, 0
+        wait = FIRST_ATTEMPT_WAIT * 4  # the manager itself waits on the allocator
+        while reply is None and time.monotonic() < deadline:
+            attempts += 1
+            future = client.call_async(request)
+            if session.wait(future.done, min(wait, max(0.0, deadline - time.monotonic()))):
+                reply = future.result()
+            else:
+                client.remove_pending_request(future)
+                wait = min(2 * wait, MAX_ATTEMPT_WAIT)
+        if reply is None:
+            print(f"dp-fault: the fault manager did not answer within {args.timeout:g} s ({attempts} attempts)", file=sys.stderr)
             return 3
-        reply = future.result()
     finally:
         session.close()
     print(f"success: {reply.success}")
@@ -90,43 +139,68 @@ def fault_main(argv: list[str] | None = None) -> int:
     return 0 if reply.success else 1
 
 
+def _check_timeout(parser, timeout: float) -> None:
+    if not (math.isfinite(timeout) and timeout > 0):
+        parser.error(f"--timeout must be a positive number of seconds, got {timeout}")
+
+
+def _namespace(parser, value: str) -> str:
+    try:
+        return ros.namespace_of(value)
+    except ValueError as exc:
+        parser.error(f"--namespace: {exc}")
+
+
 def _domain() -> str:
     return os.environ.get("ROS_DOMAIN_ID", "0")
 
 
 def setpoint_main(argv: list[str] | None = None) -> int:
-    """``dp-setpoint N E PSI_DEG``: publish a set-point and wait for the controller to take it."""
-    parser = argparse.ArgumentParser(prog="dp-setpoint", description="Publish a position set-point on /dp/setpoint.")
+    """``dp-setpoint N E PSI_DEG [--namespace NS]``: send a set-point and wait for the controller to take it."""
+    parser = argparse.ArgumentParser(prog="dp-setpoint", description="Send a position set-point to the controller (dp/setpoint).")
     parser.add_argument("n", type=float, help="north position (m)")
     parser.add_argument("e", type=float, help="east position (m)")
     parser.add_argument("psi_deg", type=float, help="heading (deg)")
-    parser.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the controller's acknowledgement")
+    parser.add_argument("--namespace", default="", metavar="NS", help="namespace of the graph (as given to dp-run --namespace)")
+    parser.add_argument("--timeout", type=float, default=10.0,
+                        help="seconds to find the controller and get its acknowledgement (default 10)")
     args = parser.parse_args(argv)
     if not all(math.isfinite(v) for v in (args.n, args.e, args.psi_deg)):
         parser.error("N, E and PSI_DEG must be finite numbers")
-    session = _Session("dp_setpoint")
+    _check_timeout(parser, args.timeout)
+    namespace = _namespace(parser, args.namespace)
+    session = _Session("dp_setpoint", namespace)
+    attempts = 0
     try:
+        deadline = time.monotonic() + args.timeout
         acks = []
         session.node.create_subscription(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, acks.append, ros.QOS_LATCHED)
         pub = session.node.create_publisher(PoseStamped, ros.TOPIC_SETPOINT, ros.QOS_LATCHED)
-        msg = PoseStamped()
-        msg.header.stamp = session.node.get_clock().now().to_msg()
-        msg.header.frame_id = ros.WORLD_FRAME
-        msg.pose.position.x, msg.pose.position.y = args.n, args.e
-        q = msg.pose.orientation
-        q.x, q.y, q.z, q.w = ros.yaw_to_quaternion(math.radians(args.psi_deg))
-        # The controller's subscription is volatile: publish once it is matched.
-        if not session.wait(lambda: pub.get_subscription_count() > 0, args.timeout):
-            print(f"dp-setpoint: no controller subscribed to {ros.TOPIC_SETPOINT} on ROS_DOMAIN_ID={_domain()}", file=sys.stderr)
+        msg = ros.pose_stamped((args.n, args.e, math.radians(args.psi_deg)), session.node.get_clock().now().to_msg())
+        controller = ros.NODE_CONTROLLER
+        if not session.wait(lambda: session.subscriber_matched(pub, ros.TOPIC_SETPOINT, controller), args.timeout):
+            print(f"dp-setpoint: no {controller} subscribed to {session.node.resolve_topic_name(ros.TOPIC_SETPOINT)} "
+                  f"on {session.where()} within {args.timeout:g} s", file=sys.stderr)
             return 3
-        pub.publish(msg)
-        taken = session.wait(lambda: any(a.header.stamp == msg.header.stamp and a.pose == msg.pose for a in acks), args.timeout)
+
+        def taken() -> bool:
+            return any(a.header.stamp == msg.header.stamp and a.pose == msg.pose for a in acks)
+
+        ok = False
+        wait = FIRST_ATTEMPT_WAIT
+        while not ok and time.monotonic() < deadline:
+            attempts += 1
+            pub.publish(msg)  # the same message each time: a repeat is taken as the same set-point
+            ok = session.wait(taken, min(wait, max(0.0, deadline - time.monotonic())))
+            wait = min(2 * wait, MAX_ATTEMPT_WAIT)
     finally:
         session.close()
-    if not taken:
-        print("dp-setpoint: the controller did not acknowledge the set-point (rejected? see its log)", file=sys.stderr)
+    if not ok:
+        print(f"dp-setpoint: the controller did not acknowledge the set-point within {args.timeout:g} s "
+              f"({attempts} attempts; rejected? see its log)", file=sys.stderr)
         return 1
-    print(f"set-point n={args.n} m e={args.e} m psi={args.psi_deg} deg acknowledged by the controller")
+    print(f"set-point n={args.n} m e={args.e} m psi={args.psi_deg} deg acknowledged by the controller"
+          + (f" after {attempts} attempts" if attempts > 1 else ""))
     return 0
 
 

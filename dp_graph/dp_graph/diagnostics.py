@@ -64,16 +64,20 @@ class Status:
 
 
 class StepRate:
-    """Steps per second of wall-clock time over the last diagnostics period."""
+    """Steps per second of wall-clock time over the last diagnostics period (from the first step on)."""
 
     def __init__(self):
         self.steps = 0
-        self._mark = (0, time.monotonic())
+        self._mark: tuple[int, float] | None = None  # (steps, time) at the last reading, or the first step
 
     def step(self) -> None:
+        if self._mark is None:
+            self._mark = (0, time.monotonic())
         self.steps += 1
 
     def rate(self) -> float:
+        if self._mark is None:
+            return 0.0
         now = time.monotonic()
         steps0, t0 = self._mark
         self._mark = (self.steps, now)

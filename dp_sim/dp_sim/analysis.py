@@ -349,3 +349,61 @@ def _events(run: RunData, info: dict, messages: dict, log_times: dict, missing) 
             failed = f.get("failed", True)
             events.append(Event(float(f["t"]), "fault" if failed else "restore", f"{f['thruster']} {'failed' if failed else 'restored'}"))
     return sorted(events, key=lambda e: (e.t, e.kind))
+
+
+# ---------------------------------------------------------------- diagnostics
+
+LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+
+
+@dataclass(frozen=True)
+class DiagnosticEvent:
+    """A status changing level to non-OK (or between non-OK levels), or returning to OK, at run time ``t`` (s)."""
+
+    t: float
+    level: str
+    name: str
+    message: str
+
+
+def _run_time(stamp: float, log_time: int, t0: float | None, duration: float, clock_log, clock_t) -> float:
+    """A diagnostics stamp in the run's time: sim time as is; a wall-clock stamp through /clock, else from t0."""
+    if stamp <= duration + 1.0:
+        return stamp
+    if len(clock_log):
+        return float(clock_t[max(0, int(np.searchsorted(clock_log, log_time, "right")) - 1)])
+    return stamp - t0 if t0 is not None else stamp
+
+
+def diagnostic_events(bag: Path | str) -> list[DiagnosticEvent]:
+    """The non-OK diagnostics of a bag, with their times: each change of a status's level away from
+    OK (with its message then), and its return to OK. Times are the run's (sim time in lock-step; from the first
+    state in real time)."""
+    bag = Path(bag)
+    info = custom_data(bag)
+    duration = float(info.get("duration", math.inf))
+    t0 = None
+    clock_log, clock_t = [], []
+    diags = []
+    for topic, log_time, msg in iter_messages(bag, {contract.resolve(contract.TOPIC_DIAGNOSTICS), contract.CLOCK,
+                                                    contract.resolve(contract.TOPIC_SIM_ODOM)}):
+        if topic == contract.CLOCK:
+            clock_log.append(log_time)
+            clock_t.append(msg.clock.sec + msg.clock.nanosec * 1e-9)
+        elif topic == contract.resolve(contract.TOPIC_SIM_ODOM):
+            t0 = _stamp(msg) if t0 is None else t0
+        else:
+            diags.append((log_time, msg))
+    if info.get("mode") == "realtime":
+        duration = -math.inf  # every stamp is wall-clock time
+    clock_log_a, clock_t_a = np.array(clock_log, dtype=float), np.array(clock_t)
+    last: dict[str, int] = {}
+    events: list[DiagnosticEvent] = []
+    for log_time, msg in sorted(diags, key=lambda d: d[0]):
+        t = _run_time(_stamp(msg), log_time, t0, duration, clock_log_a, clock_t_a)
+        for status in msg.status:
+            level = int(status.level)
+            if level != last.get(status.name, 0):
+                events.append(DiagnosticEvent(t, LEVELS.get(level, str(level)), status.name, status.message))
+            last[status.name] = level
+    return sorted(events, key=lambda e: (e.t, e.name))

@@ -7,10 +7,17 @@
   :mod:`dp_sim.plots` (the paper's Figs. 7-14) into DIR.
 - ``dp-replay --repair BAG``: rebuild ``metadata.yaml`` and the MCAP summary
   and index of a bag whose recorder was killed, and say what was recovered.
-- ``dp-replay BAG --republish [--rate X] [--wait-subscribers N]``: publish the
-  recorded messages (raw CDR bytes) back onto their topics in recorded order
-  at X times the recorded pace (0: as fast as possible), ``/clock`` included.
+- ``dp-replay BAG --diagnostics [--json]``: the non-OK diagnostics of the
+  bag (each status's change to WARN/ERROR and back to OK) with their times.
+- ``dp-replay BAG --animate FILE.gif [--fps F] [--speed S]``: a top-down
+  animation of the run from the bag alone (``.mp4`` where ffmpeg exists).
+- ``dp-replay BAG --republish [--rate X] [--wait-subscribers N] [--namespace NS]``:
+  publish the recorded messages (raw CDR bytes) back onto their topics in
+  recorded order at X times the recorded pace (0: as fast as possible),
+  ``/clock`` included, under namespace NS (default: the names as recorded).
   This one needs rclpy and a ``ROS_DOMAIN_ID``.
+
+Bags recorded under any namespace are read (``dp-run --namespace``).
 
 Exit codes: 0 ok, 2 bad input (not a bag, missing topics, damaged bag,
 output directory in the way), 3 republish could not complete (time-out).
@@ -133,8 +140,58 @@ def _subscribers_ready(node, publishers: dict, wanted: int) -> bool:
     return len(nodes) >= wanted
 
 
-def republish(bag: Path, rate: float, wait_subscribers: int, wait_timeout: float) -> int:
-    from dp_sim.analysis import message_counts
+def list_diagnostics(bag: Path, as_json: bool) -> int:
+    from dp_sim.analysis import diagnostic_events
+
+    try:
+        events = diagnostic_events(bag)
+    except BagError as exc:
+        return _fail(str(exc))
+    if as_json:
+        print(json.dumps({"bag": str(bag), "diagnostics": [e.__dict__ for e in events]}))
+        return 0
+    if not events:
+        print(f"{PROG}: {bag}: every diagnostic status stayed OK")
+        return 0
+    width = max(len(e.name) for e in events)
+    print(f"non-OK diagnostics of {bag} (t in s of the run):")
+    for e in events:
+        print(f"  t = {e.t:8.2f}  {e.level:<5}  {e.name:<{width}}  {e.message}")
+    return 0
+
+
+def do_animate(bag: Path, target: Path, fps: float, speed: float | None, force: bool, as_json: bool) -> int:
+    from dp_sim.analysis import open_bag
+    from dp_sim.animate import animate
+
+    if target.exists() and not force:
+        return _fail(f"--animate {target} exists; not overwriting it without --force")
+    if not target.parent.is_dir():
+        return _fail(f"--animate {target}: directory {target.parent} does not exist")
+    try:
+        result = animate(open_bag(bag), target, fps=fps, speed=speed)
+    except BagError as exc:
+        return _fail(str(exc))
+    if as_json:
+        print(json.dumps(result))
+    else:
+        print(f"{PROG}: wrote {target}: {result['frames']} frames of {result['width']} x {result['height']} px "
+              f"at {fps:g} fps ({result['speed']:g} s of run per second)")
+    return 0
+
+
+def _target_topic(recorded: str, bag_ns: str, namespace: str | None) -> str:
+    """A recorded name under ``namespace`` (None: as recorded); ``/clock`` stays global."""
+    from dp_graph import contract
+
+    if namespace is None:
+        return recorded
+    name = contract.canonical(recorded, bag_ns)
+    return name if name == contract.CLOCK else contract.resolve(name.lstrip("/"), namespace)
+
+
+def republish(bag: Path, rate: float, wait_subscribers: int, wait_timeout: float, namespace: str | None = None) -> int:
+    from dp_sim.analysis import bag_namespace, message_counts
 
     try:
         counts = message_counts(bag)
@@ -157,13 +214,14 @@ def republish(bag: Path, rate: float, wait_subscribers: int, wait_timeout: float
         try:
             with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
                 publishers = {}
+                bag_ns = bag_namespace(bag, [c.topic for c in reader.connections])
                 for c in reader.connections:
                     if c.topic in publishers:
                         continue
                     # QOS_STEP's policies, as deep as the topic so that even --rate 0 drops nothing.
                     qos = QoSProfile(history=QOS_STEP.history, depth=max(QOS_STEP.depth, counts.get(c.topic, 0)),
                                      reliability=QOS_STEP.reliability, durability=QOS_STEP.durability)
-                    publishers[c.topic] = node.create_publisher(message_class(c.msgtype), c.topic, qos)
+                    publishers[c.topic] = node.create_publisher(message_class(c.msgtype), _target_topic(c.topic, bag_ns, namespace), qos)
                 if wait_subscribers > 0:
                     deadline = time.monotonic() + wait_timeout
                     while not _subscribers_ready(node, publishers, wait_subscribers):
@@ -213,7 +271,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                         help="--republish: first wait for N subscriber nodes with every subscription matched")
     parser.add_argument("--wait-timeout", type=float, default=30.0, help="seconds to wait for subscribers or acknowledgements")
+    parser.add_argument("--namespace", metavar="NS",
+                        help="--republish under namespace NS ('' or '/': none) instead of the bag's own names")
+    parser.add_argument("--diagnostics", action="store_true", help="list the non-OK diagnostics of the bag with their times")
+    parser.add_argument("--animate", type=Path, metavar="FILE", help="write a top-down animation (.gif; .mp4 where ffmpeg exists)")
+    parser.add_argument("--fps", type=float, default=10.0, help="--animate frames per second (default 10)")
+    parser.add_argument("--speed", type=float, help="--animate seconds of run per second of video (default: duration / 20, at least 1)")
     args = parser.parse_args(argv)
+    if not (math.isfinite(args.fps) and 0 < args.fps <= 60):
+        return _fail(f"--fps must lie in (0, 60], got {args.fps}")
+    if args.speed is not None and not (math.isfinite(args.speed) and args.speed > 0):
+        return _fail(f"--speed must be a positive number, got {args.speed}")
+    namespace = None
+    if args.namespace is not None:
+        from dp_graph.contract import namespace_of
+
+        try:
+            namespace = namespace_of(args.namespace)
+        except ValueError as exc:
+            return _fail(f"--namespace: {exc}")
     if args.rate < 0 or not math.isfinite(args.rate):
         return _fail(f"--rate must be finite and >= 0, got {args.rate}")
     if args.wait_subscribers < 0:
@@ -223,7 +299,11 @@ def main(argv: list[str] | None = None) -> int:
             return _fail("--repair goes alone; run the analysis afterwards")
         return do_repair(args.bag, args.json)
     if args.republish:
-        return republish(args.bag, args.rate, args.wait_subscribers, args.wait_timeout)
+        return republish(args.bag, args.rate, args.wait_subscribers, args.wait_timeout, namespace)
+    if args.diagnostics:
+        return list_diagnostics(args.bag, args.json)
+    if args.animate is not None:
+        return do_animate(args.bag, args.animate, args.fps, args.speed, args.force, args.json)
     return analyse(args.bag, args.plot, args.json, args.force)
 
 

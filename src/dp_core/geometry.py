@@ -15,12 +15,13 @@ import numpy as np
 def hull_outline(positions) -> np.ndarray:
     """A closed hull outline (k+1, 2) in the body frame that encloses the thruster positions.
 
-    A pointed bow and a square stern, 30 % longer and 25 % wider than the
-    thrusters' extent (at least 0.5 m by 0.4 m).
+    A pointed bow and a square stern, 25 % wider than the thrusters' extent
+    and 30 % longer (at least 1.2 times the half-beam, so that it reads as a
+    hull whatever the layout).
     """
     p = np.asarray(positions, dtype=float).reshape(-1, 2)
-    half_length = max(0.25, 1.3 * float(np.max(np.abs(p[:, 0])))) if len(p) else 0.5
     half_beam = max(0.2, 1.25 * float(np.max(np.abs(p[:, 1])))) if len(p) else 0.4
+    half_length = max(1.2 * half_beam, 1.3 * float(np.max(np.abs(p[:, 0])))) if len(p) else 0.5
     bow = half_length + 0.6 * half_beam
     return np.array([
         (bow, 0.0), (half_length, half_beam), (-half_length, half_beam),
