@@ -132,8 +132,10 @@ class Probe:
         self.node = rclpy.create_node("test_probe", context=self.context)
         self.messages: dict[str, list] = {t: [] for t in topics}
         self.lock = threading.Lock()
-        for topic, msg_type in topics.items():
-            self.node.create_subscription(msg_type, topic, self._collector(topic), ros.QOS_STEP)
+        for topic, spec in topics.items():
+            # A type (transient-local, as the per-step topics), or (type, QoS).
+            msg_type, qos = spec if isinstance(spec, tuple) else (spec, ros.QOS_STEP)
+            self.node.create_subscription(msg_type, topic, self._collector(topic), qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
