@@ -1,0 +1,64 @@
+"""CLIs that always work: 20 set-points in a row against a real-time graph, and plain words when no graph is there."""
+
+from __future__ import annotations
+
+import math
+
+from nav_msgs.msg import Odometry
+
+from dp_graph import contract
+from dp_interfaces.msg import ControllerStatus
+
+from .helpers import BIN, Probe, dp_run, run_cli, wait_until, write_scenario
+
+
+def setpoints(count: int):
+    """A walk over a 5 x 4 grid, turning 10 deg per call (n, e in m, psi in deg)."""
+    return [(float(i % 5 - 2), float(i // 5) - 1.5, float(10 * i - 90)) for i in range(count)]
+
+
+def test_twenty_setpoints_in_a_row_are_all_acknowledged(tmp_path, procs, domain_id):
+    scenario = write_scenario(tmp_path / "rt.yaml", duration=150.0, setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}])
+    run = dp_run(procs, scenario, tmp_path / "out", domain_id, "--realtime")  # the recorder runs, and matches first
+    probe = Probe(domain_id, {"/dp/sim/odom": (Odometry, contract.QOS_VIEW),
+                              "/dp/controller/status": (ControllerStatus, contract.QOS_VIEW)})
+    try:
+        wait_until(lambda: probe.count("/dp/controller/status") > 10 or run.poll() is not None, 90, "the graph to run")
+        assert run.poll() is None, run.communicate()[1]
+        targets = setpoints(20)
+        for i, (n, e, psi) in enumerate(targets):
+            done = run_cli([BIN / "dp-setpoint", n, e, psi], domain_id)
+            assert done.returncode == 0, f"call {i + 1} of 20: {done.stderr}"
+            assert "acknowledged by the controller" in done.stdout
+        n, e, psi = targets[-1]
+        mark = probe.count("/dp/controller/status")
+        wait_until(lambda: probe.count("/dp/controller/status") > mark + 5, 10, "controller steps after the last call")
+        last = probe.since("/dp/controller/status")[-1]
+        assert (last.eta_ref[0], last.eta_ref[1]) == (n, e)
+        assert math.isclose(last.eta_ref[2], math.radians(psi), abs_tol=1e-9)
+
+        def at_last_setpoint() -> bool:
+            odom = probe.since("/dp/sim/odom")[-1:]
+            if not odom:
+                return False
+            eta, _ = contract.state_of(odom[0])
+            heading = math.degrees(math.remainder(eta[2] - math.radians(psi), 2 * math.pi))
+            return math.hypot(eta[0] - n, eta[1] - e) < 0.05 and abs(heading) < 0.5
+
+        wait_until(at_last_setpoint, 60, "the vehicle to reach the last set-point")
+        assert run.poll() is None
+    finally:
+        probe.close()
+
+
+def test_no_graph_is_said_plainly(domain_id):
+    status = run_cli([BIN / "dp-status", "--once", "--timeout", "1.5"], domain_id)
+    assert status.returncode == 3
+    assert "no DP graph found" in status.stderr and f"ROS_DOMAIN_ID={domain_id}" in status.stderr
+    setpoint = run_cli([BIN / "dp-setpoint", "1", "2", "3", "--timeout", "1.5", "--namespace", "nobody"], domain_id)
+    assert setpoint.returncode == 3
+    assert "no motion_controller subscribed to /nobody/dp/setpoint" in setpoint.stderr
+    fault = run_cli([BIN / "dp-fault", "stern_port", "--timeout", "1.5"], domain_id)
+    assert fault.returncode == 3 and "no fault manager serving /dp/fault_manager/set_thruster_fault" in fault.stderr
+    bad = run_cli([BIN / "dp-setpoint", "1", "2", "3", "--namespace", "9lives"], domain_id)
+    assert bad.returncode == 2 and "not a valid ROS namespace" in bad.stderr
