@@ -38,6 +38,7 @@ PY = sys.executable
 DOMAIN_SHORT_RUN = 71
 DOMAIN_CRASH = 72
 DOMAIN_REPUBLISH = 73
+DOMAIN_NAMESPACED = 74
 
 
 def scenario_file(path: Path, *, name: str, duration: float, anti_windup: bool = True, faults=()) -> Path:
@@ -117,7 +118,9 @@ def test_recorder_completeness(short_run):
         assert s["messages"][topic] == count, topic
     counts = message_counts(short_run["bag"])
     assert counts == s["messages"]
-    assert set(counts) == set(TOPICS)
+    # Every topic of the contract; the markers only where a visualizer runs (not in lock-step by default).
+    assert set(counts) == set(TOPICS) - {"/visualization"}
+    assert counts["/diagnostics"] > 0
     # Decoded, not just indexed: one message per step, every step once.
     messages, _ = read_messages(short_run["bag"], set(PER_STEP_TOPICS) | set(PER_STATE_TOPICS))
     for topic, count in expected.items():
@@ -281,6 +284,89 @@ def test_events_from_the_bag(short_run):
     assert ("setpoint", 2.0) in kinds
     assert ("fault", 5.0) in kinds          # the simulator's thruster state
     assert ("accommodate", 5.0) in kinds    # the allocator's health mask
+
+
+def test_diagnostics_in_the_bag(short_run):
+    """Every node's diagnostics are recorded at 1 Hz of sim time; the failed thruster is ERROR from t = 5 s."""
+    from dp_sim.analysis import diagnostic_events
+
+    messages, _ = read_messages(short_run["bag"], {"/diagnostics"})
+    arrays = messages["/diagnostics"]
+    by_node = {}
+    for a in arrays:
+        for st in a.status:
+            by_node.setdefault(st.name.split(":")[0], set()).add(st.name)
+    assert {"vehicle_sim", "navigation", "motion_controller", "allocator", "fault_manager", "recorder"} <= set(by_node)
+    # Lock-step nodes stamp with sim time, once per second: t = 0, 1, ..., 9 s for a 10 s run.
+    alloc_stamps = sorted({a.header.stamp.sec + a.header.stamp.nanosec * 1e-9 for a in arrays
+                           if any(st.name.startswith("allocator:") for st in a.status)})
+    assert alloc_stamps == [float(k) for k in range(10)]
+    # Key/value pairs with units in the keys.
+    thruster = next(st for a in arrays for st in a.status if st.name == "allocator: thruster stern_port")
+    keys = {kv.key for kv in thruster.values}
+    assert {"commanded_force_N", "lower_limit_N", "upper_limit_N", "in_allocation", "effectiveness"} <= keys
+    events = diagnostic_events(short_run["bag"])
+    errors = {e.name: e.t for e in events if e.level == "ERROR"}
+    assert errors["allocator: thruster stern_port"] == 5.0
+    assert errors["vehicle_sim: thruster stern_port"] == 5.0
+    assert 4.0 <= errors["fault_manager: thruster stern_port"] <= 6.5  # wall-clock timer, timed through /clock
+    assert not any("bow_port" in name for name in errors)
+    listed = replay(short_run["bag"], "--diagnostics")
+    assert listed.returncode == 0, listed.stderr
+    assert "ERROR  allocator: thruster stern_port" in listed.stdout and "t =     5.00" in listed.stdout
+    as_json = json.loads(replay(short_run["bag"], "--diagnostics", "--json").stdout)
+    assert {"t": 5.0, "level": "ERROR", "name": "allocator: thruster stern_port"}.items() <= next(
+        d for d in as_json["diagnostics"] if d["name"] == "allocator: thruster stern_port").items()
+
+
+def test_animation(short_run, tmp_path):
+    from PIL import Image
+
+    gif = tmp_path / "run.gif"
+    result = replay(short_run["bag"], "--animate", gif, "--fps", "5", "--speed", "2", "--json", timeout=120)
+    assert result.returncode == 0, result.stderr
+    info = json.loads(result.stdout)
+    assert info["frames"] == 26  # 10 s at 2 s per video second and 5 fps, both ends
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.size == (800, 600) == (info["width"], info["height"])
+        assert im.n_frames == 26
+        im.seek(12)
+        frame = np.asarray(im.convert("RGB"))
+        # A drawn frame, not a blank one: the hull's fill and the red of the fault caption are there.
+        assert (np.abs(frame.astype(int) - (0xcf, 0xdc, 0xf0)).sum(axis=2) < 30).sum() > 200
+        im.seek(14)
+        frame = np.asarray(im.convert("RGB"))
+        red = (frame[:, :, 0] > 180) & (frame[:, :, 1] < 60) & (frame[:, :, 2] < 60)
+        assert red.sum() > 50
+    again = replay(short_run["bag"], "--animate", gif)
+    assert again.returncode == 2 and "--force" in again.stderr
+    wrong = replay(short_run["bag"], "--animate", tmp_path / "run.avi")
+    assert wrong.returncode == 2 and ".gif" in wrong.stderr
+
+
+def test_namespaced_run(short_run, tmp_path):
+    """The same run under a namespace: every topic namespaced (/clock aside), the numbers bit-identical."""
+    from dp_graph import contract
+
+    scenario = short_run["scenario"]
+    out = tmp_path / "ns"
+    argv = [PY, "-m", "dp_sim.run", str(scenario), "--out", str(out), "--domain-id", str(DOMAIN_NAMESPACED),
+            "--no-progress", "--namespace", "fleet/vessel2"]
+    result = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env_for(DOMAIN_NAMESPACED))
+    assert result.returncode == 0, result.stderr
+    counts = message_counts(out / "bag")
+    assert {t for t in counts if not t.startswith("/fleet/vessel2/")} == {"/clock"}
+    plain = short_run["summary"]["messages"]
+    for topic in plain:
+        if topic in ("/diagnostics",):
+            continue  # wall-clock timers in three nodes: counts vary with the run's wall time
+        assert counts[contract.resolve(topic.lstrip("/"), "fleet/vessel2") if topic != "/clock" else topic] == plain[topic], topic
+    assert counts["/fleet/vessel2/diagnostics"] > 0
+    run, ref = load_run(out / "bag"), load_run(short_run["bag"])
+    for field in ("t", "eta", "nu", "tau_uc", "tau_d", "alpha", "u_cmd", "u_applied"):
+        np.testing.assert_array_equal(getattr(run, field), getattr(ref, field), err_msg=field)
+    listed = replay(out / "bag", "--diagnostics", domain_id=DOMAIN_NAMESPACED)
+    assert "ERROR  fleet/vessel2/allocator: thruster stern_port" in listed.stdout
 
 
 # ---------------------------------------------------------------- bad input

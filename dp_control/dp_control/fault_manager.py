@@ -116,6 +116,7 @@ class FaultManagerNode(Node):
         self.healthy = list(reply.healthy)
         self.model.set_healthy(self.healthy)
         self._publish_health()
+        self.diagnostics.publish()  # at once, not at the next tick: a run may be shorter than a period
         verb = "failed" if request.failed else "restored"
         return self._fill(
             response, True,

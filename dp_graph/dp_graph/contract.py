@@ -91,6 +91,8 @@ PER_STEP_TOPICS = (TOPIC_SIM_FORCE, TOPIC_CONTROLLER_STATUS, TOPIC_TAU_UC, TOPIC
 PER_STATE_TOPICS = (CLOCK, TOPIC_SIM_ODOM, TOPIC_NAV_ODOM)
 #: Topics that outside tools may publish volatile (a user's set-point).
 VOLATILE_TOPICS = (TOPIC_SETPOINT,)
+#: Topics recorded only once a publisher appears (markers: no visualizer in lock-step by default).
+ON_DEMAND_TOPICS = (TOPIC_VISUALIZATION,)
 
 #: topic -> (publishing node, subscribing nodes): what ``dp-run`` waits to see matched.
 CONNECTIONS = {

@@ -52,7 +52,9 @@ class RecorderNode(Node):
         self._prefix = self.resolve_topic_name("dp") + "/"
         self._status_topic = self.resolve_topic_name(STATUS_TOPIC)
         for topic, msgtype in ros.TOPICS.items():
-            self._record(self.resolve_topic_name(topic), msgtype)
+            if topic not in ros.ON_DEMAND_TOPICS:
+                self._record(self.resolve_topic_name(topic), msgtype)
+        self._on_demand = {self.resolve_topic_name(t) for t in ros.ON_DEMAND_TOPICS}
         self.diagnostics = Diagnostics(self, lockstep=False)
         self.diagnostics.add("recording", self._diagnose)
         self.pub_status = self.create_publisher(DiagnosticStatus, STATUS_TOPIC, ros.QOS_LATCHED)
@@ -74,7 +76,8 @@ class RecorderNode(Node):
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic.startswith(self._prefix) and topic not in self._subs and topic != self._status_topic and len(types) == 1:
+            wanted = topic.startswith(self._prefix) or topic in self._on_demand
+            if wanted and topic not in self._subs and topic != self._status_topic and len(types) == 1:
                 try:
                     self._record(topic, types[0])
                     self.get_logger().info(f"discovered and recording {topic} ({types[0]})")
