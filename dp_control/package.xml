@@ -11,7 +11,9 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>dp_interfaces</exec_depend>
+  <exec_depend>dp_graph</exec_depend>
   <exec_depend>dp_core</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

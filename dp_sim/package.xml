@@ -12,10 +12,15 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>dp_interfaces</exec_depend>
-  <exec_depend>dp_control</exec_depend>
+  <exec_depend>dp_graph</exec_depend>
   <exec_depend>dp_core</exec_depend>
+  <!-- No Python import of dp_control: dp-run only starts its nodes, as a bringup package would. -->
+  <exec_depend>dp_control</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -19,6 +19,8 @@ setup(
     entry_points={"console_scripts": [
         "vehicle_sim = dp_sim.vehicle_sim:main",
         "recorder = dp_sim.recorder:main",
+        "visualizer = dp_sim.visualizer:main",
+        "dp-status = dp_sim.status:main",
         "dp-run = dp_sim.run:main",
         "dp-replay = dp_sim.replay:main",
     ]},

@@ -246,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=4.0, help="refreshes per second (default 4)")
     parser.add_argument("--once", action="store_true", help="print one snapshot and exit")
     parser.add_argument("--json", action="store_true", help="with --once: the snapshot as one JSON object")
-    parser.add_argument("--timeout", type=float, default=10.0, help="seconds to find the graph and its first messages (default 10)")
+    parser.add_argument("--timeout", type=float, default=20.0, help="seconds to find the graph and its first messages (default 20)")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.rate) and 0.1 <= args.rate <= 30):
         parser.error(f"--rate must lie in 0.1..30 Hz, got {args.rate}")
@@ -291,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
         from rich.live import Live
 
         console = Console()
+        print(f"{PROG}: showing the DP graph on ROS_DOMAIN_ID={domain} ({where}); Ctrl-C to stop", file=sys.stderr, flush=True)
         with Live(render(monitor.snapshot(), domain), console=console, refresh_per_second=args.rate, screen=False) as live:
             while True:
                 time.sleep(1.0 / args.rate)

@@ -62,3 +62,27 @@ def test_no_graph_is_said_plainly(domain_id):
     assert fault.returncode == 3 and "no fault manager serving /dp/fault_manager/set_thruster_fault" in fault.stderr
     bad = run_cli([BIN / "dp-setpoint", "1", "2", "3", "--namespace", "9lives"], domain_id)
     assert bad.returncode == 2 and "not a valid ROS namespace" in bad.stderr
+
+
+def test_params_file_applies_under_a_namespace(tmp_path, procs, domain_id):
+    """config/nodes.yaml's keys (/** and /**/<node>) reach a node started in a namespace, from any directory."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from .helpers import REPO
+
+    params = tmp_path / "nodes.yaml"
+    params.write_text((REPO / "config" / "nodes.yaml").read_text().replace("watchdog_timeout: 0.5", "watchdog_timeout: 0.7"))
+    node = procs.start([BIN / "dp-allocator", "--ros-args", "--params-file", params, "-r", "__ns:=/v1"], cwd=tmp_path,
+                       env={**__import__("os").environ, "ROS_DOMAIN_ID": str(domain_id)})
+    probe = Probe(domain_id, {"/v1/diagnostics": (DiagnosticArray, contract.QOS_MONITOR)})
+    try:
+        def watchdog_timeout():
+            for array in probe.since("/v1/diagnostics"):
+                for status in array.status:
+                    if status.name == "v1/allocator: watchdog":
+                        return {kv.key: kv.value for kv in status.values}["timeout_s"]
+            return None
+
+        assert wait_until(lambda: watchdog_timeout() or node.poll() is not None, 30, "the allocator's diagnostics") == "0.7"
+    finally:
+        probe.close()

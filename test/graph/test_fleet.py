@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
 from dp_interfaces.msg import AllocationStatus, ControllerStatus
@@ -61,6 +63,22 @@ def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
         assert by_name["bow_port"]["effectiveness"] == 1.0
         assert snap["setpoint"]["n_m"] == 5.0 and snap["setpoint"]["e_m"] == -3.0
         assert snap["step_rate_Hz"] > 5.0 and snap["method"] == "scaled"
+
+        # The live view: refreshed until Ctrl-C, then a clean exit.
+        err_file = tmp_path / "status.err"
+        with err_file.open("w") as err_out:
+            live = procs.start([BIN / "dp-status", "--namespace", "vessel1", "--rate", "4", "--timeout", "60"],
+                               env={**os.environ, "ROS_DOMAIN_ID": str(domain_id), "COLUMNS": "160"}, stderr=err_out)
+        wait_until(lambda: "showing the DP graph" in err_file.read_text() or live.poll() is not None, 60, "dp-status to show the graph")
+        mark = probe.count("/vessel1/diagnostics")  # six nodes: six arrays a second
+        wait_until(lambda: probe.count("/vessel1/diagnostics") >= mark + 15 or live.poll() is not None, 20, "a few seconds of dp-status")
+        assert live.poll() is None, live.communicate()[1]
+        live.send_signal(signal.SIGINT)
+        out, _ = live.communicate(timeout=20)
+        err = err_file.read_text()
+        assert live.returncode == 0, err
+        assert "stern_port" in out and "alpha" in out and "OUT" in out and "namespace /vessel1" in out
+        assert "Traceback" not in err
 
         # Live diagnostics: vessel1's allocator says ERROR for stern_port; vessel2's stays OK.
         name1 = "vessel1/allocator: thruster stern_port"
