@@ -138,8 +138,8 @@ def main(argv=None) -> int:
     rate = scenario.control_rate
     tmp = Path(tempfile.mkdtemp(prefix="dp-bench-cb-"))
     params = node_parameters(scenario, tmp / "bag", realtime=False)
-    params["vehicle_sim"]["ros__parameters"]["duration"] = 1.0e6
-    params["motion_controller"]["ros__parameters"]["stop_time"] = 0.0
+    params["/**/vehicle_sim"]["ros__parameters"]["duration"] = 1.0e6
+    params["/**/motion_controller"]["ros__parameters"]["stop_time"] = 0.0
     pfile = tmp / "params.yaml"
     pfile.write_text(yaml.safe_dump(params, sort_keys=False))
     rclpy.init(args=["callbacks", "--ros-args", "--params-file", str(pfile)])

@@ -39,7 +39,8 @@ import yaml  # noqa: E402
 from dp_core.config import load_scenario  # noqa: E402
 from dp_sim.bag import PER_STEP_TOPICS  # noqa: E402
 from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
-from dp_sim.run import CONNECTIONS, NODES, node_parameters  # noqa: E402
+from dp_graph.contract import CONNECTIONS  # noqa: E402
+from dp_sim.run import NODES, node_parameters  # noqa: E402
 from procfs import cpu_seconds, vm_hwm_mb  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -61,8 +62,8 @@ class Graph:
         self.nice: dict[str, int] = {}
         self.params = node_parameters(scenario, workdir / "bag-unused", realtime=False)
         # No end: the run goes on in as many segments as asked for.
-        self.params["vehicle_sim"]["ros__parameters"]["duration"] = 1.0e6
-        self.params["motion_controller"]["ros__parameters"]["stop_time"] = 0.0
+        self.params["/**/vehicle_sim"]["ros__parameters"]["duration"] = 1.0e6
+        self.params["/**/motion_controller"]["ros__parameters"]["stop_time"] = 0.0
         for node, values in (overrides or {}).items():
             self.params.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(values)
         self.params_file = workdir / "params.yaml"
@@ -84,7 +85,7 @@ class Graph:
         self.recorder_runs += 1
         bag = self.workdir / f"bag-{self.recorder_runs}"
         params = json.loads(json.dumps(self.params))
-        params["recorder"]["ros__parameters"]["output"] = str(bag)
+        params["/**/recorder"]["ros__parameters"]["output"] = str(bag)
         pfile = self.workdir / f"params-recorder-{self.recorder_runs}.yaml"
         pfile.write_text(yaml.safe_dump(params, sort_keys=False))
         self.recorder = self.group.start(f"recorder-{self.recorder_runs}", self.argv("recorder", NODES["recorder"], pfile))
@@ -116,6 +117,7 @@ def ready(runner, with_recorder: bool) -> bool:
     node = runner.node
     for topic, (publisher, subscribers) in CONNECTIONS.items():
         subs = set(subscribers) if with_recorder else set(subscribers) - {"recorder"}
+        topic = node.resolve_topic_name(topic)
         pubs = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
         have = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
         if publisher not in pubs or not subs <= have:

@@ -10,7 +10,11 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/dp_core"]),
         ("share/dp_core", ["package.xml"]),
         # The default vehicle and controller files (dp_core.config finds them here via the ament index).
-        ("share/dp_core/config", ["../config/vehicle.yaml", "../config/controller.yaml", "../config/controller_auto.yaml"]),
+        ("share/dp_core/config", ["../config/vehicle.yaml", "../config/controller.yaml", "../config/controller_auto.yaml",
+                                  "../config/nodes.yaml"]),
+        # The paper's scenarios (dp-paper's default), beside the files they name as ../vehicle.yaml.
+        ("share/dp_core/config/scenarios", [f"../config/scenarios/paper-{k}.yaml" for k in
+                                            ("1-nominal-aw", "2-nominal-no-aw", "3-fault-aw", "4-fault-no-aw")]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

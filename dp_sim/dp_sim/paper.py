@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from dp_core.config import load_scenario
+from dp_core.config import CONFIG_DIR, load_scenario
 from dp_core.errors import ConfigError
 from dp_core.metrics import summary
 
@@ -31,7 +31,8 @@ SCENARIO_FILES = (
     "paper-3-fault-aw.yaml",
     "paper-4-fault-no-aw.yaml",
 )
-DEFAULT_SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+#: The paper's scenarios, installed beside the default vehicle and controller files.
+DEFAULT_SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
 
 def _domain_ids(given: str | None, count: int) -> list[int | None]:
@@ -50,9 +51,12 @@ def _domain_ids(given: str | None, count: int) -> list[int | None]:
     return chosen
 
 
-def run_graph(scenario_file: Path, out: Path, domain_id: int | None, timeout: float) -> tuple[int, str, float]:
+def run_graph(scenario_file: Path, out: Path, domain_id: int | None, timeout: float,
+              namespace: str = "") -> tuple[int, str, float]:
     """One ``dp-run`` subprocess: ``(exit code, its output, wall time)``; always reaped."""
     argv = [sys.executable, "-m", "dp_sim.run", str(scenario_file), "--out", str(out), "--no-progress", "--timeout", str(timeout)]
+    if namespace:
+        argv += ["--namespace", namespace]
     if domain_id is not None:
         argv += ["--domain-id", str(domain_id)]
     env = dict(os.environ)
@@ -79,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario-dir", type=Path, default=DEFAULT_SCENARIO_DIR, help="where the four paper-*.yaml files are")
     parser.add_argument("--domain-ids", help="four ROS_DOMAIN_IDs, comma-separated (default: a fresh one per run)")
     parser.add_argument("--timeout", type=float, default=60.0, help="dp-run's --timeout per graph event (s)")
+    parser.add_argument("--namespace", default="", metavar="NS", help="dp-run's --namespace for every run (default none)")
     args = parser.parse_args(argv)
     start = time.monotonic()
 
@@ -109,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         res = report.RunResult(k, scenario.name, files[k - 1], run_dir)
         results[k] = res
         print(f"{PROG}: run {k}/{len(scenarios)}: {scenario.name} (ROS_DOMAIN_ID={domain_ids[k - 1]})", file=sys.stderr, flush=True)
-        code, output, wall = run_graph(files[k - 1], run_dir, domain_ids[k - 1], args.timeout)
+        code, output, wall = run_graph(files[k - 1], run_dir, domain_ids[k - 1], args.timeout, args.namespace)
         res.wall_time = wall
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "dp-run.log").write_text(output)
