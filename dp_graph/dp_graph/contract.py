@@ -131,7 +131,7 @@ def namespace_of(value: str | None) -> str:
     if ns == "/":
         return ""
     for part in ns[1:].split("/"):
-        if not part or not (part[0].isalpha() or part[0] == "_") or not all(c.isalnum() or c == "_" for c in part):
+        if not part or not part.isascii() or not (part[0].isalpha() or part[0] == "_") or not all(c.isalnum() or c == "_" for c in part):
             raise ValueError(
                 f"namespace {value!r} is not a valid ROS namespace: tokens of letters, digits and '_', "
                 "not starting with a digit, separated by '/'"

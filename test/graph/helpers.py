@@ -138,8 +138,14 @@ class Probe:
             self.node.create_subscription(msg_type, topic, self._collector(topic), qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - the context shut down under the spin (see close)
+            pass
 
     def _collector(self, topic):
         def callback(msg):
@@ -158,8 +164,14 @@ class Probe:
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=2.0)
         self.thread.join(timeout=5.0)
+        if self.thread.is_alive():
+            # A spin that missed the executor's shutdown (seen on a loaded machine): shutting the
+            # context down ends it; destroying the node under a live spin would block for ever.
+            self.rclpy.shutdown(context=self.context)
+            self.thread.join(timeout=10.0)
         self.node.destroy_node()
-        self.rclpy.shutdown(context=self.context)
+        if self.context.ok():
+            self.rclpy.shutdown(context=self.context)
 
 
 def run_cli(argv, domain_id: int, timeout: float = 60.0) -> subprocess.CompletedProcess:
