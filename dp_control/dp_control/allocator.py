@@ -1,10 +1,11 @@
 """``allocator`` node: the allocation strategy of the vehicle file (default: alpha scaling (16)-(19) and B† (10)).
 
-Subscribes ``/dp/tau_uc``; publishes ``/dp/tau_d`` (fed back to the
-controller's anti-windup filter), ``/dp/thruster_cmd`` and ``/dp/allocation``
-(what was asked for beside what was achieved). Serves
-``/dp/allocator/set_config``, through which the fault manager swaps ``B`` and
-``B†`` among the configurations precomputed at start (§3.5).
+Subscribes ``dp/tau_uc``; publishes ``dp/tau_d`` (fed back to the
+controller's anti-windup filter), ``dp/thruster_cmd``, ``dp/allocation``
+(what was asked for beside what was achieved) and ``diagnostics``. Serves
+``dp/allocator/set_config``, through which the fault manager swaps ``B`` and
+``B†`` among the configurations precomputed at start (§3.5). Names are
+relative: resolved in the node's namespace.
 
 Real time: a watchdog commands zero thrust when ``/dp/tau_uc`` is older than
 ``watchdog_timeout`` and says so in ``/dp/allocation``.
@@ -21,6 +22,7 @@ from rcl_interfaces.msg import SetParametersResult
 
 from dp_control import ros
 from dp_core.accommodation import Accommodation
+from dp_control.allocator_diagnostics import AllocatorDiagnostics
 from dp_core.allocation import Allocation
 from dp_core.config import load_vehicle, with_method
 from dp_core.errors import InputError, UnderactuatedError
@@ -48,6 +50,7 @@ class AllocatorNode(Node):
         if method:
             vehicle = with_method(vehicle, method)
         self.names = list(vehicle.thrusters.names)
+        self.vehicle_thrusters = vehicle.thrusters
         self.allocator = vehicle.allocator()  # precomputes nominal and every single failure
         self.method = self.allocator.method
         # Effectiveness and the stuck thrusters' known forces (the disturbance taken off the demand).
@@ -61,6 +64,7 @@ class AllocatorNode(Node):
         self._step = 0
         self._b_pinv_for = None   # the configuration _b_pinv was flattened from
         self._b_pinv: list[float] = []
+        self.diagnostics = AllocatorDiagnostics(self)
 
         self.pub_tau_d = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_D, ros.QOS_STEP)
         self.pub_cmd = self.create_publisher(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, ros.QOS_STEP)
@@ -198,6 +202,7 @@ class AllocatorNode(Node):
         status.watchdog_tripped = self._watchdog_tripped
         status.b_pinv = self._b_pinv_list()
         self.pub_status.publish(status)
+        self.diagnostics.after_step(allocation, ros.stamp_ns(stamp), tick=self.lockstep)
 
     def _b_pinv_list(self) -> list[float]:
         configuration = self.allocator.active

@@ -1,8 +1,9 @@
 """``fault_manager`` node: fault accommodation by swapping ``B`` and ``B†`` at runtime (§3.5).
 
-Serves ``/dp/fault_manager/set_thruster_fault`` (SetThrusterFault) and
-publishes ``/dp/thruster_health`` (transient-local, so late joiners get the
-current state).
+Serves ``dp/fault_manager/set_thruster_fault`` (SetThrusterFault) and
+publishes ``dp/thruster_health`` (transient-local, so late joiners get the
+current state) and ``diagnostics`` (1 Hz, wall clock: a failed thruster is
+ERROR). Names are relative: resolved in the node's namespace.
 
 How it reaches the allocator: a service call, ``/dp/allocator/set_config``.
 A service gives an acknowledgement (the reply is sent only after the
@@ -25,6 +26,7 @@ from rclpy.node import Node
 from dp_control import ros
 from dp_core.config import load_vehicle
 from dp_core.errors import UnderactuatedError
+from dp_graph import diagnostics
 from dp_interfaces.msg import ThrusterHealth
 from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
 
@@ -57,6 +59,25 @@ class FaultManagerNode(Node):
         self.create_service(SetThrusterFault, ros.SRV_FAULT, self.on_set_fault)
         # The nominal state at start: in lock-step it holds from step 0 (sim time 0).
         self._publish_health(0, at_start=self.lockstep)
+        # Wall clock in both modes, like its time-outs: it has no steps to count.
+        self.diagnostics = diagnostics.Diagnostics(self, lockstep=False)
+        for i, name in enumerate(self.thrusters.names):
+            self.diagnostics.add(f"thruster {name}", self._thruster_task(i))
+
+    def _thruster_task(self, i: int):
+        def task(status) -> None:
+            e = self.effectiveness[i]
+            status.add("accommodated_failed", not self.healthy[i])
+            status.add("effectiveness", float(e))
+            status.add("known_force_N", float(self.known_force[i]) if self.known_force else 0.0)
+            status.add("fully_actuated", True)  # only fully actuated sets are ever adopted
+            if not self.healthy[i]:
+                status.summary(diagnostics.ERROR, "failed: accommodated, the allocator runs without it")
+            elif e < 1.0:
+                status.summary(diagnostics.WARN, f"degraded: accommodated with effectiveness {e:.3g}")
+            else:
+                status.summary(diagnostics.OK, "healthy")
+        return task
 
     def _publish_health(self, effective_step: int, at_start: bool = False) -> None:
         """The accommodated health, stamped with the time of the step from which it acts (lock-step), else now."""
@@ -124,6 +145,7 @@ class FaultManagerNode(Node):
         verb = "restored" if not request.failed else {"failed": "failed", "stuck": f"stuck at {request.stuck_force:.4g} N",
                                                         "degraded": f"degraded to {request.efficiency:.3g}"}[kind]
         by = f" (reported by {request.source})" if request.source else ""
+        self.diagnostics.publish()  # at once, not at the next tick: a run may be shorter than a period
         return self._fill(
             response, True,
             f"{name} {verb}{by}; allocator: {reply.message}",

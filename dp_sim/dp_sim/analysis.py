@@ -1,7 +1,9 @@
 """Reading a recorded run back as numpy arrays: ``load_run(bag) -> RunData``.
 
 Needs no ROS graph and no ``dp_interfaces`` package: messages are decoded
-from the definitions embedded in the bag.
+from the definitions embedded in the bag. Bags of any namespace are read:
+recorded names (``/vessel1/dp/sim/odom``) are taken back to the contract's
+un-namespaced ones (``/dp/sim/odom``) on reading (:func:`bag_namespace`).
 
 The reader API, for scripts and notebooks (``dp-replay``, its figures and the
 paper report use exactly these)::
@@ -32,6 +34,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from dp_core.rundata import RunData
+from dp_graph import contract
 from dp_sim.bag import BagError, check_bag
 
 #: Topics a full analysis needs, and what each gives.
@@ -50,20 +53,34 @@ def custom_data(bag: Path) -> dict:
     return json.loads(raw) if raw else {}
 
 
+def bag_namespace(bag: Path, topic_names=None) -> str:
+    """The namespace a bag was recorded in: the run description's, else where ``dp/sim/odom`` sits."""
+    info = custom_data(bag)
+    if "namespace" in info:
+        return contract.namespace_of(info["namespace"])
+    if topic_names is None:
+        topic_names = message_counts(bag).keys()
+    return contract.namespace_of_topics(topic_names)
+
+
 def iter_messages(bag: Path, topics=None):
     """Yield ``(topic, log_time_ns, msg)`` for every message (or those of ``topics``) in recorded order.
 
-    Raises BagError naming what is missing for a path that is not a bag, and
+    Topics are named without the bag's namespace (``/dp/sim/odom``, see
+    :func:`bag_namespace`), both in ``topics`` and in what is yielded. Raises
+    BagError naming what is missing for a path that is not a bag, and
     suggesting ``dp-replay --repair`` for a damaged (truncated) one.
     """
     check_bag(bag)
     try:
         with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
-            wanted = [c for c in reader.connections if topics is None or c.topic in topics]
+            ns = bag_namespace(bag, [c.topic for c in reader.connections])
+            name = {c.topic: contract.canonical(c.topic, ns) for c in reader.connections}
+            wanted = [c for c in reader.connections if topics is None or name[c.topic] in topics]
             if not wanted:
                 return
             for connection, log_time, raw in reader.messages(connections=wanted):
-                yield connection.topic, log_time, reader.deserialize(raw, connection.msgtype)
+                yield name[connection.topic], log_time, reader.deserialize(raw, connection.msgtype)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for a damaged file
@@ -84,7 +101,11 @@ def message_counts(bag: Path) -> dict[str, int]:
 
 
 def read_messages(bag: Path, topics=None) -> tuple[dict[str, list], dict[str, int]]:
-    """Decode every message (or those of ``topics``) in recorded order: ``{topic: [msg, ...]}`` and counts."""
+    """Decode every message (or those of ``topics``) in recorded order: ``{topic: [msg, ...]}`` and counts.
+
+    Messages are keyed by un-namespaced topic (as :func:`iter_messages`), the
+    counts by the names as recorded.
+    """
     out = defaultdict(list)
     counts = message_counts(bag)
     for topic, _t, msg in iter_messages(bag, topics):
@@ -331,3 +352,61 @@ def _events(run: RunData, info: dict, messages: dict, log_times: dict, missing) 
             failed = f.get("failed", True)
             events.append(Event(float(f["t"]), "fault" if failed else "restore", f"{f['thruster']} {'failed' if failed else 'restored'}"))
     return sorted(events, key=lambda e: (e.t, e.kind))
+
+
+# ---------------------------------------------------------------- diagnostics
+
+LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+
+
+@dataclass(frozen=True)
+class DiagnosticEvent:
+    """A status changing level to non-OK (or between non-OK levels), or returning to OK, at run time ``t`` (s)."""
+
+    t: float
+    level: str
+    name: str
+    message: str
+
+
+def _run_time(stamp: float, log_time: int, t0: float | None, duration: float, clock_log, clock_t) -> float:
+    """A diagnostics stamp in the run's time: sim time as is; a wall-clock stamp through /clock, else from t0."""
+    if stamp <= duration + 1.0:
+        return stamp
+    if len(clock_log):
+        return float(clock_t[max(0, int(np.searchsorted(clock_log, log_time, "right")) - 1)])
+    return stamp - t0 if t0 is not None else stamp
+
+
+def diagnostic_events(bag: Path | str) -> list[DiagnosticEvent]:
+    """The non-OK diagnostics of a bag, with their times: each change of a status's level away from
+    OK (with its message then), and its return to OK. Times are the run's (sim time in lock-step; from the first
+    state in real time)."""
+    bag = Path(bag)
+    info = custom_data(bag)
+    duration = float(info.get("duration", math.inf))
+    t0 = None
+    clock_log, clock_t = [], []
+    diags = []
+    for topic, log_time, msg in iter_messages(bag, {contract.resolve(contract.TOPIC_DIAGNOSTICS), contract.CLOCK,
+                                                    contract.resolve(contract.TOPIC_SIM_ODOM)}):
+        if topic == contract.CLOCK:
+            clock_log.append(log_time)
+            clock_t.append(msg.clock.sec + msg.clock.nanosec * 1e-9)
+        elif topic == contract.resolve(contract.TOPIC_SIM_ODOM):
+            t0 = _stamp(msg) if t0 is None else t0
+        else:
+            diags.append((log_time, msg))
+    if info.get("mode") == "realtime":
+        duration = -math.inf  # every stamp is wall-clock time
+    clock_log_a, clock_t_a = np.array(clock_log, dtype=float), np.array(clock_t)
+    last: dict[str, int] = {}
+    events: list[DiagnosticEvent] = []
+    for log_time, msg in sorted(diags, key=lambda d: d[0]):
+        t = _run_time(_stamp(msg), log_time, t0, duration, clock_log_a, clock_t_a)
+        for status in msg.status:
+            level = int(status.level)
+            if level != last.get(status.name, 0):
+                events.append(DiagnosticEvent(t, LEVELS.get(level, str(level)), status.name, status.message))
+            last[status.name] = level
+    return sorted(events, key=lambda e: (e.t, e.name))

@@ -15,11 +15,9 @@ import math
 from dataclasses import dataclass
 
 from .errors import ConfigError
+from .timing import step_at  # the one step rule of the scenario and the nodes
 
 
-def first_step_at(t: float, rate: float) -> int:
-    """The first control step ``k`` with ``t_k = k / rate >= t`` (to 1e-9 of a step)."""
-    return max(0, math.ceil(t * rate - 1e-9))
 
 
 @dataclass(frozen=True)
@@ -65,7 +63,7 @@ class OpenLoopSchedule:
 
     def indexed(self, rate: float) -> OpenLoopDemand:
         """The schedule on the control steps of ``rate`` (Hz)."""
-        return OpenLoopDemand([first_step_at(s.t, rate) for s in self.steps], [s.tau for s in self.steps])
+        return OpenLoopDemand([step_at(s.t, rate) for s in self.steps], [s.tau for s in self.steps])
 
 
 class OpenLoopDemand:
