@@ -70,7 +70,8 @@ def connections_for(scenario: Scenario) -> dict:
             else:
                 out[topic] = (pub, list(subs))
     return out
-}
+
+
 #: Started only when markers are asked for (``--viz-rate``; real time by default).
 VISUALIZER = (contract.NODE_VISUALIZER, "dp_sim.visualizer")
 #: Markers per second in real time unless --viz-rate says otherwise; lock-step: none.
@@ -453,7 +454,8 @@ def main(argv: list[str] | None = None) -> int:
     where = f" in namespace {namespace}" if namespace else ""
     print(f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id}{where} ({'real time' if args.realtime else 'lock-step'}), output {out}",
           file=sys.stderr)
-    runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout, namespace, args.viz_rate)
+    runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout,
+                    namespace=namespace, viz_rate=args.viz_rate)
     return runner.run()
 
 
