@@ -5,4 +5,4 @@ this package and for scripts; it is the same module's names.
 """
 
 from dp_graph.ros import *  # noqa: F401,F403
-from dp_graph.ros import ParameterRangeError, Rejections, declare, declare_common, main  # noqa: F401
+from dp_graph.ros import ParameterRangeError, Rejections, declare, declare_common, declare_double_array, main  # noqa: F401

@@ -57,6 +57,18 @@ def declare(node, name: str, default, description: str, *, low=None, high=None, 
     return value
 
 
+def declare_double_array(node, name: str, description: str) -> list[float] | None:
+    """Declare a read-only double-array parameter without a default; None unless it was given."""
+    from rclpy.parameter import Parameter
+
+    descriptor = ParameterDescriptor(description=description, read_only=True)
+    try:
+        value = node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, descriptor).value
+    except (InvalidParameterValueException, ParameterException) as exc:
+        raise ParameterRangeError(f"parameter '{name}' of node '{node.get_name()}': {exc}") from None
+    return None if value is None else [float(v) for v in value]
+
+
 def declare_common(node, *, vehicle: bool = True, rate: bool = True, lockstep: bool = True) -> dict:
     """The parameters most nodes share: config files, control rate, lock-step mode."""
     out = {}
