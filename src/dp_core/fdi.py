@@ -21,8 +21,13 @@ of ``y``: healthy ``x``, failed ``0``, stuck ``F`` (least squares: the mean of
 healthy is rejected by ``confirm_margin`` (twice the log-likelihood ratio,
 in units of ``sigma²``), the kind fits (chi-square), and it beats the others:
 
-- ``failed`` when a 3-sigma bound on ``|e|`` is below ``failed_efficiency``
-  and one on ``|F|`` below ``stuck_min_force``: the thruster gives nothing;
+- ``failed`` when a ``failed_bound``-sigma bound on ``|e|`` (2: one-sided
+  97.7 %) is below ``failed_efficiency`` and a 3-sigma one on ``|F|`` below
+  ``stuck_min_force``: the thruster gives nothing. The efficiency bound is
+  what a small command makes slow (``Σx² >= (failed_bound sigma /
+  failed_efficiency)²``: 1600 N² at 2 sigma, 3600 N² at 3); 2 sigma still
+  keeps a thruster at twice ``failed_efficiency`` ``2 + failed_efficiency /
+  se_e`` (>= 4) standard errors from being called failed;
 - ``stuck`` when the constant beats the proportional model by the margin and
   ``|F|`` is significant (the command has to move for that to show);
 - ``degraded`` when the proportional model beats the constant by the margin
@@ -95,8 +100,10 @@ class DetectorParams:
     confirm_margin: float = 25.0
     #: steps, the fewest samples since the onset before a confirmation (the hold time).
     min_samples: int = 3
-    #: below this efficiency (3-sigma bound) a thruster counts as failed.
+    #: below this efficiency (a ``failed_bound``-sigma bound) a thruster counts as failed.
     failed_efficiency: float = 0.1
+    #: standard errors of the efficiency bound that confirms failed (2: p95 of the failed latency 1 s, not 1.7 s).
+    failed_bound: float = 2.0
     #: N, below this constant force (3-sigma bound) a thruster that does not follow counts as failed.
     stuck_min_force: float = 5.0
     #: above this efficiency (3-sigma bound) a degraded thruster is not confirmed.
@@ -129,7 +136,7 @@ class DetectorParams:
     #: (low, high) of every numeric parameter, inclusive; the node declares the same ranges.
     RANGES = {
         "feedback_std": (1e-6, 1e4), "cusum_drift": (0.0, 100.0), "cusum_threshold": (0.1, 1e4),
-        "confirm_margin": (1.0, 1e6), "min_samples": (1, 10000), "failed_efficiency": (0.0, 0.5),
+        "confirm_margin": (1.0, 1e6), "min_samples": (1, 10000), "failed_efficiency": (0.0, 0.5), "failed_bound": (0.5, 10.0),
         "stuck_min_force": (0.0, 1e4), "max_degraded_efficiency": (0.5, 1.0), "efficiency_std": (1e-4, 0.5),
         "forgetting": (0.5, 1.0), "window": (10, 100000), "delay_steps": (1, 1000),
         "motion_force_std": (1e-6, 1e5), "motion_moment_std": (1e-6, 1e5), "motion_threshold": (0.1, 1e6),
@@ -425,7 +432,7 @@ class FaultDetector:
         if n < p.min_samples or sse_h - best < p.confirm_margin:
             return None
         kind = None
-        if abs(e) + 3.0 * se_e <= p.failed_efficiency and abs(F) + 3.0 * se_F <= p.stuck_min_force and sse_f <= fits:
+        if abs(e) + p.failed_bound * se_e <= p.failed_efficiency and abs(F) + 3.0 * se_F <= p.stuck_min_force and sse_f <= fits:
             kind, e, F = "failed", 0.0, 0.0
         elif sse_d - sse_s >= p.confirm_margin and sse_f - sse_s >= p.confirm_margin and abs(F) - 3.0 * se_F > p.stuck_min_force:
             kind, e = "stuck", 0.0
