@@ -49,10 +49,10 @@ def test_noise_free_step_failure_is_confirmed_at_the_predicted_step():
     found = feed(det, commands, forces)
     # The first CUSUM sample is |r|/sigma - drift = 25 - 1.5 > threshold: suspect at the fault's step.
     assert 50.0 / p.feedback_std - p.cusum_drift > p.cusum_threshold
-    # Confirmed as failed with the fewest samples n >= min_samples whose 3-sigma bounds on e and F
-    # lie inside failed_efficiency and stuck_min_force.
+    # Confirmed as failed with the fewest samples n >= min_samples whose bounds on e (failed_bound
+    # sigma) and F (3 sigma) lie inside failed_efficiency and stuck_min_force.
     n = next(n for n in range(1, 100) if n >= p.min_samples
-             and 3 * p.feedback_std / math.sqrt(n * 50.0 ** 2) <= p.failed_efficiency
+             and p.failed_bound * p.feedback_std / math.sqrt(n * 50.0 ** 2) <= p.failed_efficiency
              and 3 * p.feedback_std / math.sqrt(n) <= p.stuck_min_force)
     assert len(found) == 1
     d = found[0]
@@ -60,6 +60,23 @@ def test_noise_free_step_failure_is_confirmed_at_the_predicted_step():
     assert d.step == k_fault + n - 1
     assert d.effective_step == d.step + p.delay_steps
     assert det.status()[2].state == CONFIRMED and det.status()[2].changed_step == d.step
+
+
+@pytest.mark.parametrize("bound", [2.0, 3.0])
+def test_a_small_command_confirms_failed_once_the_efficiency_bound_is_reached(bound):
+    # At 10 N the efficiency bound, not the force bound, decides: n >= (bound sigma / (x e_f))^2
+    # samples, 16 at the default 2 sigma and 36 at 3 sigma (0.8 s and 1.8 s at 20 Hz).
+    det = detector(use_motion=False, failed_bound=bound)
+    p = det.params
+    x, k_fault = 10.0, 50
+    commands = [np.array([40.0, -30.0, x, 20.0])] * 120
+    forces = [c.copy() for c in commands]
+    for f in forces[k_fault:]:
+        f[2] = 0.0
+    found = feed(det, commands, forces)
+    n = math.ceil((bound * p.feedback_std / (x * p.failed_efficiency)) ** 2)
+    assert n == {2.0: 16, 3.0: 36}[bound]
+    assert [(d.index, d.kind, d.step) for d in found] == [(2, "failed", k_fault + n - 1)]
 
 
 def sinusoid(steps, amplitude=80.0, period=8.0, phase=0.0):
