@@ -25,6 +25,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from dp_control import ros
+from dp_graph import diagnostics
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError
 from dp_core.fdi import DetectorParams, FaultDetector
@@ -109,10 +110,32 @@ class FaultDetectorNode(Node):
         self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.QOS_STEP)
         self.create_subscription(ThrusterHealth, ros.TOPIC_HEALTH, self.on_health, ros.QOS_LATCHED)
         self.client = self.create_client(SetThrusterFault, ros.SRV_FAULT)
+        # Per-thruster detector state for monitoring tools, on the step clock in lock-step.
+        self.diagnostics = diagnostics.Diagnostics(self, lockstep=self.lockstep)
+        for i, name in enumerate(self.names):
+            self.diagnostics.add(f"detector {name}", self._thruster_task(i))
+        self.diagnostics.add("rejected inputs", diagnostics.RejectionsTask(self.rejections))
         self.get_logger().info(
             f"fault detector: feedback {'on' if self.core.use_feedback else 'off'}, motion {'on' if self.core.use_motion else 'off'}, "
             f"delay {params.delay_steps} steps; {'lock-step' if self.lockstep else 'real time'}"
         )
+
+    def _thruster_task(self, i: int):
+        def task(status) -> None:
+            s = self.core.status()[i]
+            status.add("state", s.state)
+            status.add("kind", s.kind or "none")
+            status.add("residual_N", float(s.residual))
+            status.add("statistic", float(s.statistic))
+            status.add("efficiency", float(s.efficiency))
+            status.add("changed_step", int(max(0, s.changed_step)))
+            if s.state == "confirmed":
+                status.summary(diagnostics.ERROR, f"confirmed {s.kind} at step {s.changed_step}")
+            elif s.state == "suspect":
+                status.summary(diagnostics.WARN, "suspect: residual above its threshold")
+            else:
+                status.summary(diagnostics.OK, "ok")
+        return task
 
     # ------------------------------------------------------------ inputs
 
@@ -247,6 +270,8 @@ class FaultDetectorNode(Node):
         msg.refused = self._refused
         msg.last_action = self._last_action
         self.pub_status.publish(msg)
+        if self.lockstep:
+            self.diagnostics.tick(ros.stamp_ns(msg.header.stamp))
 
 
 def main(argv=None) -> int:
