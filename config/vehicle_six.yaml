@@ -61,3 +61,14 @@ allocation:
   qp:                                     # the qp method: min |B u - tau_uc|_Q^2 + epsilon |u|_W^2, L <= u <= U
     Q: [1.0, 1.0, 1.0]                    # weights of the surge (1/N^2), sway (1/N^2) and yaw (1/(N m)^2) errors, > 0
     epsilon: 1.0e-6                       # weight of |u|_W^2 (1/N^2), > 0
+
+# Fossen's simple wind model at zero speed (the same form as test/data/vehicles/workboat.yaml):
+# tau_wind = -q [c_x A_F cos g, c_y A_L sin g, c_n A_L L sin 2g], q = 1/2 1.225 V_w^2, g = beta_w - psi.
+# A 6 m open survey boat with a small console: plausible figures, not measured ones.
+wind:
+  area_frontal: 2.5       # m^2, projected area above water seen from ahead, A_F (2.2 m beam x ~1.1 m)
+  area_lateral: 5.0       # m^2, projected area above water seen from the side, A_L (6 m x ~0.8 m)
+  length: 6.0             # m, length overall, L
+  c_x: 0.6                # dimensionless, surge wind force coefficient (bluff bow and console)
+  c_y: 0.8                # dimensionless, sway wind force coefficient
+  c_n: 0.1                # dimensionless, yaw wind moment coefficient (console forward of amidships)
