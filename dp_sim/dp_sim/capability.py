@@ -1,0 +1,289 @@
+"""``dp-capability``: the station-keeping capability plot of a vehicle, per allocation method and failure.
+
+::
+
+    dp-capability [--vehicle V.yaml] [--controller C.yaml] [--methods scaled,direct,...]
+                  [--level static|dynamic] [--step-deg 10] [--out DIR] [--json FILE]
+                  [--scheduler ADDRESS] [--load current|wind] [--current-speed 0.5]
+                  [--duration 120] [--position-tol 1] [--heading-tol-deg 5] [--workers N] [--no-progress]
+
+The math is :mod:`dp_core.capability` (static: closed form on the attainable
+sets; dynamic: bisection over batch closed-loop runs, :mod:`dp_core.batch`).
+The dynamic sweep is a list of independent jobs, one per method, given to a
+``concurrent.futures`` executor: local processes by default, or a Dask
+distributed cluster with ``--scheduler tcp://HOST:PORT``; the answers do not
+depend on which.
+
+Outputs: ``--out DIR`` gets ``capability.json`` and ``capability_<method>.png``
+(polar, one curve per failure case); ``--json FILE`` the JSON alone. Without
+either, a table on stdout. Exit codes: 0 done, 2 bad input (a file that does
+not load, a vehicle not fully actuated, an unknown or refused method, a bad
+number, ``--load wind`` without wind data, an unreachable scheduler, an
+``--out`` that holds files); nothing is written unless everything succeeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from dp_core import capability as cap
+from dp_core.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE, load_controller, load_vehicle
+from dp_core.errors import ConfigError, InputError
+
+PROG = "dp-capability"
+#: Seconds to wait for a Dask scheduler before calling it unreachable.
+SCHEDULER_TIMEOUT = 10.0
+
+
+class CapabilityError(Exception):
+    """Bad input: the message is printed and the exit code is 2."""
+
+
+# ---------------------------------------------------------------- executors
+
+class _Local:
+    """Local worker processes (the default executor)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+
+    def __enter__(self) -> Executor:
+        self._pool = ProcessPoolExecutor(max_workers=self.workers)
+        return self._pool
+
+    def __exit__(self, *exc):
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _Dask:
+    """A Dask distributed cluster's ``concurrent.futures`` executor; connecting fails fast and clearly."""
+
+    def __init__(self, address: str):
+        self.address = address
+
+    def __enter__(self) -> Executor:
+        try:
+            from distributed import Client
+        except ImportError as exc:   # pinned in pyproject; only a broken install gets here
+            raise CapabilityError(f"--scheduler needs dask[distributed]: {exc}") from None
+        try:
+            self._client = Client(self.address, timeout=SCHEDULER_TIMEOUT, set_as_default=False)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise CapabilityError(f"--scheduler {self.address}: cannot reach the Dask scheduler "
+                                  f"within {SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})") from None
+        return self._client.get_executor()
+
+    def __exit__(self, *exc):
+        self._client.close()
+
+
+def executor_for(scheduler: str | None, workers: int):
+    return _Dask(scheduler) if scheduler else _Local(workers)
+
+
+# ---------------------------------------------------------------- progress
+
+class Progress:
+    """A one-line bar on stderr: jobs done of all, elapsed time."""
+
+    def __init__(self, total: int, enabled: bool, what: str):
+        self.total, self.enabled, self.what = total, enabled and total > 0, what
+        self.start = time.monotonic()
+        self.show(0)
+
+    def show(self, done: int) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        fill = int(width * done / self.total)
+        end = "\n" if done >= self.total else ""
+        print(f"\r{PROG}: [{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} {self.what} "
+              f"{time.monotonic() - self.start:6.1f} s", end=end, file=sys.stderr, flush=True)
+
+
+def run_jobs(jobs, executor_cm, progress: bool) -> list:
+    """Every job's result, in the jobs' order, on the executor."""
+    bar = Progress(len(jobs), progress, "jobs")
+    results = [None] * len(jobs)
+    with executor_cm as pool:
+        futures = {pool.submit(cap.run_dynamic_job, job): i for i, job in enumerate(jobs)}
+        for done, future in enumerate(as_completed(futures), start=1):
+            results[futures[future]] = future.result()
+            bar.show(done)
+    return results
+
+
+# ---------------------------------------------------------------- outputs
+
+def polar_figure(result: cap.Capability, method: str, path: Path, title: str) -> None:
+    """One method's curves, one per failure case, bow up and directions clockwise (the DNV convention)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(6.4, 6.8))
+    ax = fig.add_subplot(projection="polar")
+    ax.set_theta_zero_location("N")
+    ax.set_theta_direction(-1)
+    theta = np.radians(np.append(result.directions_deg, result.directions_deg[0] + 360.0))
+    for case in result.cases:
+        if case.method != method:
+            continue
+        r = np.where(np.isfinite(case.speed), case.speed, np.nan)
+        label = "intact" if case.failed is None else f"{case.failed} failed"
+        style = {"linewidth": 2.2, "color": "black"} if case.failed is None else {"linewidth": 1.2}
+        ax.plot(theta, np.append(r, r[0]), label=label + (" (not fully actuated)" if case.note else ""), **style)
+    what = "current speed (toward)" if result.load == "current" else f"wind speed (from), with {result.current_speed:g} m/s current"
+    ax.set_title(f"{title}\n{method}, {result.level}: {what} [m/s]", fontsize=10)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def format_table(result: cap.Capability) -> str:
+    unit = "m/s current" if result.load == "current" else "m/s wind"
+    lines = [f"{result.level} capability ({unit}); directions {result.directions_deg[0]:g}..{result.directions_deg[-1]:g} deg "
+             f"from the bow, clockwise", f"{'method':8s} {'failed':18s} {'min':>8s} {'at deg':>7s} {'max':>8s} {'mean':>8s}"]
+    for c in result.cases:
+        finite = np.where(np.isfinite(c.speed), c.speed, np.nan)
+        i = int(np.nanargmin(finite)) if np.isfinite(finite).any() else 0
+        lines.append(f"{c.method:8s} {str(c.failed or 'none'):18s} {np.nanmin(finite):8.3f} {result.directions_deg[i]:7g} "
+                     f"{np.nanmax(finite):8.3f} {np.nanmean(finite):8.3f}" + (f"  ({c.note[:60]})" if c.note else ""))
+    return "\n".join(lines)
+
+
+def _check_out(out: Path | None) -> None:
+    if out is None:
+        return
+    if out.exists() and not out.is_dir():
+        raise CapabilityError(f"--out {out} exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()):
+        raise CapabilityError(f"--out {out} already holds files; not overwriting them")
+
+
+# ---------------------------------------------------------------- main
+
+def compute(args) -> tuple[cap.Capability, object]:
+    """Load, validate and compute; raises CapabilityError for every bad input before any output."""
+    try:
+        vehicle = load_vehicle(args.vehicle)
+    except (ConfigError, OSError) as exc:
+        raise CapabilityError(f"--vehicle: {exc}") from None
+    load = args.load or ("wind" if vehicle.wind is not None else "current")
+    if load == "wind" and vehicle.wind is None:
+        raise CapabilityError(f"--load wind: the vehicle file {args.vehicle} has no wind: section")
+    try:
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()] if args.methods else cap.accepted_methods(vehicle)
+        methods = cap.check_methods(vehicle, methods)
+        cap.directions(args.step_deg)
+        if not (math.isfinite(args.current_speed) and args.current_speed >= 0.0):
+            raise InputError(f"--current-speed must be finite and >= 0 m/s, got {args.current_speed}")
+        static = cap.static_capability(vehicle, methods, load, args.step_deg, args.current_speed)
+    except (ConfigError, InputError) as exc:
+        raise CapabilityError(str(exc)) from None
+    if args.level == "static":
+        return static, vehicle
+    try:
+        controller = load_controller(args.controller, vehicle)
+        settings = cap.DynamicSettings(duration=args.duration, position_tol=args.position_tol,
+                                       heading_tol=math.radians(args.heading_tol_deg))
+    except (ConfigError, InputError, OSError) as exc:
+        raise CapabilityError(f"{exc}") from None
+    if args.workers < 1:
+        raise CapabilityError(f"--workers must be >= 1, got {args.workers}")
+    jobs, assemble = cap.dynamic_jobs(vehicle, controller.gains, methods, load, args.step_deg, args.current_speed,
+                                      settings, static)
+    results = run_jobs(jobs, executor_for(args.scheduler, min(args.workers, len(jobs))), not args.no_progress)
+    return assemble(results), vehicle
+
+
+def run(args) -> int:
+    out = Path(args.out) if args.out else None
+    json_file = Path(args.json) if args.json else None
+    _check_out(out)
+    if json_file is not None and json_file.is_dir():
+        raise CapabilityError(f"--json {json_file} is a directory")
+    started = time.monotonic()
+    if args.scheduler and args.level == "static":
+        with _Dask(args.scheduler):
+            pass   # the static level runs no jobs, but a named cluster that cannot be reached is still an error
+    result, vehicle = compute(args)
+    doc = result.to_json()
+    doc["vehicle"] = str(Path(args.vehicle).resolve())
+    if result.level == "dynamic":
+        doc["controller"] = str(Path(args.controller).resolve())
+    text = json.dumps(doc, indent=1) + "\n"
+    methods = list(dict.fromkeys(c.method for c in result.cases))
+    with tempfile.TemporaryDirectory(prefix="dp-capability-") as stage:
+        stage = Path(stage)
+        if out is not None:
+            (stage / "out").mkdir()
+            (stage / "out" / "capability.json").write_text(text)
+            title = Path(args.vehicle).name
+            for method in methods:
+                polar_figure(result, method, stage / "out" / f"capability_{method}.png", title)
+        if json_file is not None:
+            (stage / "capability.json").write_text(text)
+        # Everything succeeded: publish.
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            for item in (stage / "out").iterdir():
+                shutil.move(str(item), str(out / item.name))
+        if json_file is not None:
+            json_file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = json_file.with_name(json_file.name + ".part")
+            shutil.copyfile(stage / "capability.json", tmp)
+            os.replace(tmp, json_file)
+    print(format_table(result))
+    print(f"{PROG}: {result.level} {result.load} capability of {len(methods)} method(s) x {len(result.cases) // max(1, len(methods))} "
+          f"health cases x {len(result.directions_deg)} directions in {time.monotonic() - started:.1f} s", file=sys.stderr)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=PROG, description="Station-keeping capability per direction, allocation method and single failure.")
+    p.add_argument("--vehicle", default=str(DEFAULT_VEHICLE), help="vehicle YAML (default config/vehicle.yaml)")
+    p.add_argument("--controller", default=str(DEFAULT_CONTROLLER), help="controller YAML for --level dynamic (default config/controller.yaml)")
+    p.add_argument("--methods", help="allocation methods, comma-separated (default: every method the vehicle accepts)")
+    p.add_argument("--level", choices=cap.LEVELS, default="static", help="static: closed form; dynamic: closed-loop runs (default static)")
+    p.add_argument("--step-deg", type=float, default=10.0, help="direction step (deg, divides 360; default 10)")
+    p.add_argument("--load", choices=cap.LOADS, help="what is swept (default: wind if the vehicle has wind data, else current)")
+    p.add_argument("--current-speed", type=float, default=0.5, help="with --load wind: the current flowing the way the wind blows (m/s, default 0.5)")
+    p.add_argument("--duration", type=float, default=cap.DynamicSettings.duration, help="dynamic: seconds held (default 120)")
+    p.add_argument("--position-tol", type=float, default=cap.DynamicSettings.position_tol, help="dynamic: position tolerance (m, default 1)")
+    p.add_argument("--heading-tol-deg", type=float, default=5.0, help="dynamic: heading tolerance (deg, default 5)")
+    p.add_argument("--out", help="directory for capability.json and capability_<method>.png")
+    p.add_argument("--json", help="write the JSON to this file")
+    p.add_argument("--scheduler", help="run the dynamic jobs on a Dask distributed cluster, e.g. tcp://HOST:8786")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes (default: CPU count)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except CapabilityError as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\n{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
