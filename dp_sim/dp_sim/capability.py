@@ -138,12 +138,12 @@ def polar_figure(result: cap.Capability, method: str, path: Path, title: str) ->
     ax.set_theta_zero_location("N")
     ax.set_theta_direction(-1)
     theta = np.radians(np.append(result.directions_deg, result.directions_deg[0] + 360.0))
-    for case in result.cases:
-        if case.method != method:
-            continue
+    styles = ("--", ":", "-.", (0, (5, 1, 1, 1)), (0, (3, 2)))
+    for j, case in enumerate(c for c in result.cases if c.method == method):
         r = np.where(np.isfinite(case.speed), case.speed, np.nan)
         label = "intact" if case.failed is None else f"{case.failed} failed"
-        style = {"linewidth": 2.2, "color": "black"} if case.failed is None else {"linewidth": 1.2}
+        # Symmetric failures give the same curve: distinct dashes keep every one visible.
+        style = {"linewidth": 2.2, "color": "black"} if case.failed is None else {"linewidth": 1.4, "linestyle": styles[(j - 1) % len(styles)]}
         ax.plot(theta, np.append(r, r[0]), label=label + (" (not fully actuated)" if case.note else ""), **style)
     what = "current speed (toward)" if result.load == "current" else f"wind speed (from), with {result.current_speed:g} m/s current"
     ax.set_title(f"{title}\n{method}, {result.level}: {what} [m/s]", fontsize=10)

@@ -175,7 +175,11 @@ def largest_scale(A: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau_c: np.ndarr
                   tol: float = 1e-12) -> np.ndarray:
     """Per row, the largest ``t >= 0`` with ``lo <= A (tau_c + t w) <= hi``; 0 when ``tau_c`` is outside, inf if unbounded."""
     a = tau_c @ A.T                      # (d, m)
+    a = np.where(np.abs(a) <= 1e-12 * np.linalg.norm(tau_c, axis=1)[:, None] * np.linalg.norm(A, axis=1), 0.0, a)
     b = w @ A.T
+    # Round-off of a zero projection (a one-way jet that the ray does not use): zero, not a
+    # binding slab with lo = 0 that would stop the ray at t = 0.
+    b = np.where(np.abs(b) <= 1e-12 * np.linalg.norm(w, axis=1)[:, None] * np.linalg.norm(A, axis=1), 0.0, b)
     scale = tol * (1.0 + np.abs(hi - lo))
     inside = np.all((a <= hi + scale) & (a >= lo - scale), axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
