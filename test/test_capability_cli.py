@@ -1,0 +1,120 @@
+"""dp-capability end to end: the same JSON locally and on a Dask cluster; bad input gets exit 2 and no output."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+SIX = ROOT / "config" / "vehicle_six.yaml"
+FAST = ["--level", "dynamic", "--methods", "scaled", "--step-deg", "90", "--duration", "20", "--no-progress"]
+
+
+def cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "dp_sim.capability", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=ROOT)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_port(port: int, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.2)
+    raise TimeoutError(f"nothing listens on 127.0.0.1:{port}")
+
+
+@pytest.fixture
+def dask_cluster():
+    port = _free_port()
+    procs = []
+    try:
+        procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      start_new_session=True))
+        _wait_port(port, 60)
+        for _ in range(2):
+            procs.append(subprocess.Popen([str(BIN / "dask"), "worker", f"tcp://127.0.0.1:{port}", "--nthreads", "1",
+                                           "--nworkers", "1", "--no-dashboard", "--host", "127.0.0.1"],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
+        from distributed import Client
+
+        with Client(f"tcp://127.0.0.1:{port}", timeout=60) as client:
+            client.wait_for_workers(2, timeout=120)
+        yield f"tcp://127.0.0.1:{port}"
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+
+def test_dask_gives_the_same_json_as_local_processes(tmp_path, dask_cluster):
+    args = FAST + ["--methods", "scaled,direct"]
+    local = cli(*args, "--json", tmp_path / "local.json")
+    assert local.returncode == 0, local.stderr
+    remote = cli(*args, "--json", tmp_path / "dask.json", "--scheduler", dask_cluster)
+    assert remote.returncode == 0, remote.stderr
+    a = json.loads((tmp_path / "local.json").read_text())
+    b = json.loads((tmp_path / "dask.json").read_text())
+    assert a == b
+    assert a["level"] == "dynamic" and a["load"] == "current" and len(a["results"]) == 10
+    assert all(v > 0 for r in a["results"] for v in r["speed_m_s"])
+
+
+def test_static_outputs(tmp_path):
+    res = cli("--vehicle", SIX, "--out", tmp_path / "six", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads((tmp_path / "six" / "capability.json").read_text())
+    assert doc["load"] == "wind" and doc["level"] == "static" and len(doc["directions_deg"]) == 36
+    assert {r["method"] for r in doc["results"]} == {"clipped", "qp", "direct"}   # scaled refuses the jets
+    assert sorted(p.name for p in (tmp_path / "six").glob("*.png")) == ["capability_clipped.png", "capability_direct.png",
+                                                                         "capability_qp.png"]
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--vehicle", "UNDERACTUATED"], "not fully actuated"),
+    (["--methods", "scaled,bogus"], "unknown allocation method"),
+    (["--vehicle", str(SIX), "--methods", "scaled"], "scaled"),
+    (["--load", "wind"], "no wind"),
+    (["--step-deg", "7"], "divide 360"),
+    (["--current-speed", "-1", "--vehicle", str(SIX)], "current-speed"),
+    (["--scheduler", "tcp://127.0.0.1:PORT"], "cannot reach the Dask scheduler"),
+    (FAST + ["--scheduler", "tcp://127.0.0.1:PORT"], "cannot reach the Dask scheduler"),
+])
+def test_bad_input_exit_2_and_no_output(tmp_path, args, message):
+    bad = tmp_path / "two.yaml"
+    text = SIX.read_text().split("thrusters:")[0] + """thrusters:
+  - {name: a, x: 0.0, y: 0.0, direction_deg: 0.0, lower: -100.0, upper: 100.0}
+  - {name: b, x: 1.0, y: 0.0, direction_deg: 0.0, lower: -100.0, upper: 100.0}
+  - {name: c, x: -1.0, y: 0.0, direction_deg: 0.0, lower: -100.0, upper: 100.0}
+"""
+    bad.write_text(text)
+    args = [str(bad) if a == "UNDERACTUATED" else a.replace("PORT", str(_free_port())) for a in args]
+    out, js = tmp_path / "out", tmp_path / "cap.json"
+    res = cli(*args, "--out", out, "--json", js, timeout=120)
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    assert message in res.stderr
+    assert "Traceback" not in res.stderr
+    assert not out.exists() and not js.exists()
