@@ -80,7 +80,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 PY = sys.executable
 SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
-SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi"]
+SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi", "capability"]
 
 #: ROS domain ids this benchmark may use, one per measurement.
 DOMAINS = {
@@ -112,6 +112,11 @@ TARGETS = [
     ("fdi_false_alarms_per_hour", 0.0, "<=", "/h", "FDI: false alarms, fault-free hours"),
     ("fdi_latency_motion_only_s", 5.0, "<=", "s", "FDI: failed, feedback absent, median"),
     ("fdi_missed_failed_stuck", 0, "<=", "", "FDI: failed and stuck faults missed"),
+    ("batch_sim_steps_per_s", 5.0e5, ">=", "steps/s", "batch simulation, K = 1000 (scenario-steps)"),
+    ("capability_static_s", 1.0, "<=", "s", "static capability, 10 deg x 5 masks x 4 methods"),
+    ("capability_dynamic_s", 120.0, "<=", "s", "dynamic capability, 10 deg x 5 masks x scaled, direct"),
+    ("identify_error_pct_noise_free", 1.0, "<=", "%", "identification, noise free, max |error| of T_v, K_v"),
+    ("identify_error_pct_noisy", 5.0, "<=", "%", "identification, --nav-noise, max |error| of T_v, K_v"),
 ]
 
 
@@ -892,6 +897,7 @@ def main(argv=None) -> int:
         "whatif": lambda: bench_whatif(res, args.quick, workdir),
         "recorder": lambda: bench_recorder(res, args.quick, workdir),
         "fdi": lambda: bench_fdi(res, args.quick),
+        "capability": lambda: __import__("capability_bench").run(res, args.quick),
     }
     try:
         for name in sections:
