@@ -128,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--methods", default=",".join(METHOD_ORDER),
                         help="allocation methods compared in the closed loop, comma-separated, or 'none' to skip the "
                              f"comparison (default {','.join(METHOD_ORDER)})")
+    parser.add_argument("--no-capability", action="store_true", help="skip the capability section (dp-capability plots)")
     args = parser.parse_args(argv)
     start = time.monotonic()
 
@@ -202,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     sens = report.sensitivity(scenarios[4], own=extended)
     verdict_list = report.verdicts(results, extended, sens)
     exp5, exp5_missing = run_experiment5(args.scenario_dir, out, args.timeout)
+    failed_capability = False
     wall_time = time.monotonic() - start
     text = report.render(results, scenarios, verdict_list, out_dir=out, wall_time=wall_time,
                          run4_graph=run4_graph, extended=extended, sens=sens)
@@ -210,6 +212,14 @@ def main(argv: list[str] | None = None) -> int:
 
         text += compare.render(comparison, methods, report_dir=out)
     text += "\n" + "\n".join(detection_report.render_section(exp5, out, exp5_missing))
+    if not args.no_capability:
+        from dp_sim import capability_report
+
+        try:
+            text += capability_report.run_section(out / "capability", log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr, flush=True))
+        except (ConfigError, OSError, ValueError) as exc:
+            print(f"{PROG}: the capability section FAILED: {exc}", file=sys.stderr)
+            failed_capability = True
     path = report.write_report(out / "report.md", text)
     for v in verdict_list:
         print(f"claim {v.claim} ({v.paper}): {v.outcome}")
@@ -219,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
             f"detection {'-' if m['detection_s'] is None else format(m['detection_s'], '.2f') + ' s'}, "
             f"largest excursion {m['max_excursion_m']:.2f} m")))
     failed = [r.name for r in results.values() if not r.ok] + [f"experiment 5 ({r.label})" for r in exp5 if not r.ok]
+    if failed_capability:
+        failed.append("the capability section")
     if comparison is not None:
         failed += [f"{mr.case}/{mr.method}" for mr in comparison.runs.values()
                    if not mr.ok and not (mr.error or "").startswith(f"{mr.method} refuses")]
