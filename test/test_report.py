@@ -154,7 +154,9 @@ def paper_out(tmp_path_factory):
     write_short_scenarios(root / "scenarios")
     out = root / "out"
     result = run_paper("--out", out, "--scenario-dir", root / "scenarios", "--domain-ids", ",".join(map(str, DOMAINS)),
-                       "--methods", ",".join(COMPARED))
+                       "--methods", ",".join(COMPARED),
+                       # The capability section has its own tests (test/test_capability_cli.py, test/core/test_capability.py).
+                       "--no-capability")
     assert result.returncode == 0, result.stdout + result.stderr
     return {"out": out, "result": result, "root": root}
 
