@@ -61,7 +61,9 @@ def test_alpha_and_allocation_properties_for_every_fully_actuated_subset(layout,
         tested += 1
         assert allocator.healthy == mask
         B, B_pinv = active.B, active.B_pinv
-        np.testing.assert_allclose(B @ B_pinv, np.eye(3), rtol=0, atol=1e-9)
+        # B B† = I to round-off: the forward error of the 3 x 3 inverse grows as cond(B)^2 eps,
+        # and sets up to cond(B) = 1e4 (DEFAULT_MAX_CONDITION) are accepted.
+        np.testing.assert_allclose(B @ B_pinv, np.eye(3), rtol=0, atol=1e-9 + 1e-14 * active.condition_number ** 2)
         failed = [i for i in range(n) if not mask[i]]
         assert np.all(B[:, failed] == 0.0) and np.all(B_pinv[failed, :] == 0.0)
         for tau in taus:

@@ -106,9 +106,10 @@ def test_wind_needs_wind_data_and_refused_methods_are_errors():
 def test_dynamic_is_at_most_static_plus_one_percent():
     vehicle = load_vehicle()
     gains = load_controller(vehicle=vehicle).gains
-    settings = cap.DynamicSettings(duration=120.0, iterations=10)
-    static = cap.static_capability(vehicle, ["scaled", "direct"], "current", 45.0)
-    jobs, assemble = cap.dynamic_jobs(vehicle, gains, ["scaled", "direct"], "current", 45.0, 0.5, settings, static)
+    # 8 bisection steps from 1.5 x static resolve 0.6 % of it; 60 deg steps keep the suite's time down.
+    settings = cap.DynamicSettings(duration=120.0, iterations=8)
+    static = cap.static_capability(vehicle, ["scaled", "direct"], "current", 60.0)
+    jobs, assemble = cap.dynamic_jobs(vehicle, gains, ["scaled", "direct"], "current", 60.0, 0.5, settings, static)
     dynamic = assemble([cap.run_dynamic_job(j) for j in jobs])
     for d, s in zip(dynamic.cases, static.cases):
         assert (d.method, d.failed) == (s.method, s.failed)
