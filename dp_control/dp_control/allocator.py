@@ -65,6 +65,7 @@ class AllocatorNode(Node):
         self._b_pinv_for = None   # the configuration _b_pinv was flattened from
         self._b_pinv: list[float] = []
         self.diagnostics = AllocatorDiagnostics(self)
+        self.history = ros.History(self, self.lockstep, 1.0 / self.rate, self.rate)
 
         self.pub_tau_d = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_D, ros.QOS_STEP)
         self.pub_cmd = self.create_publisher(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, ros.QOS_STEP)
@@ -86,6 +87,8 @@ class AllocatorNode(Node):
     # ------------------------------------------------------------ callbacks
 
     def on_tau_uc(self, msg: WrenchStamped) -> None:
+        if self.history.replayed(msg.header.stamp):
+            return  # a demand from before a restart: acting on it would command stale thrust
         try:
             tau_uc = ros.tau_of(msg.wrench)
             if self._pending:

@@ -13,6 +13,17 @@ cannot return the new ``B†``, and a latched topic would need a second topic
 for the acknowledgement. The rank check is done here first, against the same
 precomputed configurations, so a refused request never reaches the allocator,
 and again in the allocator, which owns the matrices.
+
+Restarts (real time, ``dp-run --respawn``). The fault manager follows
+``dp/allocation`` and keeps the allocator's configuration equal to the
+accommodated one: when the allocator reports another effectiveness for
+``RESYNC_AFTER`` consecutive steps (a restarted allocator starts nominal), the
+configuration is sent again. A restarted fault manager has lost its state: it
+takes the one the allocator reports in its first ``dp/allocation`` as the
+accommodated state (and republishes ``dp/thruster_health``), instead of
+pushing its nominal start state over a live accommodation. The stuck
+thrusters' known forces are not in ``dp/allocation``: the allocator keeps
+them, but a restarted fault manager's diagnostics show 0 N.
 """
 
 from __future__ import annotations
@@ -27,8 +38,12 @@ from dp_control import ros
 from dp_core.config import load_vehicle
 from dp_core.errors import UnderactuatedError
 from dp_graph import diagnostics
-from dp_interfaces.msg import ThrusterHealth
+from dp_interfaces.msg import AllocationStatus, ThrusterHealth
 from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
+
+
+#: Consecutive allocations with another effectiveness after which the configuration is sent again.
+RESYNC_AFTER = 3
 
 
 class FaultManagerNode(Node):
@@ -57,8 +72,18 @@ class FaultManagerNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.client = self.create_client(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, callback_group=self.wait_group)
         self.create_service(SetThrusterFault, ros.SRV_FAULT, self.on_set_fault)
-        # The nominal state at start: in lock-step it holds from step 0 (sim time 0).
-        self._publish_health(0, at_start=self.lockstep)
+        self._busy = False       # a request is being applied: the allocation may lag it
+        self._learned = self.lockstep  # real time: the first allocation seen decides the state (a restart)
+        self._mismatch = 0       # consecutive allocations disagreeing with the accommodated state
+        self._resync = None      # future of a configuration being sent again
+        self.resyncs = 0
+        if not self.lockstep:
+            self.create_subscription(AllocationStatus, ros.TOPIC_ALLOCATION, self.on_allocation, ros.QOS_MONITOR)
+        # The nominal state at start: in lock-step it holds from step 0 (sim time 0). In real
+        # time it waits for the allocator's first report: a restarted fault manager must not
+        # announce "all healthy" over a live accommodation (the detector would reset on it).
+        if self.lockstep:
+            self._publish_health(0, at_start=True)
         # Wall clock in both modes, like its time-outs: it has no steps to count.
         self.diagnostics = diagnostics.Diagnostics(self, lockstep=False)
         for i, name in enumerate(self.thrusters.names):
@@ -106,6 +131,14 @@ class FaultManagerNode(Node):
         return response
 
     async def on_set_fault(self, request, response):
+        self._busy = True
+        try:
+            return await self._set_fault(request, response)
+        finally:
+            self._busy = False
+            self._mismatch = 0
+
+    async def _set_fault(self, request, response):
         try:
             index = self.thrusters.index(request.thruster)
         except KeyError as exc:
@@ -141,6 +174,7 @@ class FaultManagerNode(Node):
         self.known_force = known
         self.healthy = [e > 0.0 for e in self.effectiveness]
         self.model.set_effectiveness(self.effectiveness)
+        self._learned = True  # our own state from now on, whatever an allocation in flight says
         self._publish_health(step)
         verb = "restored" if not request.failed else {"failed": "failed", "stuck": f"stuck at {request.stuck_force:.4g} N",
                                                         "degraded": f"degraded to {request.efficiency:.3g}"}[kind]
@@ -150,6 +184,43 @@ class FaultManagerNode(Node):
             response, True,
             f"{name} {verb}{by}; allocator: {reply.message}",
         )
+
+    def on_allocation(self, msg: AllocationStatus) -> None:
+        """Real time: adopt the allocator's state once after our start; later, re-send ours if it differs."""
+        if len(msg.effectiveness) != len(self.effectiveness) or self._busy:
+            return
+        reported = [float(e) for e in msg.effectiveness]
+        if not self._learned:
+            self._learned = True
+            if reported == self.effectiveness:
+                self._publish_health(0)
+            else:
+                self.effectiveness = reported
+                self.healthy = [e > 0.0 for e in reported]
+                self.model.set_effectiveness(reported)
+                self._publish_health(0)
+                self.get_logger().warning(
+                    f"started while the allocator runs without {self._failed_names() or 'no thruster'} "
+                    f"(effectiveness {reported}): taking that as the accommodated state")
+                self.diagnostics.publish()
+            return
+        if reported == self.effectiveness:
+            self._mismatch = 0
+            return
+        self._mismatch += 1
+        if self._mismatch < RESYNC_AFTER or (self._resync is not None and not self._resync.done()):
+            return
+        if not self.client.service_is_ready():
+            return
+        self._mismatch = 0
+        self.resyncs += 1
+        self.get_logger().warning(
+            f"the allocator reports effectiveness {reported}, not the accommodated {self.effectiveness} "
+            f"(restarted?): sending the configuration again ({self.resyncs} so far)")
+        self._resync = self.client.call_async(SetAllocatorConfig.Request(
+            healthy=list(self.healthy), effectiveness=list(self.effectiveness), known_force=list(self.known_force),
+            effective_step=0,
+        ))
 
     def _failed_names(self) -> str:
         return ", ".join(n for n, h in zip(self.thrusters.names, self.healthy) if not h)

@@ -51,6 +51,7 @@ class MotionControllerNode(Node):
         self.controller = MotionController(config.gains, 1.0 / self.rate)
         self.open_loop = self._open_loop_parameters()
         self.rejections = ros.Rejections(self)
+        self.history = ros.History(self, self.lockstep, 1.0 / self.rate, self.rate)
 
         self.eta_ref: tuple[float, float, float] | None = None
         self._odom: dict[int, tuple] = {}     # lock-step: step -> (eta, nu) or None (rejected), stamp
@@ -112,6 +113,8 @@ class MotionControllerNode(Node):
         self.get_logger().info(f"set-point n={eta_ref[0]:.3f} m e={eta_ref[1]:.3f} m psi={eta_ref[2]:.4f} rad")
 
     def on_odom(self, msg: Odometry) -> None:
+        if self.history.replayed(msg.header.stamp):
+            return  # odometry from before a restart: stepping on it would put a burst of stale demands out
         if self.stop_time > 0.0 and ros.stamp_ns(msg.header.stamp) >= round(self.stop_time * 1e9):
             return
         try:

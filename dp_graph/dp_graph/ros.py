@@ -102,6 +102,38 @@ class Rejections:
         )
 
 
+# ---------------------------------------------------------------- restarts
+
+class History:
+    """Real time: tells a message replayed from before this node started from a fresh one.
+
+    The per-step topics are transient-local (depth 1000, for lock-step and late
+    joiners), so a node restarted in a real-time run (``dp-run --respawn``) is
+    handed up to 1000 old messages at once; acting on them would put a burst of
+    stale commands into the graph. A message stamped more than ``horizon`` s
+    before the node started, and no older than the history can reach back
+    (``depth`` messages at ``rate``, and 10 s), is from that history and is
+    skipped (not a bad input: it is not counted); anything else is judged as
+    before. In lock-step the stamps are sim time and every message counts:
+    nothing is skipped.
+    """
+
+    def __init__(self, node, lockstep: bool, horizon: float, rate: float, depth: int = 1000):
+        self.node = node
+        self.lockstep = lockstep
+        self.cutoff_ns = node.get_clock().now().nanoseconds - round(horizon * 1e9)
+        self.oldest_ns = self.cutoff_ns - round((depth / rate + 10.0) * 1e9)
+        self.skipped = 0
+
+    def replayed(self, stamp) -> bool:
+        if self.lockstep or not self.oldest_ns <= stamp_ns(stamp) < self.cutoff_ns:
+            return False
+        self.skipped += 1
+        if self.skipped == 1:
+            self.node.get_logger().info("skipping messages from before this node started (replayed history)")
+        return True
+
+
 # ---------------------------------------------------------------- main
 
 #: How a node's process waits for work. ``events``: rclpy's EventsExecutor,

@@ -46,10 +46,14 @@ class ProcessGroup:
     env: dict
     processes: list[NodeProcess] = field(default_factory=list)
 
-    def start(self, name: str, argv: list[str]) -> NodeProcess:
+    def start(self, name: str, argv: list[str], append: bool = False) -> NodeProcess:
+        """Start ``argv`` with its output in ``LOG_DIR/<name>.log`` (appended to: a restart keeps the log)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{name}.log"
-        with log_path.open("wb") as log:
+        with log_path.open("ab" if append else "wb") as log:
+            if append:
+                log.write(f"\n----- {name} restarted at {time.strftime('%H:%M:%S')} -----\n".encode())
+                log.flush()
             popen = subprocess.Popen(
                 argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                 env=self.env, start_new_session=True, preexec_fn=_die_with_parent,
@@ -58,8 +62,8 @@ class ProcessGroup:
         self.processes.append(proc)
         return proc
 
-    def start_module(self, name: str, module: str, args: list[str]) -> NodeProcess:
-        return self.start(name, [sys.executable, "-m", module, *args])
+    def start_module(self, name: str, module: str, args: list[str], append: bool = False) -> NodeProcess:
+        return self.start(name, [sys.executable, "-m", module, *args], append=append)
 
     def crashed(self) -> NodeProcess | None:
         """The first process that has exited while it was meant to run."""

@@ -72,6 +72,26 @@ def connections_for(scenario: Scenario) -> dict:
     return out
 
 
+#: ``--respawn``: the nodes restarted when they die, and the topic whose flow says one is back.
+#: Not the simulator: it stands in for the vessel and its drives, whose state no restart
+#: can give back. Not the recorder: the bag is the run's record, and a second writer
+#: would start a second bag. Not navigation: it forwards the simulator's odometry
+#: undecoded and would replay its transient-local history (not done yet).
+RESPAWNED = {
+    contract.NODE_ALLOCATOR: contract.TOPIC_THRUSTER_CMD,
+    contract.NODE_CONTROLLER: contract.TOPIC_TAU_UC,
+    contract.NODE_FAULT_MANAGER: contract.TOPIC_HEALTH,
+    contract.NODE_DETECTOR: contract.TOPIC_FDI_STATUS,
+    contract.NODE_VISUALIZER: contract.TOPIC_VISUALIZATION,
+}
+#: ``--respawn``: restarts per node and run; one more death ends the run (exit 3): a node
+#: that keeps dying is a fault to look at, not to hide.
+MAX_RESPAWNS = 5
+#: ``--respawn``: a restarted controller that has not acknowledged the restored set-point
+#: after this long gets it again (its subscription may not have matched ours yet).
+SETPOINT_RESEND_S = 0.5
+
+
 #: Started only when markers are asked for (``--viz-rate``; real time by default).
 VISUALIZER = (contract.NODE_VISUALIZER, "dp_sim.visualizer")
 #: Markers per second in real time unless --viz-rate says otherwise; lock-step: none.
@@ -187,8 +207,15 @@ class Progress:
 
 class Runner:
     def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float,
-                 extra_parameters: dict | None = None, namespace: str = "", viz_rate: float | None = None):
+                 extra_parameters: dict | None = None, namespace: str = "", viz_rate: float | None = None,
+                 respawn: bool = False):
         self.scenario = scenario
+        self.respawn = respawn
+        #: ``--respawn``: one entry per restart (node, exit code, times from the start of the run, s).
+        self.restarts: list[dict] = []
+        self._started = time.monotonic()
+        self._args: list[str] = []
+        self._modules: dict[str, str] = {}
         #: ``{node: {parameter: value}}`` added to the run's parameters (e.g. the navigation noise).
         self.extra_parameters = extra_parameters or {}
         self.namespace = contract.namespace_of(namespace)
@@ -217,10 +244,73 @@ class Runner:
         nodes = nodes_for(self.scenario)
         if self.viz_rate > 0:
             nodes[VISUALIZER[0]] = VISUALIZER[1]
+        self._args, self._modules = args, nodes
         for name, module in nodes.items():
             self.group.start_module(name, module, args)
 
+    # ------------------------------------------------------------ --respawn
+
+    def _respawn_dead(self) -> None:
+        """Restart every respawned node that died, with the same parameters; report it on diagnostics."""
+        from dp_graph.diagnostics import WARN
+
+        for proc in list(self.group.processes):
+            if proc.expected_exit or proc.popen.poll() is None or proc.name not in RESPAWNED:
+                continue
+            done = sum(1 for r in self.restarts if r["node"] == proc.name)
+            if done >= MAX_RESPAWNS:
+                continue  # check_alive ends the run with the node's last lines
+            proc.expected_exit = True
+            now = time.monotonic()
+            self.group.start_module(proc.name, self._modules[proc.name], self._args, append=True)
+            event = {"node": proc.name, "exit_code": proc.popen.returncode, "restart": done + 1,
+                     "died_s": round(now - self._started, 3), "back_s": None, "recovery_s": None,
+                     "_t": now, "_gids": self._node.publisher_gids(proc.name, RESPAWNED[proc.name]),
+                     "_count": None, "_setpoint_sent": None}
+            self.restarts.append(event)
+            message = (f"node '{proc.name}' exited with code {proc.popen.returncode}; restarted it "
+                       f"(restart {done + 1} of at most {MAX_RESPAWNS})")
+            print(f"dp-run: {message}", file=sys.stderr, flush=True)
+            self._node.report(WARN, message, {"node": proc.name, "exit_code": proc.popen.returncode,
+                                              "restart": done + 1, "died_s": event["died_s"]})
+
+    def _follow_restarts(self) -> None:
+        """A restarted node is back once its output flows again (a controller: and the set-point is restored)."""
+        from dp_graph.diagnostics import OK
+
+        node = self._node
+        for event in self.restarts:
+            if event["back_s"] is not None:
+                continue
+            now = time.monotonic()
+            topic = node.node.resolve_topic_name(RESPAWNED[event["node"]])
+            if event["_count"] is None:
+                # The dead process's endpoints linger in discovery for a while, and the recorder's
+                # counts lag: flow counts only from the new process's publisher on.
+                if not node.publisher_gids(event["node"], RESPAWNED[event["node"]]) - event["_gids"]:
+                    continue
+                event["_count"] = node.counts.get(topic, 0)
+            if node.counts.get(topic, 0) <= event["_count"]:
+                continue
+            if event["node"] == contract.NODE_CONTROLLER and node.ack is not None:
+                sent = event["_setpoint_sent"]
+                if sent is None or (not node.setpoint_restored() and now - sent > SETPOINT_RESEND_S):
+                    node.restore_setpoint()
+                    event["_setpoint_sent"] = now
+                    continue
+                if not node.setpoint_restored():
+                    continue
+            event["back_s"] = round(now - self._started, 3)
+            event["recovery_s"] = round(now - event["_t"], 3)
+            message = f"node '{event['node']}' back {event['recovery_s']:.2f} s after it died"
+            print(f"dp-run: {message}", file=sys.stderr, flush=True)
+            node.report(OK, message, {"node": event["node"], "restart": event["restart"], "died_s": event["died_s"],
+                                      "back_s": event["back_s"], "recovery_s": event["recovery_s"]})
+
     def check_alive(self) -> None:
+        if self.respawn and self._node is not None:
+            self._respawn_dead()
+            self._follow_restarts()
         proc = self.group.crashed()
         if proc is not None and proc.name == DETECTOR[0] and self.detector_death is None:
             # The detector is a monitor: the graph goes on without it, and the run says so.
@@ -267,7 +357,7 @@ class Runner:
             connections = {t: c for t, c in connections_for(self.scenario).items()
                            if not (self.realtime and t == contract.CLOCK)}
             self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
-            start = time.monotonic()
+            start = self._started = time.monotonic()
             self.play(node)
             wall = time.monotonic() - start
         except RunError as exc:
@@ -395,6 +485,8 @@ class Runner:
         result["namespace"] = self.namespace
         result["bag"] = str(self.bag)
         result["messages"] = dict(sorted(counts.items()))
+        if self.respawn:
+            result["restarts"] = [{k: v for k, v in r.items() if not k.startswith("_")} for r in self.restarts]
         if self.scenario.fault_detection:
             result["fault_detector"] = {"alive": self.detector_death is None, "report": self.detector_death or ""}
         (self.out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -426,7 +518,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="run every node in namespace NS (e.g. vessel1); names resolve under it, /clock stays global")
     parser.add_argument("--viz-rate", type=float, metavar="HZ",
                         help=f"markers on 'visualization' per second (default {DEFAULT_VIZ_RATE:g} in real time, 0 = off in lock-step)")
+    parser.add_argument("--respawn", action="store_true",
+                        help=f"real time: restart {', '.join(RESPAWNED)} when one dies (at most {MAX_RESPAWNS} times each)")
     args = parser.parse_args(argv)
+    if args.respawn and not args.realtime:
+        print("dp-run: --respawn needs --realtime (a lock-step run cannot lose a step and stay exact)", file=sys.stderr)
+        return 2
     try:
         namespace = contract.namespace_of(args.namespace)
     except ValueError as exc:
@@ -455,7 +552,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id}{where} ({'real time' if args.realtime else 'lock-step'}), output {out}",
           file=sys.stderr)
     runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout,
-                    namespace=namespace, viz_rate=args.viz_rate)
+                    namespace=namespace, viz_rate=args.viz_rate, respawn=args.respawn)
     return runner.run()
 
 

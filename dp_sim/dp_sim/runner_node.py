@@ -10,7 +10,7 @@ from __future__ import annotations
 import threading
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -30,9 +30,14 @@ class RunnerNode:
         self.node = Node(ros.NODE_RUNNER, namespace=self.namespace or None, context=self.context)
         self.pub_setpoint = self.node.create_publisher(PoseStamped, ros.TOPIC_SETPOINT, ros.QOS_LATCHED)
         self.ack: PoseStamped | None = None
+        self.acks = 0
+        self._acks_at_restore = 0
         self.counts: dict[str, int] = {}
         self.node.create_subscription(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, self._on_ack, ros.QOS_LATCHED)
         self.node.create_subscription(DiagnosticStatus, STATUS_TOPIC, self._on_recorder, ros.QOS_LATCHED)
+        # dp-run's own events (node restarts) go where every other status goes, so the bag
+        # holds them and dp-replay --diagnostics lists them.
+        self.pub_events = self.node.create_publisher(DiagnosticArray, ros.TOPIC_DIAGNOSTICS, ros.QOS_MONITOR)
         self.run_until_client = self.node.create_client(RunUntil, ros.SRV_RUN_UNTIL)
         self.sim_failure = self.node.create_client(SetThrusterFault, ros.SRV_SIM_FAILURE)
         self.fault_manager = self.node.create_client(SetThrusterFault, ros.SRV_FAULT)
@@ -49,6 +54,7 @@ class RunnerNode:
 
     def _on_ack(self, msg: PoseStamped) -> None:
         self.ack = msg
+        self.acks += 1
 
     def _on_recorder(self, msg: DiagnosticStatus) -> None:
         self.counts = {kv.key: int(kv.value) for kv in msg.values}
@@ -85,6 +91,36 @@ class RunnerNode:
     def setpoint_acknowledged(self, eta, k: int) -> bool:
         ack = self.ack
         return ack is not None and ack.header.stamp == self._sent.header.stamp and ack.pose == self._sent.pose
+
+    def report(self, level, message: str, values: dict) -> None:
+        """One ``<ns>/dp_run: restarts`` status on ``diagnostics`` (recorded), stamped now."""
+        fq = self.node.get_fully_qualified_name().lstrip("/")
+        status = DiagnosticStatus(level=level, name=f"{fq}: restarts", message=message,
+                                  hardware_id=self.namespace.strip("/") or "dp")
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.pub_events.publish(msg)
+
+    def publisher_gids(self, node_name: str, topic: str) -> set:
+        """The endpoint GIDs of ``node_name``'s publishers on ``topic`` in our namespace (a restart makes new ones)."""
+        ns = self.namespace or "/"
+        infos = self.node.get_publishers_info_by_topic(self.node.resolve_topic_name(topic))
+        return {bytes(i.endpoint_gid) for i in infos if i.node_name == node_name and i.node_namespace == ns}
+
+    def restore_setpoint(self) -> bool:
+        """Send the last acknowledged set-point again (to a restarted controller); False if there was none."""
+        if self.ack is None:
+            return False
+        msg = PoseStamped(header=self.ack.header, pose=self.ack.pose)
+        self._sent = msg
+        self._acks_at_restore = self.acks
+        self.pub_setpoint.publish(msg)
+        return True
+
+    def setpoint_restored(self) -> bool:
+        ack = self.ack
+        return self.acks > self._acks_at_restore and ack.pose == self._sent.pose
 
     def drop_detector_gate(self) -> None:
         """Tell the simulator to go on without the fault detector (it died)."""

@@ -21,7 +21,13 @@ confirmed on those data has then reached the allocator, so it acts at a step
 fixed by the data (the detector's path is shorter than the loop's, so this
 costs no step).
 Real time: a wall-clock timer at ``control_rate`` integrates with the latest
-command held (zero-order hold). With ``autostart: false`` (what ``dp-run``
+command held (zero-order hold), as a thruster drive does, but only while it is
+fresh: when the last valid command arrived more than ``command_timeout`` s ago
+(steady clock, arrival time: stamps from another host may be skewed) the
+thrusters are commanded 0 N, as a drive's own communication watchdog does,
+until the next valid command arrives. This is the drive side's guard, apart
+from the allocator's watchdog (which guards ``/dp/tau_uc`` and cannot act
+when the allocator itself or the link to the drives fails). With ``autostart: false`` (what ``dp-run``
 sets) the timer starts only when ``run_until`` asks for a step, and stops
 there: a run of ``duration`` lasts exactly ``duration * control_rate`` steps.
 """
@@ -88,6 +94,11 @@ class VehicleSimNode(Node):
         self.gate_delay = ros.declare(self, "detector_delay", 2, "steps between the detector's data and its accommodation (>= 2)", low=2, high=1000)
         self.gate_timeout = ros.declare(self, "detector_timeout", 10.0,
                                         "wall-clock s to wait for the detector before going on without it (it is reported)", low=0.1, high=600.0)
+        self.command_timeout = ros.declare(
+            self, "command_timeout", 0.5,
+            "real time: thrusters at 0 N while the last valid /dp/thruster_cmd is older than this (s, arrival time)",
+            low=0.01, high=60.0,
+        )
         self.names = list(vehicle.thrusters.names)
         self.thrusters = vehicle.thrusters
         self.configurations = vehicle.allocator()  # only to tell whether the working set is fully actuated
@@ -112,6 +123,12 @@ class VehicleSimNode(Node):
         self._limit: int | None = None  # lock-step: pause when reaching this step
         self._waiters: list[tuple[int, Future]] = []
         self._held = (0.0,) * len(self.names)  # real time: the command held
+        self._command_ns: int | None = None     # real time: steady ns of the last valid command (or of the start)
+        self._timed_out = False                 # real time: thrusters at 0 N for want of a fresh command
+        self.command_timeouts = 0               # real time: how many times the timeout tripped
+        self.timed_out_steps_this = 0           # real time: steps at 0 N in the current (or last) time-out
+        self._timeout_ended_ns: int | None = None
+        self.timed_out_steps = 0                # real time: steps integrated at 0 N because of it
 
         self.pub_odom = self.create_publisher(Odometry, ros.TOPIC_SIM_ODOM, ros.QOS_STEP)
         self.pub_force = self.create_publisher(ThrusterCommand, ros.TOPIC_SIM_FORCE, ros.QOS_STEP)
@@ -133,6 +150,7 @@ class VehicleSimNode(Node):
         for i, name in enumerate(self.names):
             self.diagnostics.add(f"thruster {name}", self._thruster_task(i))
         self.diagnostics.add("rejected inputs", diagnostics.RejectionsTask(self.rejections))
+        self.diagnostics.add("command timeout", self._timeout_task)
         self.diagnostics.add("step rate", diagnostics.step_rate_task(self.step_rate, self.rate, self.lockstep))
         # Its own group: the call stays pending while step callbacks run.
         self.create_service(RunUntil, ros.SRV_RUN_UNTIL, self.on_run_until, callback_group=MutuallyExclusiveCallbackGroup())
@@ -157,6 +175,31 @@ class VehicleSimNode(Node):
             else:
                 status.summary(diagnostics.ERROR, "physically failed: gives 0 N whatever is commanded")
         return task
+
+    def _timeout_task(self, status) -> None:
+        status.add("timeout_s", float(self.command_timeout))
+        status.add("timed_out", bool(self._timed_out))
+        status.add("command_age_s", self._command_age_s())
+        status.add("timeouts", self.command_timeouts)
+        status.add("timed_out_steps", self.timed_out_steps)
+        if self.lockstep:
+            status.summary(diagnostics.OK, "lock-step: each step waits for its command; no timeout")
+        elif self._timed_out:
+            status.summary(diagnostics.ERROR, f"no valid thruster command for more than {self.command_timeout:g} s: thrusters at 0 N")
+        elif self.command_timeouts:
+            status.summary(diagnostics.WARN if self._recent_timeout() else diagnostics.OK,
+                           f"commands fresh; timed out {self.command_timeouts} times ({self.timed_out_steps} steps at 0 N)")
+        else:
+            status.summary(diagnostics.OK, "commands fresh")
+
+    def _command_age_s(self) -> float:
+        if self.lockstep or self._command_ns is None:
+            return 0.0
+        return (self.steady.now().nanoseconds - self._command_ns) / 1e9
+
+    def _recent_timeout(self) -> bool:
+        """WARN for one diagnostics period after a time-out ended, so a short one is never missed at 1 Hz."""
+        return self._timeout_ended_ns is not None and self.steady.now().nanoseconds - self._timeout_ended_ns < 1.5e9
 
     # ------------------------------------------------------------ lock-step
 
@@ -239,6 +282,12 @@ class VehicleSimNode(Node):
         if not self.lockstep:
             if forces is not None:
                 self._held = tuple(msg.force)
+                self._command_ns = self.steady.now().nanoseconds
+                if self._timed_out:
+                    self._timed_out = False
+                    self._timeout_ended_ns = self._command_ns
+                    self.get_logger().warning(
+                        f"thruster commands resumed after {self.timed_out_steps_this} steps at 0 N: following them again")
             return
         k = ros.step_of(msg.header.stamp, self.rate)
         if k != self.k or not self._published:
@@ -253,6 +302,8 @@ class VehicleSimNode(Node):
     # ------------------------------------------------------------ real time
 
     def _start_realtime(self) -> None:
+        # The graph has one timeout from the first step to deliver its first command.
+        self._command_ns = self.steady.now().nanoseconds
         self._publish_state()
         self._timer = self.create_timer(self.dt, self._tick)
 
@@ -273,8 +324,24 @@ class VehicleSimNode(Node):
         response.message = f"at step {self.k} after {self.k} real-time steps, stopped"
         return response
 
+    def _fresh_command(self) -> tuple:
+        """Real time: the held command while it is fresh, else 0 N on every thruster (and say so once)."""
+        if self._command_age_s() <= self.command_timeout:
+            return self._held
+        if not self._timed_out:
+            self._timed_out = True
+            self.command_timeouts += 1
+            self.timed_out_steps_this = 0
+            self._held = (0.0,) * len(self.names)  # nothing stale is ever applied again
+            self.get_logger().error(
+                f"last valid thruster command is {self._command_age_s():.2f} s old (> command_timeout "
+                f"{self.command_timeout:g} s): thrusters at 0 N until a fresh command arrives")
+        self.timed_out_steps += 1
+        self.timed_out_steps_this += 1
+        return self._held
+
     def _tick(self) -> None:
-        applied = self._step(self._held, self.get_clock().now().to_msg())
+        applied = self._step(self._fresh_command(), self.get_clock().now().to_msg())
         self._publish_state()
         self.pub_force.publish(applied)
         if self._limit is not None and self.k >= self._limit:

@@ -186,6 +186,8 @@ def test_controller_rejects_bad_odometry_and_setpoints(controller):
         ("dp_control.allocator", "watchdog_timeout", "100.0", "60"),
         ("dp_control.motion_controller", "control_rate", "0.0", "0.1"),
         ("dp_sim.vehicle_sim", "sim_substeps", "0", "1"),
+        ("dp_sim.vehicle_sim", "command_timeout", "0.0", "0.01"),
+        ("dp_sim.vehicle_sim", "command_timeout", "61.0", "60"),
         ("dp_control.fault_detector", "cusum_threshold", "0.0", "0.1"),
         ("dp_control.fault_detector", "forgetting", "1.5", "1.0"),
         ("dp_control.fault_detector", "delay_steps", "1", ">= 2"),
