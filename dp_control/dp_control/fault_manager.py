@@ -44,6 +44,8 @@ from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
 
 #: Consecutive allocations with another effectiveness after which the configuration is sent again.
 RESYNC_AFTER = 3
+#: Seconds between two resends at the least.
+RESYNC_INTERVAL_S = 0.5
 
 
 class FaultManagerNode(Node):
@@ -76,6 +78,7 @@ class FaultManagerNode(Node):
         self._learned = self.lockstep  # real time: the first allocation seen decides the state (a restart)
         self._mismatch = 0       # consecutive allocations disagreeing with the accommodated state
         self._resync = None      # future of a configuration being sent again
+        self._resync_ns = None   # steady ns of the last resend
         self.resyncs = 0
         if not self.lockstep:
             self.create_subscription(AllocationStatus, ros.TOPIC_ALLOCATION, self.on_allocation, ros.QOS_MONITOR)
@@ -212,6 +215,10 @@ class FaultManagerNode(Node):
             return
         if not self.client.service_is_ready():
             return
+        now = self.steady.now().nanoseconds
+        if self._resync_ns is not None and now - self._resync_ns < RESYNC_INTERVAL_S * 1e9:
+            return  # allocations from before the last resend may still be arriving
+        self._resync_ns = now
         self._mismatch = 0
         self.resyncs += 1
         self.get_logger().warning(

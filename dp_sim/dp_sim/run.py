@@ -90,6 +90,8 @@ MAX_RESPAWNS = 5
 #: ``--respawn``: a restarted controller that has not acknowledged the restored set-point
 #: after this long gets it again (its subscription may not have matched ours yet).
 SETPOINT_RESEND_S = 0.5
+#: ``--respawn``: how long after a death the output count is taken as the dead process's last.
+RESPAWN_SETTLE_S = 0.3
 
 
 #: Started only when markers are asked for (``--viz-rate``; real time by default).
@@ -285,11 +287,15 @@ class Runner:
             now = time.monotonic()
             topic = node.node.resolve_topic_name(RESPAWNED[event["node"]])
             if event["_count"] is None:
-                # The dead process's endpoints linger in discovery for a while, and the recorder's
-                # counts lag: flow counts only from the new process's publisher on.
-                if not node.publisher_gids(event["node"], RESPAWNED[event["node"]]) - event["_gids"]:
+                # The recorder's counts lag (0.1 s) and the dead process's last messages may still be
+                # in flight: the baseline is taken RESPAWN_SETTLE_S after the death, sooner than
+                # any new Python process can publish. The dead process's endpoints linger in
+                # discovery: the flow counts only once the new process's publisher is seen.
+                if now - event["_t"] < RESPAWN_SETTLE_S:
                     continue
                 event["_count"] = node.counts.get(topic, 0)
+            if not node.publisher_gids(event["node"], RESPAWNED[event["node"]]) - event["_gids"]:
+                continue
             if node.counts.get(topic, 0) <= event["_count"]:
                 continue
             if event["node"] == contract.NODE_CONTROLLER and node.ack is not None:
