@@ -98,6 +98,12 @@ RESPAWN_SETTLE_S = 0.3
 VISUALIZER = (contract.NODE_VISUALIZER, "dp_sim.visualizer")
 #: Markers per second in real time unless --viz-rate says otherwise; lock-step: none.
 DEFAULT_VIZ_RATE = 5.0
+#: Lock-step runs go to the next event in chunks of at most this many steps ...
+RUN_CHUNK_STEPS = 200
+#: ... each started only once the recorder is at most this many steps behind:
+#: together well inside the step topics' publisher depth (contract.QOS_STEP).
+RECORDER_MAX_LAG = 400
+assert RUN_CHUNK_STEPS + RECORDER_MAX_LAG < contract.QOS_STEP.depth
 
 
 class RunError(RuntimeError):
@@ -230,6 +236,7 @@ class Runner:
         self.progress = Progress(scenario.duration, progress)
         self.group = ProcessGroup(out / "logs", ros_env(domain_id))
         self.detector_death: str | None = None
+        self._at = 0  # the step the lock-step simulator was last run to
         self._node = None
 
     # ------------------------------------------------------------ processes
@@ -393,7 +400,7 @@ class Runner:
             # Every step's state and applied force is recorded (the control topics
             # may carry one more: the demand computed on the final state).
             expected = {contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1, contract.resolve(contract.TOPIC_SIM_FORCE, ns): N}
-            self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
+            self._wait_recorded(node, expected)
             return
         self._apply(node, 0, events.get(0, []))
         for k in sorted(k for k in events if 0 < k < N):
@@ -404,20 +411,41 @@ class Runner:
                     | {contract.resolve(t, ns): N + 1 for t in contract.PER_STATE_TOPICS})
         if scenario.fault_detection and self.detector_death is None:
             expected[contract.resolve(contract.TOPIC_FDI_STATUS, ns)] = N
-        self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
+        self._wait_recorded(node, expected)
         self.progress.show(scenario.duration, final=True)
 
+    def _wait_recorded(self, node, expected: dict[str, int]) -> None:
+        try:
+            self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
+        except RunError as exc:
+            short = ", ".join(f"{t} {node.counts.get(t, 0)} of {n}" for t, n in expected.items() if node.counts.get(t, 0) < n)
+            raise RunError(f"{exc} (short: {short})", exit_code=exc.exit_code) from None
+
     def _run_until(self, node, k: int) -> None:
-        future = node.run_until(k)
+        """Step the simulator to ``k`` in chunks the recorder can keep up with.
 
-        def done():
-            self.progress.show(node.recorded_sim_time())
-            return future.done()
+        The recorder is off the lock-step critical path, so on a loaded host it can
+        fall behind. Its publishers keep the last ``contract.QOS_STEP.depth``
+        messages per topic; a recorder further behind than that would lose some.
+        Before each chunk the run therefore waits until the recorder holds every
+        per-step topic to within ``RECORDER_MAX_LAG`` steps of the simulator.
+        """
+        timeout = self.timeout + self.scenario.duration * 10
+        while self._at < k:
+            target = min(k, self._at + RUN_CHUNK_STEPS)
+            floor = {contract.resolve(t, self.namespace): self._at - RECORDER_MAX_LAG for t in contract.PER_STEP_TOPICS}
+            self.wait_for(lambda: node.recorded_at_least(floor), f"the recorder to catch up with step {self._at}", timeout=timeout)
+            future = node.run_until(target)
 
-        self.wait_for(done, f"the simulator to reach step {k}", timeout=self.timeout + self.scenario.duration * 10)
-        response = future.result()
-        if response is None or not response.success:
-            raise RunError(f"the simulator refused to run to step {k}: {getattr(response, 'message', 'no response')}")
+            def done():
+                self.progress.show(node.recorded_sim_time())
+                return future.done()
+
+            self.wait_for(done, f"the simulator to reach step {target}", timeout=timeout)
+            response = future.result()
+            if response is None or not response.success:
+                raise RunError(f"the simulator refused to run to step {target}: {getattr(response, 'message', 'no response')}")
+            self._at = target
 
     def _apply(self, node, k: int, events) -> None:
         t_k = k / self.scenario.control_rate
