@@ -6,6 +6,8 @@
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 JOBS   ?= 2
+# pytest-xdist workers of `make test` (each takes a whole file at a time).
+TEST_WORKERS ?= 2
 
 # DDS must never leave the machine (shared/NOTES.md section 2).
 ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -42,7 +44,7 @@ $(STAMP_INTERFACES): $(STAMP_MEND) $(IFACE_SOURCES)
 	@touch $@
 
 test: setup
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile test
 
 # The paper's four experiments through the node graph: runs/paper/ (bags,
 # summaries, figures, report.md). Re-running replaces the previous results.

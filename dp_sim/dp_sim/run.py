@@ -237,6 +237,7 @@ class Runner:
         self.group = ProcessGroup(out / "logs", ros_env(domain_id))
         self.detector_death: str | None = None
         self._at = 0  # the step the lock-step simulator was last run to
+        self._setpoints_sent = 0
         self._node = None
 
     # ------------------------------------------------------------ processes
@@ -414,7 +415,13 @@ class Runner:
         self._wait_recorded(node, expected)
         self.progress.show(scenario.duration, final=True)
 
+    def _setpoints_recorded(self) -> dict[str, int]:
+        """Every set-point sent, and its acknowledgement, as the recorder must hold them."""
+        return {contract.resolve(t, self.namespace): self._setpoints_sent
+                for t in (contract.TOPIC_SETPOINT, contract.TOPIC_SETPOINT_ACTIVE)}
+
     def _wait_recorded(self, node, expected: dict[str, int]) -> None:
+        expected = expected | self._setpoints_recorded()
         try:
             self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
         except RunError as exc:
@@ -451,7 +458,11 @@ class Runner:
         t_k = k / self.scenario.control_rate
         for kind, value in events:
             if kind == "setpoint":
+                # The set-point and acknowledgement publishers keep one message (latched for
+                # late joiners), so a recorder still behind on the previous pair would lose it.
+                self.wait_for(lambda: node.recorded_at_least(self._setpoints_recorded()), "the recorder to hold the last set-point")
                 node.publish_setpoint(value, k)
+                self._setpoints_sent += 1
                 self.wait_for(lambda: node.setpoint_acknowledged(value, k), f"the controller to acknowledge the set-point at t = {t_k} s")
             else:
                 self._apply_fault(node, value, t_k)
