@@ -28,6 +28,9 @@ DOMAINS = (80, 81, 82, 83)
 #: The methods the end-to-end report compares: three of four keeps the test short (qp's graph runs are
 #: covered by the graph-equals-reference tests); scaled is reused from runs 1 and 3.
 COMPARED = ("scaled", "clipped", "direct")
+#: The first end-to-end test builds the whole report (eleven graph runs) in its set-up;
+#: beside another xdist worker on two cores that can pass the suite's 300 s default.
+END_TO_END_TIMEOUT = 900
 
 
 # ---------------------------------------------------------------- synthetic runs
@@ -161,6 +164,7 @@ def paper_out(tmp_path_factory):
     return {"out": out, "result": result, "root": root}
 
 
+@pytest.mark.timeout(END_TO_END_TIMEOUT)
 def test_report_names_all_four_runs(paper_out):
     out = paper_out["out"]
     text = (out / "report.md").read_text()
@@ -187,6 +191,7 @@ def test_report_names_all_four_runs(paper_out):
     assert len(re.findall(r"^claim [1-4] ", stdout, flags=re.M)) == 4 and "total wall time" in stdout
 
 
+@pytest.mark.timeout(END_TO_END_TIMEOUT)
 def test_existing_output_is_not_overwritten(paper_out):
     out = paper_out["out"]
     before = (out / "report.md").stat().st_mtime_ns
@@ -207,6 +212,7 @@ def _section(text: str, heading: str) -> str:
     return text[start:] if end < 0 else text[start:end]
 
 
+@pytest.mark.timeout(END_TO_END_TIMEOUT)
 def test_report_compares_the_methods(paper_out):
     out = paper_out["out"]
     text = (out / "report.md").read_text()
@@ -258,6 +264,7 @@ def test_unknown_method_is_refused(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.timeout(END_TO_END_TIMEOUT)
 def test_experiment_5_section(paper_out):
     """Three runs through the graph: a table row each, detection times from the bags, text from the numbers."""
     out = paper_out["out"]
