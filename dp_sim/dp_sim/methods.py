@@ -39,6 +39,7 @@ import yaml
 
 from dp_core.metrics import AXES, tracking_error
 from dp_core.rundata import RunData
+from dp_sim.report import fmt_number
 
 METHOD_ORDER = ("scaled", "clipped", "qp", "direct")
 SETTLE_POS = 0.5            # m, n and e
@@ -299,18 +300,6 @@ def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeo
 
 # ---------------------------------------------------------------- markdown
 
-def _f(v, digits: int = 3) -> str:
-    if v is None:
-        return "–"
-    if isinstance(v, float) and not math.isfinite(v):
-        return "∞"
-    if v == 0:
-        return "0"
-    if abs(v) >= 1e4 or abs(v) < 1e-3:
-        return f"{v:.2e}"
-    return f"{v:.{digits}g}"
-
-
 def _six_text(six: dict) -> str:
     flat = six["volume_ratio"] < 1e-12
     text = ("scaled refuses this vehicle (one-way thrusters: " + ", ".join(six["one_way"]) + "). Its scaled set "
@@ -336,7 +325,7 @@ def _ref_text(mr: MethodRun) -> str:
         return "–"
     if d.get("first_step") is None:
         return "identical"
-    return f"from step {d['first_step']}, rel. {d['first_rel']:.0e}, max \\|Δη\\| {_f(d['max_eta'])}"
+    return f"from step {d['first_step']}, rel. {d['first_rel']:.0e}, max \\|Δη\\| {fmt_number(d['max_eta'])}"
 
 
 def _table(comp: Comparison, key: str, methods) -> list[str]:
@@ -351,9 +340,9 @@ def _table(comp: Comparison, key: str, methods) -> list[str]:
         x = measures(mr)
         rel = Path(os.path.relpath(mr.out_dir, comp.out_dir.parent)).as_posix()
         where = f"`{rel}`" + (f" (run {comp.cases[key].paper_run} itself)" if mr.reused else "")
-        lines.append(f"| {m} | {_f(x['iae']['n'])} | {_f(x['iae']['e'])} | {_f(x['iae']['psi'] * DEG)} | "
-                     f"{_f(x['settle']) if x['settle'] is not None else 'not settled'} | {_f(x['limited_time'])} | "
-                     f"{_f(x['max_direction_error_deg'])} | {_f(x['max_force'], 5)} | {_f(x['min_alpha'])} | "
+        lines.append(f"| {m} | {fmt_number(x['iae']['n'])} | {fmt_number(x['iae']['e'])} | {fmt_number(x['iae']['psi'] * DEG)} | "
+                     f"{fmt_number(x['settle']) if x['settle'] is not None else 'not settled'} | {fmt_number(x['limited_time'])} | "
+                     f"{fmt_number(x['max_direction_error_deg'])} | {fmt_number(x['max_force'], 5)} | {fmt_number(x['min_alpha'])} | "
                      f"{_ref_text(mr)} | {where} |")
     return lines
 
@@ -382,7 +371,7 @@ def _findings(comp: Comparison, key: str, methods) -> list[str]:
     for ax, label, scale in zip(AXES, ("n", "e", "ψ"), (1.0, 1.0, DEG)):
         low = min(x[k]["iae"][ax] for k in x)
         ties = [k for k in x if x[k]["iae"][ax] <= low * (1.0 + 1e-9)]  # methods that give the same run
-        best.append(f"{label}: {', '.join(ties)} ({_f(low * scale)})")
+        best.append(f"{label}: {', '.join(ties)} ({fmt_number(low * scale)})")
     out.append("Lowest IAE per DOF — " + "; ".join(best) + ".")
     if "direct" in x and "scaled" in x:
         d, s = x["direct"], x["scaled"]
@@ -395,27 +384,27 @@ def _findings(comp: Comparison, key: str, methods) -> list[str]:
             worse = [lab for ax, lab in zip(AXES, ("n", "e", "ψ")) if d["iae"][ax] > s["iae"][ax]]
             settle = ""
             if d["settle"] is not None and s["settle"] is not None:
-                settle = f"; it settles in {_f(d['settle'])} s against {_f(s['settle'])} s"
+                settle = f"; it settles in {fmt_number(d['settle'])} s against {fmt_number(s['settle'])} s"
             out.append(f"direct over scaled, IAE ratio {_ratio_text(d, s)} (lower in {', '.join(better) or 'no DOF'}"
                        f"{', higher in ' + ', '.join(worse) if worse else ''}){settle}; both keep the direction of "
-                       f"τ_uc (direction error {_f(d['max_direction_error_deg'])}° and "
-                       f"{_f(s['max_direction_error_deg'])}°); time at a limit {_f(d['limited_time'])} s against "
-                       f"{_f(s['limited_time'])} s.")
+                       f"τ_uc (direction error {fmt_number(d['max_direction_error_deg'])}° and "
+                       f"{fmt_number(s['max_direction_error_deg'])}°); time at a limit {fmt_number(d['limited_time'])} s against "
+                       f"{fmt_number(s['limited_time'])} s.")
     for m in ("clipped", "qp"):
         if m not in x or "direct" not in x:
             continue
         c, d = x[m], x["direct"]
-        wins = [f"{lab} ({_f(c['iae'][ax] * sc, 4)} vs {_f(d['iae'][ax] * sc, 4)})"
+        wins = [f"{lab} ({fmt_number(c['iae'][ax] * sc, 4)} vs {fmt_number(d['iae'][ax] * sc, 4)})"
                 for ax, lab, sc in zip(AXES, ("n", "e", "ψ"), (1.0, 1.0, DEG)) if c["iae"][ax] < d["iae"][ax]]
-        losses = [f"{lab} ({_f(c['iae'][ax] * sc, 4)} vs {_f(d['iae'][ax] * sc, 4)})"
+        losses = [f"{lab} ({fmt_number(c['iae'][ax] * sc, 4)} vs {fmt_number(d['iae'][ax] * sc, 4)})"
                   for ax, lab, sc in zip(AXES, ("n", "e", "ψ"), (1.0, 1.0, DEG)) if c["iae"][ax] > d["iae"][ax]]
         if wins:
             out.append(f"{m} has a lower IAE than direct in {', '.join(wins)}, at the cost of direction: its τ_d "
-                       f"departs from τ_uc by up to {_f(c['max_direction_error_deg'])}°"
+                       f"departs from τ_uc by up to {fmt_number(c['max_direction_error_deg'])}°"
                        + (f", and it is worse in {', '.join(losses)}." if losses else "."))
         elif c["max_direction_error_deg"] > 0:
             out.append(f"{m} is no better than direct in any DOF and turns τ_d away from τ_uc by up to "
-                       f"{_f(c['max_direction_error_deg'])}°.")
+                       f"{fmt_number(c['max_direction_error_deg'])}°.")
     return out
 
 

@@ -376,9 +376,12 @@ def verdicts(results: dict[int, RunResult], extended: Stability | None, sens: li
 
 # ---------------------------------------------------------------- markdown
 
-def _fmt(v: float, digits: int = 3) -> str:
+def fmt_number(v: float | None, digits: int = 3) -> str:
+    """A number for a report table: "–" for none or NaN, "∞" for an infinity, else ``digits`` figures."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "–"
+    if isinstance(v, float) and math.isinf(v):
+        return "∞" if v > 0 else "−∞"
     if v == 0:
         return "0"
     if abs(v) >= 1e4 or abs(v) < 1e-3:
@@ -424,11 +427,11 @@ def _run_table(results: dict[int, RunResult]) -> list[str]:
         applied = float(np.nanmax(np.abs(res.run.u_applied), initial=0.0))
         rtf = s.get("real_time_factor")
         lines.append(
-            f"| {k} `{res.name}` | {_fmt(s['iae']['n'])} | {_fmt(s['iae']['e'])} | {_fmt(s['iae']['psi'] * DEG)} | "
-            f"{_fmt(fe['n'])} / {_fmt(fe['e'])}, {_fmt(fe['psi'] * DEG)} | "
-            f"{_fmt(ov['n'])} / {_fmt(ov['e'])}, {_fmt(ov['psi'] * DEG)} | "
-            f"{_fmt(max(s['max_abs_thrust'].values()), 6)} | {_fmt(applied, 6)} | {s['thrust_limit_violations']} | "
-            f"{_fmt(s['min_alpha'])} | {_fmt(s['saturated_fraction'])} | {_fmt(rtf) if rtf is not None else '–'} |")
+            f"| {k} `{res.name}` | {fmt_number(s['iae']['n'])} | {fmt_number(s['iae']['e'])} | {fmt_number(s['iae']['psi'] * DEG)} | "
+            f"{fmt_number(fe['n'])} / {fmt_number(fe['e'])}, {fmt_number(fe['psi'] * DEG)} | "
+            f"{fmt_number(ov['n'])} / {fmt_number(ov['e'])}, {fmt_number(ov['psi'] * DEG)} | "
+            f"{fmt_number(max(s['max_abs_thrust'].values()), 6)} | {fmt_number(applied, 6)} | {s['thrust_limit_violations']} | "
+            f"{fmt_number(s['min_alpha'])} | {fmt_number(s['saturated_fraction'])} | {fmt_number(rtf) if rtf is not None else '–'} |")
     return lines
 
 
@@ -444,9 +447,9 @@ def _reference_table(results: dict[int, RunResult]) -> list[str]:
             first = "none: identical" if d else "–"
         else:
             first = f"step {d['first_step']} (t = {d['first_time']:g} s), relative {d['first_rel']:.1e}"
-        rows.append(f"| {k} `{res.name}` | {_fmt(res.reference['iae']['n'])} | {_fmt(res.reference['iae']['e'])} | "
-                    f"{_fmt(res.reference['iae']['psi'] * DEG)} | {max(diffs):.1e} | "
-                    f"{_fmt(d.get('max_eta')) if d else '–'} | {first} | "
+        rows.append(f"| {k} `{res.name}` | {fmt_number(res.reference['iae']['n'])} | {fmt_number(res.reference['iae']['e'])} | "
+                    f"{fmt_number(res.reference['iae']['psi'] * DEG)} | {max(diffs):.1e} | "
+                    f"{fmt_number(d.get('max_eta')) if d else '–'} | {first} | "
                     f"{res.summary['thrust_limit_violations'] - res.reference['thrust_limit_violations']} |")
     if not rows:
         return []
@@ -465,9 +468,9 @@ def _reference_table(results: dict[int, RunResult]) -> list[str]:
 
 def _stability_row(label: str, st: Stability) -> str:
     fe = st.final_error
-    return (f"| {label} | {st.horizon:g} | {st.kind} | {_fmt(fe['n'])} / {_fmt(fe['e'])}, {_fmt(fe['psi'] * DEG)} | "
-            f"{_fmt(st.middle)} | {_fmt(st.last)} | {_fmt(st.ratio)} | "
-            f"{_fmt(st.settle_time) if st.settle_time is not None else 'not settled'} |")
+    return (f"| {label} | {st.horizon:g} | {st.kind} | {fmt_number(fe['n'])} / {fmt_number(fe['e'])}, {fmt_number(fe['psi'] * DEG)} | "
+            f"{fmt_number(st.middle)} | {fmt_number(st.last)} | {fmt_number(st.ratio)} | "
+            f"{fmt_number(st.settle_time) if st.settle_time is not None else 'not settled'} |")
 
 
 def render(results: dict[int, RunResult], scenarios: dict[int, object], verdict_list: list[Verdict], *,
