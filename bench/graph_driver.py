@@ -41,7 +41,7 @@ from dp_sim.bag import PER_STEP_TOPICS  # noqa: E402
 from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
 from dp_graph.contract import CONNECTIONS  # noqa: E402
 from dp_sim.run import NODES, node_parameters  # noqa: E402
-from procfs import cpu_seconds, vm_hwm_mb  # noqa: E402
+from procfs import cpu_seconds, thread_cpu_seconds, vm_hwm_mb  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 GRAPH_NODES = [n for n in NODES if n != "recorder"]
@@ -257,6 +257,8 @@ def main(argv=None) -> int:
         lost = []
         recorder_cpu = []
         seg_cpu: dict[str, dict[str, list[float]]] = {"none": {}, "with": {}}
+        # CPU per step of each thread kind of each process (recorder included), per mode.
+        seg_threads: dict[str, dict[str, dict[str, list[float]]]] = {"none": {}, "with": {}}
         for mode in order:
             if mode == "with":
                 runner.counts = {}
@@ -273,9 +275,16 @@ def main(argv=None) -> int:
                 time.sleep(0.3)  # counts are published every 0.1 s; none move while paused
                 base = {t: runner.counts.get(t, 0) for t in PER_STEP_TOPICS}
             rec_cpu0 = cpu_seconds(graph.recorder.popen.pid) if mode == "with" else None
+            watched = dict(graph.procs, **({"recorder": graph.recorder} if mode == "with" else {}))
+            thr0 = {name: thread_cpu_seconds(proc.popen.pid) for name, proc in watched.items()}
             seg0 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
             dt = run_until(graph, runner, k + args.steps, stepper)
             seg1 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
+            thr1 = {name: thread_cpu_seconds(proc.popen.pid) for name, proc in watched.items()}
+            for name, threads in thr1.items():
+                per = seg_threads[mode].setdefault(name, {})
+                for kind, sec in threads.items():
+                    per.setdefault(kind, []).append((sec - thr0[name].get(kind, 0.0)) * 1e6 / args.steps)
             for name in seg1:
                 if seg0.get(name) is not None and seg1[name] is not None:
                     seg_cpu[mode].setdefault(name, []).append((seg1[name] - seg0[name]) * 1e6 / args.steps)
@@ -313,6 +322,11 @@ def main(argv=None) -> int:
         # the recorder's extra readers cost the publishers.
         result["cpu_per_step_us_by_mode"] = {
             mode: {name: statistics.median(v) for name, v in per.items()} for mode, per in seg_cpu.items() if per
+        }
+        result["thread_cpu_per_step_us_by_mode"] = {
+            mode: {name: {kind: round(statistics.median(v), 1) for kind, v in kinds.items()}
+                   for name, kinds in per.items()}
+            for mode, per in seg_threads.items() if per
         }
         result["ok"] = True
     except RuntimeError as exc:

@@ -155,9 +155,21 @@ def executor_for(loop: str):
     raise ValueError(f"executor loop must be one of {', '.join(LOOPS)}, got {loop!r}")
 
 
-def spin(executor, loop: str) -> None:
-    """Process work until the context shuts down (Ctrl-C, SIGTERM)."""
-    if loop == "events":
+def spin(executor, loop: str, batched: bool = False) -> None:
+    """Process work until the context shuts down (Ctrl-C, SIGTERM).
+
+    ``batched`` (``events`` only): let the EventsExecutor run every ready event
+    in C++ (``spin_until_future_complete`` on a future that never completes,
+    back in Python every 0.5 s) instead of one event per ``spin_once``: about
+    7 µs less CPU per callback, measured on the recorder (bench/README.md).
+    """
+    if loop == "events" and batched:
+        from rclpy.task import Future
+
+        never = Future()
+        while rclpy.ok():
+            executor.spin_until_future_complete(never, timeout_sec=0.5)
+    elif loop == "events":
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.5)
     else:
@@ -165,14 +177,14 @@ def spin(executor, loop: str) -> None:
 
 
 def main(node_factory: Callable[[], object], argv: list[str] | None = None, *,
-         loop: str = "single", coroutines: bool = False) -> int:
+         loop: str = "single", coroutines: bool = False, batched: bool = False) -> int:
     """Run one node until Ctrl-C or SIGTERM; exit 2 on a bad parameter or config at start.
 
     ``loop`` is the node's executor loop; ``DP_EXECUTOR`` overrides it, except
     for nodes with ``async def`` service callbacks (``coroutines``), which only
     the SingleThreadedExecutor runs. rclpy's own signal handlers are kept:
     they wake the executor's wait, which a plain Python handler cannot do while
-    rcl_wait blocks.
+    rcl_wait blocks. ``batched``: see ``spin``.
     """
     argv = sys.argv if argv is None else argv
     if not coroutines:
@@ -191,7 +203,7 @@ def main(node_factory: Callable[[], object], argv: list[str] | None = None, *,
         executor = executor_for(loop)
         executor.add_node(node)
         try:
-            spin(executor, loop)
+            spin(executor, loop, batched)
         except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
             pass
         return 0

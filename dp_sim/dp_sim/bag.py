@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import struct
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,12 @@ from dp_graph import contract
 ROS_DISTRO = "jazzy"
 CUSTOM_DATA_FILE = "custom_data.json"
 BAG_VERSION = 9
+#: The rosbags version whose MCAP writer ``BagWriter.write`` mirrors byte for byte (pyproject.toml pins it).
+ROSBAGS_MCAP_VERSION = "0.11.9"
+#: An MCAP Message record's opcode, length, and its channel id, sequence, log and publish times.
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+#: rosbags closes a chunk once its uncompressed size passes this (McapWriter.write).
+_CHUNK_BYTES = 2**20
 
 
 def topics(namespace: str = "") -> dict[str, str]:
@@ -82,9 +89,17 @@ class BagWriter:
 
     The MCAP file is flushed every time a chunk is closed, so a recorder killed
     with SIGKILL leaves every complete chunk readable (``dp-replay --repair``).
+
+    ``write`` is the recorder's per-message cost, so it does what rosbags'
+    ``Writer.write`` and ``McapWriter.write`` do (uncompressed storage, no
+    per-message compression) in one struct pack instead of five ``BytesIO``
+    writes and two method calls: about 4x less CPU per message, and the same
+    bytes on disk (test/test_bag_writer.py compares the files).
+    ``fast=False`` writes through rosbags' own path.
     """
 
-    def __init__(self, path: Path, topics: dict[str, str] | None = None, custom_data: dict[str, str] | None = None):
+    def __init__(self, path: Path, topics: dict[str, str] | None = None, custom_data: dict[str, str] | None = None,
+                 fast: bool = True):
         self.path = Path(path)
         self.store = typestore()
         self.writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
@@ -97,6 +112,9 @@ class BagWriter:
         self.connections = {}
         self.counts: dict[str, int] = {}
         self._chunks = 0
+        storage = self.writer.storage
+        # The mirror is exact only for uncompressed chunks and messages, as opened above.
+        self.fast = fast and self.writer.compression_mode.name == "NONE" and storage.compression == ""
         for topic, msgtype in (topics or {}).items():
             self.add_topic(topic, msgtype)
 
@@ -107,11 +125,42 @@ class BagWriter:
         return self.connections[topic]
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
-        self.writer.write(self.connections[topic], timestamp_ns, data)
+        if not self.fast:
+            self.writer.write(self.connections[topic], timestamp_ns, data)
+            self.counts[topic] += 1
+            storage = self.writer.storage
+            if len(storage.chunks) != self._chunks:
+                self._chunks = len(storage.chunks)
+                storage.bio.flush()
+            return
+        cid = self.connections[topic].id
+        t = timestamp_ns
+        writer = self.writer
+        storage = writer.storage
+        chunk = storage.chunk
+        # rosbags Writer.write's bookkeeping ...
+        writer.counts[cid] += 1
+        if t < writer.min_timestamp:
+            writer.min_timestamp = t
+        if t > writer.max_timestamp:
+            writer.max_timestamp = t
+        # ... and McapWriter.write's: summary statistics, the chunk's time range and message index.
+        if t < storage.message_start_time:
+            storage.message_start_time = t
+        if t > storage.message_end_time:
+            storage.message_end_time = t
+        storage.channel_stats[cid] += 1
+        if t < chunk.message_start_time:
+            chunk.message_start_time = t
+        if t > chunk.message_end_time:
+            chunk.message_end_time = t
+        bio = chunk.bio
+        chunk.msgs[cid].append((t, bio.tell()))
+        bio.write(_MESSAGE_HEAD.pack(0x05, 22 + len(data), cid, 0, t, t))
+        bio.write(data)
         self.counts[topic] += 1
-        storage = self.writer.storage
-        if len(storage.chunks) != self._chunks:
-            self._chunks = len(storage.chunks)
+        if bio.tell() > _CHUNK_BYTES:
+            storage.close_chunk()
             storage.bio.flush()
 
     def close(self) -> None:

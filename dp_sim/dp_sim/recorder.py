@@ -12,8 +12,10 @@ appear later are discovered and recorded too.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import sys
+import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -49,6 +51,9 @@ class RecorderNode(Node):
             raise ValueError("parameter 'output' (bag directory) is required")
         self.bag = BagWriter(Path(output), custom_data={"dp_run": run_info} if run_info else None)
         self._subs = {}
+        # Whether the bag's receive times follow /clock (use_sim_time), kept current.
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         self._volatile = {self.resolve_topic_name(t) for t in VOLATILE_TOPICS}
         self._prefix = self.resolve_topic_name("dp") + "/"
         self._status_topic = self.resolve_topic_name(STATUS_TOPIC)
@@ -63,17 +68,29 @@ class RecorderNode(Node):
         if self.discover:
             self.create_timer(0.5, self._discover)
         self.get_logger().info(f"recording {len(self._subs)} topics to {output}")
+        # A full collection walks every object of rclpy and the typestore (~50 000;
+        # 80-170 ms measured here): set up is done, so keep them out of its way.
+        gc.collect()
+        gc.freeze()
 
     def _record(self, topic: str, msgtype: str) -> None:
         self.bag.add_topic(topic, msgtype)
         clock = self.get_clock()
         write = self.bag.write
+        time_ns = time.time_ns
 
         def callback(data: bytes, topic=topic) -> None:
-            write(topic, clock.now().nanoseconds, data)
+            # Without sim time the node's clock is the system clock (rcl's ROS_TIME is
+            # CLOCK_REALTIME): read it directly, a tenth of the cost of clock.now().
+            write(topic, clock.now().nanoseconds if self._sim_time else time_ns(), data)
 
         qos = QOS_RECORD_VOLATILE if topic in self._volatile else QOS_RECORD
         self._subs[topic] = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
+
+    def _on_parameters_set(self, parameters) -> None:
+        for parameter in parameters:
+            if parameter.name == "use_sim_time":
+                self._sim_time = bool(parameter.value)
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -106,7 +123,8 @@ class RecorderNode(Node):
 
 
 def main(argv=None) -> int:
-    return ros.main(RecorderNode, argv, loop="events")
+    # Its callbacks are all short and alike: run them in one C++ loop (ros.spin).
+    return ros.main(RecorderNode, argv, loop="events", batched=True)
 
 
 if __name__ == "__main__":
