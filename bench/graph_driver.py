@@ -7,8 +7,12 @@ the simulator and the controller get no end, so the run can go on in
 segments), drives the simulator with ``/dp/sim/run_until`` and publishes the
 set-points with ``dp_sim.runner_node.RunnerNode``, exactly as ``dp-run`` does.
 
-It times segments of ``--steps`` control steps, each ``run_until(k + steps)``
-from the call to the reply. With ``--recorder alternate`` the real recorder
+It times segments of ``--steps`` control steps, from the first ``run_until``
+call to the last reply, stepped as ``dp-run`` steps (``Runner._run_until``): in
+chunks of ``--chunk`` steps, each begun only once the recorder is within
+``RECORDER_MAX_LAG`` steps, so a recorder that falls behind slows the rate as
+it would in a run (``--chunk 0``: one call per segment). ``median_with_drained``
+also counts the wait, after a segment, until the recorder holds all of it. With ``--recorder alternate`` the real recorder
 (``python -m dp_sim.recorder``) is started before every other segment, waited
 for until every topic is matched with it, and stopped after it, in the order
 none, with, with, none, none, with ... so that a drift of the machine over
@@ -40,7 +44,7 @@ from dp_core.config import load_scenario  # noqa: E402
 from dp_sim.bag import PER_STEP_TOPICS  # noqa: E402
 from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
 from dp_graph.contract import CONNECTIONS  # noqa: E402
-from dp_sim.run import NODES, node_parameters  # noqa: E402
+from dp_sim.run import NODES, RECORDER_MAX_LAG, RUN_CHUNK_STEPS, node_parameters  # noqa: E402
 from procfs import cpu_seconds, thread_cpu_seconds, vm_hwm_mb  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -69,8 +73,8 @@ class Graph:
         self.params_file = workdir / "params.yaml"
         self.params_file.write_text(yaml.safe_dump(self.params, sort_keys=False))
 
-    def argv(self, name: str, module: str, params_file: Path) -> list[str]:
-        loop = self.loops.get(name, "module")
+    def argv(self, name: str, module: str, params_file: Path, loop: str | None = None) -> list[str]:
+        loop = loop or self.loops.get(name, "module")
         ros_args = ["--ros-args", "--params-file", str(params_file)]
         nice = ["nice", "-n", str(self.nice[name])] if name in self.nice else []
         if loop == "module":
@@ -81,14 +85,14 @@ class Graph:
         for name in GRAPH_NODES:
             self.procs[name] = self.group.start(name, self.argv(name, NODES[name], self.params_file))
 
-    def start_recorder(self) -> Path:
+    def start_recorder(self, loop: str | None = None) -> Path:
         self.recorder_runs += 1
         bag = self.workdir / f"bag-{self.recorder_runs}"
         params = json.loads(json.dumps(self.params))
         params["/**/recorder"]["ros__parameters"]["output"] = str(bag)
         pfile = self.workdir / f"params-recorder-{self.recorder_runs}.yaml"
         pfile.write_text(yaml.safe_dump(params, sort_keys=False))
-        self.recorder = self.group.start(f"recorder-{self.recorder_runs}", self.argv("recorder", NODES["recorder"], pfile))
+        self.recorder = self.group.start(f"recorder-{self.recorder_runs}", self.argv("recorder", NODES["recorder"], pfile, loop))
         return bag
 
     def stop_recorder(self) -> None:
@@ -203,6 +207,11 @@ def main(argv=None) -> int:
     p.add_argument("--param", action="append", default=[],
                    help="node.name=VALUE (YAML value) over dp-run's parameters, e.g. fault_manager.use_sim_time=false")
     p.add_argument("--nice", default="", help="name=N,...: start these nodes under nice -n N")
+    p.add_argument("--chunk", type=int, default=RUN_CHUNK_STEPS,
+                   help="run_until in chunks of this many steps, paced to the recorder as dp-run does (0: one call per segment)")
+    p.add_argument("--compare-loop", default="",
+                   help="with --recorder alternate: also segments with the recorder under this node_shim.py loop "
+                        "(e.g. recorder_before), in the order none, with, before, before, with, none, ...")
     p.add_argument("--timeout", type=float, default=60.0)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
@@ -246,23 +255,30 @@ def main(argv=None) -> int:
                 run_until(graph, runner, args.warmup, stepper)
                 k = args.warmup
         cpu0 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
-        if args.recorder == "alternate":
+        if args.recorder == "alternate" and args.compare_loop:
+            # none, with, before, before, with, none, ...: a linear drift falls on all three alike.
+            block = ["none", "with", "before", "before", "with", "none"]
+            order = (block * (args.segments // 6 + 1))[:max(args.segments, 3)]
+        elif args.recorder == "alternate":
             order = []
             for i in range(args.segments // 2):
                 order += ["none", "with"] if i % 2 == 0 else ["with", "none"]
         else:
             order = ["none"] * args.segments
-        rates = {"none": [], "with": []}
-        drain = []
-        lost = []
-        recorder_cpu = []
-        seg_cpu: dict[str, dict[str, list[float]]] = {"none": {}, "with": {}}
+        modes = ("none", "with", "before")
+        recording = ("with", "before")
+        rates = {m: [] for m in modes}
+        drain = {m: [] for m in recording}
+        drained = {m: [] for m in recording}  # steps/s of a segment counted until the recorder holds all of it
+        lost = {m: [] for m in recording}
+        recorder_cpu = {m: [] for m in recording}
+        seg_cpu: dict[str, dict[str, list[float]]] = {m: {} for m in modes}
         # CPU per step of each thread kind of each process (recorder included), per mode.
-        seg_threads: dict[str, dict[str, dict[str, list[float]]]] = {"none": {}, "with": {}}
+        seg_threads: dict[str, dict[str, dict[str, list[float]]]] = {m: {} for m in modes}
         for mode in order:
-            if mode == "with":
+            if mode in recording:
                 runner.counts = {}
-                graph.start_recorder()
+                graph.start_recorder(args.compare_loop if mode == "before" else None)
                 graph.wait_for(lambda: ready(runner, True), "the recorder to be matched")
                 # A late-joining recorder first gets the transient-local replay (the
                 # last 100 messages of each per-step topic); time only once it is
@@ -274,11 +290,26 @@ def main(argv=None) -> int:
                 )
                 time.sleep(0.3)  # counts are published every 0.1 s; none move while paused
                 base = {t: runner.counts.get(t, 0) for t in PER_STEP_TOPICS}
-            rec_cpu0 = cpu_seconds(graph.recorder.popen.pid) if mode == "with" else None
-            watched = dict(graph.procs, **({"recorder": graph.recorder} if mode == "with" else {}))
+            rec_cpu0 = cpu_seconds(graph.recorder.popen.pid) if mode in recording else None
+            watched = dict(graph.procs, **({"recorder": graph.recorder} if mode in recording else {}))
             thr0 = {name: thread_cpu_seconds(proc.popen.pid) for name, proc in watched.items()}
             seg0 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
-            dt = run_until(graph, runner, k + args.steps, stepper)
+            t_seg = time.perf_counter()
+            if args.chunk > 0:
+                # As dp-run steps (Runner._run_until): chunks, each started only once the
+                # recorder is within RECORDER_MAX_LAG steps, so a slow recorder shows in the rate.
+                at = k
+                while at < k + args.steps:
+                    if mode in recording:
+                        floor = {t: base[t] + (at - k) - RECORDER_MAX_LAG for t in PER_STEP_TOPICS}
+                        graph.wait_for(lambda: all(runner.counts.get(t, 0) >= n for t, n in floor.items()),
+                                       f"the recorder to catch up with step {at}")
+                    target = min(k + args.steps, at + args.chunk)
+                    run_until(graph, runner, target, stepper)
+                    at = target
+            else:
+                run_until(graph, runner, k + args.steps, stepper)
+            dt = time.perf_counter() - t_seg
             seg1 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
             thr1 = {name: thread_cpu_seconds(proc.popen.pid) for name, proc in watched.items()}
             for name, threads in thr1.items():
@@ -291,10 +322,10 @@ def main(argv=None) -> int:
             if rec_cpu0 is not None:
                 rec_cpu1 = cpu_seconds(graph.recorder.popen.pid)
                 if rec_cpu1 is not None:
-                    recorder_cpu.append((rec_cpu1 - rec_cpu0) * 1e6 / args.steps)
+                    recorder_cpu[mode].append((rec_cpu1 - rec_cpu0) * 1e6 / args.steps)
             k += args.steps
             rates[mode].append(args.steps / dt)
-            if mode == "with":
+            if mode in recording:
                 t0 = time.perf_counter()
                 want = {t: base[t] + args.steps for t in PER_STEP_TOPICS}
                 try:
@@ -302,8 +333,9 @@ def main(argv=None) -> int:
                                    "the recorder to hold the segment", timeout=15.0)
                 except RuntimeError:
                     pass
-                drain.append(time.perf_counter() - t0)
-                lost.append(sum(max(0, n - runner.counts.get(t, 0)) for t, n in want.items()))
+                drain[mode].append(time.perf_counter() - t0)
+                drained[mode].append(args.steps / (dt + drain[mode][-1]))
+                lost[mode].append(sum(max(0, n - runner.counts.get(t, 0)) for t, n in want.items()))
                 graph.stop_recorder()
         cpu1 = {name: cpu_seconds(proc.popen.pid) for name, proc in graph.procs.items()}
         result["rss_mb"] = {name: vm_hwm_mb(proc.popen.pid) for name, proc in graph.procs.items()}
@@ -315,9 +347,21 @@ def main(argv=None) -> int:
         result["steps_per_s_with"] = rates["with"]
         result["median_none"] = statistics.median(rates["none"]) if rates["none"] else None
         result["median_with"] = statistics.median(rates["with"]) if rates["with"] else None
-        result["recorder_drain_s"] = drain
-        result["recorder_lost"] = lost
-        result["recorder_cpu_per_step_us"] = statistics.median(recorder_cpu) if recorder_cpu else None
+        result["recorder_drain_s"] = drain["with"]
+        result["steps_per_s_with_drained"] = drained["with"]
+        result["median_with_drained"] = statistics.median(drained["with"]) if drained["with"] else None
+        result["recorder_lost"] = lost["with"]
+        result["recorder_cpu_per_step_us"] = statistics.median(recorder_cpu["with"]) if recorder_cpu["with"] else None
+        if args.compare_loop:
+            # The same with the recorder under --compare-loop (e.g. recorder_before).
+            result["compare_loop"] = args.compare_loop
+            result["steps_per_s_before"] = rates["before"]
+            result["median_before"] = statistics.median(rates["before"]) if rates["before"] else None
+            result["median_before_drained"] = statistics.median(drained["before"]) if drained["before"] else None
+            result["recorder_before_drain_s"] = drain["before"]
+            result["recorder_before_lost"] = lost["before"]
+            result["recorder_before_cpu_per_step_us"] = (statistics.median(recorder_cpu["before"])
+                                                         if recorder_cpu["before"] else None)
         # Each node's CPU per step in the segments without and with the recorder: what
         # the recorder's extra readers cost the publishers.
         result["cpu_per_step_us_by_mode"] = {

@@ -15,6 +15,11 @@
   target step) in, ``/bench/sim/paused`` (the step reached) out, both
   transient-local. A subclass adds these; the stepping itself is the node's own.
 
+- ``recorder_before`` (``dp_sim.recorder`` only): the recorder as it was before
+  issue 11 cut its cost, for a before/after in one benchmark run:
+  ``events_once``, ``clock.now()`` stamps, and rosbags' own ``Writer.write``
+  (``BagWriter(fast=False)``); the same node otherwise.
+
 The node classes are imported and constructed as they are; nothing of theirs is
 changed. This exists only so that the benchmark can measure what a different
 executor loop in ``dp_control.ros.main`` would give, before anyone changes it.
@@ -70,6 +75,33 @@ def topic_run_until(cls):
     return TopicRunUntil
 
 
+def recorder_before(cls):
+    """``RecorderNode`` with the per-message path it had before issue 11 (see the module docstring)."""
+
+    class RecorderBefore(cls):
+        def __init__(self, **kwargs):
+            import gc
+
+            super().__init__(**kwargs)
+            gc.unfreeze()
+
+        def _record(self, topic: str, msgtype: str) -> None:
+            from dp_sim.recorder import QOS_RECORD, QOS_RECORD_VOLATILE, message_class
+
+            self.bag.fast = False
+            self.bag.add_topic(topic, msgtype)
+            clock = self.get_clock()
+            write = self.bag.write
+
+            def callback(data: bytes, topic=topic) -> None:
+                write(topic, clock.now().nanoseconds, data)
+
+            qos = QOS_RECORD_VOLATILE if topic in self._volatile else QOS_RECORD
+            self._subs[topic] = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
+
+    return RecorderBefore
+
+
 def main(argv: list[str]) -> int:
     loop, module = argv[1], argv[2]
     cls = getattr(importlib.import_module(module), CLASSES[module])
@@ -77,6 +109,11 @@ def main(argv: list[str]) -> int:
         if module != "dp_sim.vehicle_sim":
             raise SystemExit("events_topic_run_until is for dp_sim.vehicle_sim only")
         cls = topic_run_until(cls)
+        loop = "events_once"
+    elif loop == "recorder_before":
+        if module != "dp_sim.recorder":
+            raise SystemExit("recorder_before is for dp_sim.recorder only")
+        cls = recorder_before(cls)
         loop = "events_once"
     rclpy.init(args=[argv[0], *argv[3:]])
     node = cls()

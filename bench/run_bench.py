@@ -37,7 +37,8 @@ to ``bench/results-quick.json`` unless ``--out`` says otherwise):
 - ``overhead``: the five nodes driven by ``bench/graph_driver.py``, timed
   segments alternately without and with the real recorder, under each
   ``DP_EXECUTOR``; ``recorder_overhead_frac`` is the one of the executor with
-  the higher ``dp-run`` rate.
+  the higher ``dp-run`` rate. Under ``events`` the recorder as it was before
+  issue 11 runs in the same driver (``recorder_before_*``).
 - ``whatif``: the same driver with a change the nodes could make, measured
   before anyone makes it: the simulator on the EventsExecutor too, its
   ``run_until`` driven by a topic pair instead of the ``async def`` service
@@ -552,7 +553,8 @@ def bench_graph(res: dict, quick: bool, workdir: Path) -> None:
 
 
 def run_driver(workdir: Path, domain_id: int, steps: int, segments: int, recorder: str, loops: str = "",
-               scenario: Path = SCENARIO, params: tuple[str, ...] = (), executor: str | None = None) -> dict:
+               scenario: Path = SCENARIO, params: tuple[str, ...] = (), executor: str | None = None,
+               compare_loop: str = "") -> dict:
     """``bench/graph_driver.py``; ``executor`` sets ``DP_EXECUTOR`` for the nodes started as modules."""
     out = workdir / "driver.json"
     workdir.mkdir(parents=True, exist_ok=True)
@@ -561,6 +563,8 @@ def run_driver(workdir: Path, domain_id: int, steps: int, segments: int, recorde
             "--out", str(out)]
     if loops:
         argv += ["--loops", loops]
+    if compare_loop:
+        argv += ["--compare-loop", compare_loop]
     for item in params:
         argv += ["--param", item]
     extra = {"DP_EXECUTOR": executor} if executor else {}
@@ -576,14 +580,21 @@ def run_driver(workdir: Path, domain_id: int, steps: int, segments: int, recorde
 def bench_overhead(res: dict, quick: bool, workdir: Path) -> None:
     """The recorder's cost on the step rate, under each executor; the headline is the chosen one's."""
     for ex in ("single", "events"):
-        log(f"overhead: five nodes (DP_EXECUTOR={ex}), timed segments alternately without and with the recorder")
+        # Under events (the recorder's own loop) also the recorder as it was before issue 11
+        # (node_shim.py recorder_before), in the same run: a before/after the machine's drift cannot fake.
+        compare = "recorder_before" if ex == "events" else ""
+        log(f"overhead: five nodes (DP_EXECUTOR={ex}), timed segments alternately without and with the recorder"
+            + (" (and the recorder before issue 11)" if compare else ""))
         d = run_driver(workdir / f"overhead-{ex}", DOMAINS[f"overhead_{ex}"], steps=300 if quick else 1000,
-                       segments=2 if quick else 6, recorder="alternate", executor=ex)
+                       segments=(6 if quick else 12) if compare else (2 if quick else 6), recorder="alternate",
+                       executor=ex, compare_loop=compare)
         res[f"overhead_driver_{ex}"] = d
         if d.get("ok") and d.get("median_none") and d.get("median_with"):
             res[f"graph_nodes_only_steps_per_s_{ex}"] = d["median_none"]
             res[f"graph_nodes_with_recorder_steps_per_s_{ex}"] = d["median_with"]
             res[f"recorder_overhead_frac_{ex}"] = 1.0 - d["median_with"] / d["median_none"]
+            if d.get("median_with_drained"):
+                res[f"recorder_overhead_frac_drained_{ex}"] = 1.0 - d["median_with_drained"] / d["median_none"]
             res[f"recorder_cpu_per_step_us_{ex}"] = d.get("recorder_cpu_per_step_us")
             by_mode = d.get("cpu_per_step_us_by_mode") or {}
             res[f"node_cpu_per_step_us_no_recorder_{ex}"] = by_mode.get("none", d.get("cpu_per_step_us"))
@@ -591,6 +602,12 @@ def bench_overhead(res: dict, quick: bool, workdir: Path) -> None:
             if by_mode.get("none") and by_mode.get("with"):
                 res[f"recorder_extra_publisher_cpu_per_step_us_{ex}"] = sum(
                     by_mode["with"][n] - by_mode["none"][n] for n in by_mode["none"] if n in by_mode["with"])
+            if d.get("median_before"):
+                res[f"recorder_before_overhead_frac_{ex}"] = 1.0 - d["median_before"] / d["median_none"]
+                res[f"recorder_before_cpu_per_step_us_{ex}"] = d.get("recorder_before_cpu_per_step_us")
+                if by_mode.get("none") and by_mode.get("before"):
+                    res[f"recorder_before_extra_publisher_cpu_per_step_us_{ex}"] = sum(
+                        by_mode["before"][n] - by_mode["none"][n] for n in by_mode["none"] if n in by_mode["before"])
         else:
             res[f"recorder_overhead_frac_{ex}"] = None
             res[f"overhead_error_{ex}"] = d.get("error")
@@ -826,6 +843,15 @@ def table(res: dict) -> str:
         ("five nodes, no recorder, events [graph_nodes_only_steps_per_s_events]", res.get("graph_nodes_only_steps_per_s_events"), "steps/s"),
         ("five nodes + recorder, events [graph_nodes_with_recorder_steps_per_s_events]", res.get("graph_nodes_with_recorder_steps_per_s_events"), "steps/s"),
         ("recorder overhead, events [recorder_overhead_frac_events]", res.get("recorder_overhead_frac_events"), ""),
+        ("recorder overhead, events, until the bag holds it [recorder_overhead_frac_drained_events]",
+         res.get("recorder_overhead_frac_drained_events"), ""),
+        ("the recorder before issue 11, same run [recorder_before_overhead_frac_events]",
+         res.get("recorder_before_overhead_frac_events"), ""),
+        ("recorder before issue 11, CPU per step [recorder_before_cpu_per_step_us_events]",
+         res.get("recorder_before_cpu_per_step_us_events"), "µs"),
+        ("publishers' extra CPU per step, recorder now / before [recorder_(before_)extra_publisher_cpu_per_step_us_events]",
+         f"{fmt(res.get('recorder_extra_publisher_cpu_per_step_us_events'), 'µs')} / "
+         f"{fmt(res.get('recorder_before_extra_publisher_cpu_per_step_us_events'), 'µs')}", "µs"),
         ("recorder CPU per step, single [recorder_cpu_per_step_us_single]", res.get("recorder_cpu_per_step_us_single"), "µs"),
         ("recorder CPU per step, events [recorder_cpu_per_step_us_events]", res.get("recorder_cpu_per_step_us_events"), "µs"),
         ("what-if: simulator on events too, no recorder [whatif_sim_events_steps_per_s]",
