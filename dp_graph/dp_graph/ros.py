@@ -160,8 +160,9 @@ def spin(executor, loop: str, batched: bool = False) -> None:
 
     ``batched`` (``events`` only): let the EventsExecutor run every ready event
     in C++ (``spin_until_future_complete`` on a future that never completes,
-    back in Python every 0.5 s) instead of one event per ``spin_once``: about
-    7 µs less CPU per callback, measured on the recorder (bench/README.md).
+    back in Python every 0.5 s) instead of one event per ``spin_once``. The
+    recorder alone at 3000 msg/s: 27 -> 20 µs of interpreter CPU per message
+    (one run each at load ~10; bench/README.md).
     """
     if loop == "events" and batched:
         from rclpy.task import Future
