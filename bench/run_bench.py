@@ -80,14 +80,15 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 PY = sys.executable
 SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
-SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi", "capability"]
+SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi",
+            "capability", "soak", "respawn"]
 
 #: ROS domain ids this benchmark may use, one per measurement.
 DOMAINS = {
     "probe_async_single": 41, "probe_async_events": 42, "hop_single": 43, "hop_events": 44,
     "callbacks": 45, "graph_single": 46, "graph_events": 47, "graph_events_once": 48,
     "overhead_single": 49, "overhead_events": 57, "recorder_graph": 50, "recorder_blast_single": 51, "recorder_blast_events": 52,
-    "probe_idle": 53, "probe_deliver": 54, "whatif_b": 55, "whatif_c": 56,
+    "probe_idle": 53, "probe_deliver": 54, "whatif_b": 55, "whatif_c": 56, "soak": 58, "respawn": 59,
 }
 
 #: (results key, target, comparison, unit, label) of every target.
@@ -117,6 +118,9 @@ TARGETS = [
     ("capability_dynamic_s", 120.0, "<=", "s", "dynamic capability, 10 deg x 5 masks x scaled, direct"),
     ("identify_error_pct_noise_free", 1.0, "<=", "%", "identification, noise free, max |error| of T_v, K_v"),
     ("identify_error_pct_noisy", 5.0, "<=", "%", "identification, --nav-noise, max |error| of T_v, K_v"),
+    ("soak_rss_growth_mb", 10.0, "<=", "MB", "soak (2 h simulated, lock-step): largest node RSS growth, first -> last quarter"),
+    ("soak_steps_lost_or_repeated", 0, "<=", "", "soak: steps lost or repeated on any per-step topic of the bag"),
+    ("respawn_recovery_s_max", 2.0, "<=", "s", "respawn: SIGKILL -> back, slowest node's median"),
 ]
 
 
@@ -444,11 +448,17 @@ def _proc_children(ppid: int) -> dict[int, str]:
     return found
 
 
-def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str, node_timeout: float, wall_timeout: float) -> dict:
-    """``dp-run`` with RSS and CPU of every child polled from /proc every 0.5 s."""
-    env = child_env(domain_id, DP_EXECUTOR=executor)
+def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str | None, node_timeout: float, wall_timeout: float,
+               rss_series: dict | None = None, extra_args: tuple[str, ...] = ()) -> dict:
+    """``dp-run`` with RSS and CPU of every child polled from /proc every 0.5 s.
+
+    ``executor`` None leaves ``DP_EXECUTOR`` unset (each node's own loop, as a user runs it).
+    ``rss_series``, if given, gets ``{node: [(wall s, VmRSS kB), ...]}`` of every poll; the
+    result's ``progress_marks`` are ``(sim time, wall s)`` of each progress line (same clock).
+    """
+    env = child_env(domain_id, **({} if executor is None else {"DP_EXECUTOR": executor}))
     argv = [PY, "-m", "dp_sim.run", str(scenario), "--out", str(out), "--force", "--domain-id", str(domain_id),
-            "--timeout", str(node_timeout)]
+            "--timeout", str(node_timeout), *extra_args]
     t_start = time.monotonic()
     proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -480,10 +490,19 @@ def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str, node_ti
         found = _proc_children(proc.pid)
         with lock:
             names.update(found)
+        now = time.monotonic()
         for pid, name in found.items():
             hwm = status_kb(pid, "VmHWM")
             if hwm is not None:
                 rss[name] = max(rss.get(name, 0.0), hwm / 1024.0)
+            if rss_series is not None:
+                kb = status_kb(pid, "VmRSS")
+                if kb is not None:
+                    rss_series.setdefault(name, []).append((now, kb))
+        if rss_series is not None:  # dp-run itself: its runner node is a graph node too
+            kb = status_kb(proc.pid, "VmRSS")
+            if kb is not None:
+                rss_series.setdefault("dp_run", []).append((now, kb))
         if time.monotonic() - t_start > wall_timeout:
             timed_out = True
             _end_group(proc)
@@ -493,7 +512,7 @@ def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str, node_ti
     reader.join(5)
     out_reader.join(5)
     result = {"rc": proc.returncode, "timed_out": timed_out, "rss_mb": rss, "process_wall_s": time.monotonic() - t_start,
-              "stderr_tail": "".join(stderr_lines[-3:]).strip()}
+              "stderr_tail": "".join(stderr_lines[-3:]).strip(), "progress_marks": [(m[0], m[1]) for m in marks]}
     summary = out / "summary.json"
     if proc.returncode == 0 and summary.is_file():
         s = json.loads(summary.read_text())
@@ -525,7 +544,7 @@ def bench_graph(res: dict, quick: bool, workdir: Path) -> None:
         # Bounded: with rclpy 7.1.6 an EventsExecutor.spin() graph delivers nothing (see the probes).
         runs[ex] = run_dp_run(scenario, workdir / f"graph-{ex}", DOMAINS[f"graph_{ex}"], ex,
                               node_timeout=30.0, wall_timeout=180.0)
-    res["graph_runs"] = {ex: {k: v for k, v in r.items() if k != "summary"} for ex, r in runs.items()}
+    res["graph_runs"] = {ex: {k: v for k, v in r.items() if k not in ("summary", "progress_marks")} for ex, r in runs.items()}
     res["graph_steps_per_s_single"] = runs["single"].get("steps_per_s")
     res["graph_steps_per_s_events"] = runs["events"].get("steps_per_s")
     if runs["events"].get("steps_per_s") is None:
@@ -650,6 +669,84 @@ def scaled_scenario(path: Path, control_rate: float, duration: float) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
+
+
+def _steps_in_bag(bag: Path, rate: float) -> dict[str, list[int]]:
+    """``{topic: [step of each message in recorded order]}`` of every per-step and per-state topic."""
+    from dp_graph import contract
+    from dp_sim.analysis import iter_messages
+
+    topics = {contract.resolve(t, "") for t in (*contract.PER_STEP_TOPICS, *contract.PER_STATE_TOPICS)}
+    steps: dict[str, list[int]] = {t: [] for t in topics}
+    for topic, _t, msg in iter_messages(bag, topics):
+        stamp = msg.clock if topic == contract.CLOCK else msg.header.stamp
+        steps[topic].append(round((stamp.sec + stamp.nanosec * 1e-9) * rate))
+    return steps
+
+
+def quarter_growth_mb(series: list[tuple[float, int]], start: float, end: float) -> dict | None:
+    """Mean VmRSS of the first and the last quarter of the samples in ``[start, end]``, MB, and the growth."""
+    inside = [kb for t, kb in series if start <= t <= end]
+    q = len(inside) // 4
+    if q < 2:
+        return None
+    first = sum(inside[:q]) / q / 1024.0
+    last = sum(inside[-q:]) / q / 1024.0
+    return {"first_quarter_mb": round(first, 2), "last_quarter_mb": round(last, 2), "growth_mb": round(last - first, 2),
+            "samples": len(inside)}
+
+
+def bench_soak(res: dict, quick: bool, workdir: Path) -> None:
+    """Issue 11's soak: paper-1 stretched to 2 h simulated (144 000 lock-step steps at 20 Hz) through dp-run.
+
+    Each node's VmRSS is polled every 0.5 s; its growth is the mean of the last
+    quarter of the samples taken while the simulator steps (from dp-run's first
+    progress line to its last) minus the mean of the first quarter. The bag is
+    read back: every per-step topic must hold steps 0 .. N-1 and every per-state
+    topic 0 .. N, each once and in order. ``--quick``: 10 simulated minutes.
+    """
+    rate = 20.0
+    duration = 600.0 if quick else 7200.0
+    scenario = scaled_scenario(workdir / "soak.yaml", control_rate=rate, duration=duration)
+    N = round(duration * rate)
+    log(f"soak: dp-run, {N} lock-step steps ({duration:g} s simulated)")
+    series: dict[str, list] = {}
+    run = run_dp_run(scenario, workdir / "soak", DOMAINS["soak"], None, node_timeout=60.0,
+                     wall_timeout=600.0 + duration, rss_series=series)
+    res["soak_steps"] = N
+    res["soak_rc"] = run["rc"]
+    if run["rc"] != 0 or "summary" not in run:
+        res["soak_error"] = run["stderr_tail"] or f"exit code {run['rc']}"
+        for key in ("soak_rss_growth_mb", "soak_steps_per_s", "soak_steps_lost_or_repeated", "soak_bag_complete"):
+            res[key] = None
+        return
+    res.pop("soak_error", None)
+    res["soak_steps_per_s"] = run["steps_per_s"]
+    res["soak_wall_s"] = run["summary"]["wall_time"]
+    marks = run["progress_marks"]
+    start, end = marks[0][1], marks[-1][1]
+    per_node = {name: g for name, s in series.items() if (g := quarter_growth_mb(s, start, end)) is not None}
+    res["soak_rss_mb"] = per_node
+    res["soak_rss_growth_mb"] = max(g["growth_mb"] for g in per_node.values()) if per_node else None
+
+    log("soak: reading the bag back")
+    from dp_graph import contract
+
+    t0 = time.monotonic()
+    steps = _steps_in_bag(workdir / "soak" / "bag", rate)
+    bad = {}
+    for topic, seen in steps.items():
+        n = N + 1 if topic in {contract.resolve(t, "") for t in contract.PER_STATE_TOPICS} else N
+        if seen != list(range(n)):
+            distinct = set(seen)
+            bad[topic] = {"messages": len(seen), "lost": len(set(range(n)) - distinct),
+                          "repeated": len(seen) - len(distinct), "in_order": seen == sorted(seen)}
+    res["soak_bag_read_s"] = round(time.monotonic() - t0, 1)
+    res["soak_bag_messages"] = {t: len(v) for t, v in sorted(steps.items())}
+    res["soak_bag_defects"] = bad
+    res["soak_steps_lost_or_repeated"] = sum(b["lost"] + b["repeated"] for b in bad.values())
+    res["soak_bag_complete"] = not bad
+    log(f"soak: {run['steps_per_s']:.0f} steps/s, RSS growth {res['soak_rss_growth_mb']} MB, bag complete {not bad}")
 
 
 def bench_recorder(res: dict, quick: bool, workdir: Path) -> None:
@@ -898,6 +995,8 @@ def main(argv=None) -> int:
         "recorder": lambda: bench_recorder(res, args.quick, workdir),
         "fdi": lambda: bench_fdi(res, args.quick),
         "capability": lambda: __import__("capability_bench").run(res, args.quick),
+        "soak": lambda: bench_soak(res, args.quick, workdir),
+        "respawn": lambda: __import__("respawn_bench").run(res, args.quick, workdir, DOMAINS["respawn"]),
     }
     try:
         for name in sections:
