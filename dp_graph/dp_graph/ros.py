@@ -180,7 +180,12 @@ def main(node_factory: Callable[[], object], argv: list[str] | None = None, *,
     if loop not in LOOPS:
         print(f"DP_EXECUTOR must be one of {', '.join(LOOPS)}, got {loop!r}", file=sys.stderr)
         return 2
-    rclpy.init(args=argv)
+    if rclpy.ok():
+        # A warm spare (dp_sim.spare) initialised the context with these arguments ahead of
+        # time, without signal handlers so that it could wait on stdin: ours from now on.
+        rclpy.signals.install_signal_handlers(rclpy.signals.SignalHandlerOptions.ALL)
+    else:
+        rclpy.init(args=argv)
     node = None
     try:
         try:

@@ -46,24 +46,49 @@ class ProcessGroup:
     env: dict
     processes: list[NodeProcess] = field(default_factory=list)
 
-    def start(self, name: str, argv: list[str], append: bool = False) -> NodeProcess:
-        """Start ``argv`` with its output in ``LOG_DIR/<name>.log`` (appended to: a restart keeps the log)."""
+    def start(self, name: str, argv: list[str], append: bool = False, stdin_pipe: bool = False,
+              expected_exit: bool = False, banner: str = "restarted") -> NodeProcess:
+        """Start ``argv`` with its output in ``LOG_DIR/<name>.log`` (appended to: a restart keeps the log).
+
+        ``stdin_pipe``: the child reads a pipe we hold (a warm spare waits on it) instead of /dev/null.
+        ``expected_exit``: its exit is no crash (a spare, until it is put to work).
+        """
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{name}.log"
         with log_path.open("ab" if append else "wb") as log:
             if append:
-                log.write(f"\n----- {name} restarted at {time.strftime('%H:%M:%S')} -----\n".encode())
+                log.write(f"\n----- {name} {banner} at {time.strftime('%H:%M:%S')} -----\n".encode())
                 log.flush()
             popen = subprocess.Popen(
-                argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                argv, stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                 env=self.env, start_new_session=True, preexec_fn=_die_with_parent,
             )
-        proc = NodeProcess(name, popen, log_path)
+        proc = NodeProcess(name, popen, log_path, expected_exit=expected_exit)
         self.processes.append(proc)
         return proc
 
     def start_module(self, name: str, module: str, args: list[str], append: bool = False) -> NodeProcess:
         return self.start(name, [sys.executable, "-m", module, *args], append=append)
+
+    def start_spare(self, name: str, module: str, args: list[str]) -> NodeProcess:
+        """A warm spare of node ``name`` (``dp_sim.spare``): imported, idle until :meth:`activate`."""
+        return self.start(name, [sys.executable, "-m", "dp_sim.spare", module, *args], append=True,
+                          stdin_pipe=True, expected_exit=True, banner="warm spare started")
+
+    @staticmethod
+    def activate(spare: NodeProcess) -> bool:
+        """Turn a waiting spare into its node; False if it is gone (start the node cold then)."""
+        from dp_sim.spare import GO
+
+        if spare.popen.poll() is not None or spare.popen.stdin is None:
+            return False
+        try:
+            spare.popen.stdin.write(f"{GO}\n".encode())
+            spare.popen.stdin.flush()
+        except (BrokenPipeError, OSError):
+            return False
+        spare.expected_exit = False
+        return True
 
     def crashed(self) -> NodeProcess | None:
         """The first process that has exited while it was meant to run."""

@@ -78,20 +78,21 @@ def connections_for(scenario: Scenario) -> dict:
 #: would start a second bag. Not navigation: it forwards the simulator's odometry
 #: undecoded and would replay its transient-local history (not done yet).
 RESPAWNED = {
-    contract.NODE_ALLOCATOR: contract.TOPIC_THRUSTER_CMD,
+    contract.NODE_ALLOCATOR: contract.TOPIC_ALLOCATION,
     contract.NODE_CONTROLLER: contract.TOPIC_TAU_UC,
     contract.NODE_FAULT_MANAGER: contract.TOPIC_HEALTH,
     contract.NODE_DETECTOR: contract.TOPIC_FDI_STATUS,
     contract.NODE_VISUALIZER: contract.TOPIC_VISUALIZATION,
 }
+#: ``--respawn``: the nodes whose output is per step: the gap between the stamps of the dead
+#: process's last output and the new one's first is the outage (``gap_s``), recorded.
+PER_STEP_OUTPUT = (contract.NODE_ALLOCATOR, contract.NODE_CONTROLLER, contract.NODE_DETECTOR)
 #: ``--respawn``: restarts per node and run; one more death ends the run (exit 3): a node
 #: that keeps dying is a fault to look at, not to hide.
 MAX_RESPAWNS = 5
 #: ``--respawn``: a restarted controller that has not acknowledged the restored set-point
-#: after this long gets it again (its subscription may not have matched ours yet).
-SETPOINT_RESEND_S = 0.5
-#: ``--respawn``: how long after a death the output count is taken as the dead process's last.
-RESPAWN_SETTLE_S = 0.3
+#: after this long gets it again (the first may have gone out before our writer matched it).
+SETPOINT_RESEND_S = 0.25
 
 
 #: Started only when markers are asked for (``--viz-rate``; real time by default).
@@ -216,9 +217,12 @@ class Progress:
 class Runner:
     def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float,
                  extra_parameters: dict | None = None, namespace: str = "", viz_rate: float | None = None,
-                 respawn: bool = False):
+                 respawn: bool = False, warm_spares: bool = True):
         self.scenario = scenario
         self.respawn = respawn
+        #: ``--respawn``: a dead node is replaced by its warm spare (``dp_sim.spare``), not a new process.
+        self.warm_spares = respawn and warm_spares
+        self.spares: dict = {}  # node -> (its waiting spare, offset of its log at the spare's start)
         #: ``--respawn``: one entry per restart (node, exit code, times from the start of the run, s).
         self.restarts: list[dict] = []
         self._started = time.monotonic()
@@ -259,8 +263,56 @@ class Runner:
 
     # ------------------------------------------------------------ --respawn
 
+    def watched_topics(self) -> dict:
+        """``--respawn``: what the runner node follows to tell when a restarted node is back."""
+        from geometry_msgs.msg import WrenchStamped
+        from visualization_msgs.msg import MarkerArray
+
+        from dp_interfaces.msg import AllocationStatus, FaultDetectorStatus, ThrusterHealth
+
+        watch = {contract.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
+                 contract.TOPIC_TAU_UC: (WrenchStamped, contract.QOS_VIEW),
+                 contract.TOPIC_HEALTH: (ThrusterHealth, contract.QOS_LATCHED)}
+        if DETECTOR[0] in self._modules:
+            watch[contract.TOPIC_FDI_STATUS] = (FaultDetectorStatus, contract.QOS_VIEW)
+        if VISUALIZER[0] in self._modules:
+            watch[contract.TOPIC_VISUALIZATION] = (MarkerArray, contract.QOS_MONITOR)
+        return watch
+
+    def _start_spare(self, name: str) -> None:
+        """A warm spare of ``name`` (``dp_sim.spare``): imported and idle, the node's next replacement."""
+        log = self.group.log_dir / f"{name}.log"
+        offset = log.stat().st_size if log.exists() else 0
+        self.spares[name] = (self.group.start_spare(name, self._modules[name], self._args), offset)
+
+    def _spare_ready(self, name: str) -> bool:
+        from dp_sim.spare import READY
+
+        proc, offset = self.spares[name]
+        if proc.popen.poll() is not None:
+            return True  # gone: that node restarts cold (its log says why)
+        try:
+            with proc.log_path.open("rb") as f:
+                f.seek(offset)
+                return READY.encode() in f.read()
+        except OSError:
+            return False
+
+    def start_spares(self) -> None:
+        """``--respawn``: one warm spare per respawned node, ready before the run starts (imports cost CPU)."""
+        if not self.warm_spares:
+            return
+        for name in self._modules:
+            if name in RESPAWNED:
+                self._start_spare(name)
+        self.wait_for(lambda: all(self._spare_ready(n) for n in self.spares), "the warm spares to finish their imports")
+
     def _respawn_dead(self) -> None:
-        """Restart every respawned node that died, with the same parameters; report it on diagnostics."""
+        """Restart every respawned node that died, with the same parameters; report it on diagnostics.
+
+        The replacement is the node's warm spare if it has one (imports done: it only has to
+        create its node), else a fresh process.
+        """
         from dp_graph.diagnostics import WARN
 
         for proc in list(self.group.processes):
@@ -270,55 +322,86 @@ class Runner:
             if done >= MAX_RESPAWNS:
                 continue  # check_alive ends the run with the node's last lines
             proc.expected_exit = True
-            now = time.monotonic()
-            self.group.start_module(proc.name, self._modules[proc.name], self._args, append=True)
-            event = {"node": proc.name, "exit_code": proc.popen.returncode, "restart": done + 1,
-                     "died_s": round(now - self._started, 3), "back_s": None, "recovery_s": None,
-                     "_t": now, "_gids": self._node.publisher_gids(proc.name, RESPAWNED[proc.name]),
-                     "_count": None, "_setpoint_sent": None}
+            now, wall_ns = time.monotonic(), time.time_ns()
+            spare = self.spares.pop(proc.name, (None, 0))[0]
+            warm = spare is not None and self.group.activate(spare)
+            if not warm:
+                self.group.start_module(proc.name, self._modules[proc.name], self._args, append=True)
+            node = self._node
+            health = node.last(node.node.resolve_topic_name(contract.TOPIC_HEALTH))
+            last_out = node.last(node.node.resolve_topic_name(RESPAWNED[proc.name]))
+            event = {"node": proc.name, "exit_code": proc.popen.returncode, "restart": done + 1, "warm": warm,
+                     "died_s": round(now - self._started, 3), "back_s": None, "recovery_s": None, "gap_s": None,
+                     "_t": now, "_wall_ns": wall_ns,
+                     # What the node's state must be once it is back: the accommodation announced before the death.
+                     "_effectiveness": list(health.effectiveness) if health is not None else None,
+                     "_last_stamp": _stamp_s(last_out),
+                     "_setpoint_subs": node.subscriber_gids(contract.NODE_CONTROLLER, contract.TOPIC_SETPOINT),
+                     "_setpoint_sent": None}
             self.restarts.append(event)
             message = (f"node '{proc.name}' exited with code {proc.popen.returncode}; restarted it "
-                       f"(restart {done + 1} of at most {MAX_RESPAWNS})")
+                       f"(restart {done + 1} of at most {MAX_RESPAWNS}, {'warm spare' if warm else 'new process'})")
             print(f"dp-run: {message}", file=sys.stderr, flush=True)
-            self._node.report(WARN, message, {"node": proc.name, "exit_code": proc.popen.returncode,
-                                              "restart": done + 1, "died_s": event["died_s"]})
+            node.report(WARN, message, {"node": proc.name, "exit_code": proc.popen.returncode,
+                                        "restart": done + 1, "died_s": event["died_s"], "warm": warm})
+
+    def _back(self, event):
+        """``(receipt time, message)`` of the restarted node's first correct output, or None.
+
+        Correct: published by the new process (sent after the death; the dead one's last
+        messages may still be in flight) and with the state the dead one had: the
+        allocator's first allocation and the fault manager's first health with the
+        accommodated effectiveness; the controller's first demand after it acknowledged
+        the last set-point, which is sent to it again as soon as its subscription shows.
+        """
+        node = self._node
+        name, since = event["node"], event["_wall_ns"]
+        topic = node.node.resolve_topic_name(RESPAWNED[name])
+        want = event["_effectiveness"]
+        if name in (contract.NODE_ALLOCATOR, contract.NODE_FAULT_MANAGER):
+            return node.first_after(topic, since, lambda m: want is None or list(m.effectiveness) == want)
+        if name == contract.NODE_CONTROLLER and node.ack is not None:
+            if not (event["_setpoint_sent"] is not None and node.setpoint_restored()):
+                self._restore_setpoint(event)
+                return None
+            return node.first_after(topic, node.ack_source_ns)
+        return node.first_after(topic, since)
+
+    def _restore_setpoint(self, event) -> None:
+        """Send the last acknowledged set-point once the new controller subscribes; again if unacknowledged."""
+        node = self._node
+        sent = event["_setpoint_sent"]
+        now = time.monotonic()
+        if sent is not None and now - sent < SETPOINT_RESEND_S:
+            return
+        if not node.subscriber_gids(contract.NODE_CONTROLLER, contract.TOPIC_SETPOINT) - event["_setpoint_subs"]:
+            return  # the new controller's subscription has not shown yet
+        node.restore_setpoint()
+        event["_setpoint_sent"] = now
 
     def _follow_restarts(self) -> None:
-        """A restarted node is back once its output flows again (a controller: and the set-point is restored)."""
+        """A restarted node is back at its first correct output (see :meth:`_back`); report it on diagnostics."""
         from dp_graph.diagnostics import OK
 
-        node = self._node
         for event in self.restarts:
             if event["back_s"] is not None:
                 continue
-            now = time.monotonic()
-            topic = node.node.resolve_topic_name(RESPAWNED[event["node"]])
-            if event["_count"] is None:
-                # The recorder's counts lag (0.1 s) and the dead process's last messages may still be
-                # in flight: the baseline is taken RESPAWN_SETTLE_S after the death, sooner than
-                # any new Python process can publish. The dead process's endpoints linger in
-                # discovery: the flow counts only once the new process's publisher is seen.
-                if now - event["_t"] < RESPAWN_SETTLE_S:
-                    continue
-                event["_count"] = node.counts.get(topic, 0)
-            if not node.publisher_gids(event["node"], RESPAWNED[event["node"]]) - event["_gids"]:
+            hit = self._back(event)
+            if hit is None:
                 continue
-            if node.counts.get(topic, 0) <= event["_count"]:
-                continue
-            if event["node"] == contract.NODE_CONTROLLER and node.ack is not None:
-                sent = event["_setpoint_sent"]
-                if sent is None or (not node.setpoint_restored() and now - sent > SETPOINT_RESEND_S):
-                    node.restore_setpoint()
-                    event["_setpoint_sent"] = now
-                    continue
-                if not node.setpoint_restored():
-                    continue
-            event["back_s"] = round(now - self._started, 3)
-            event["recovery_s"] = round(now - event["_t"], 3)
+            received, msg = hit
+            event["back_s"] = round(received - self._started, 3)
+            event["recovery_s"] = round(received - event["_t"], 3)
+            first = _stamp_s(msg)
+            if event["node"] in PER_STEP_OUTPUT and first is not None and event["_last_stamp"] is not None:
+                event["gap_s"] = round(first - event["_last_stamp"], 3)  # the outage on the output topic
             message = f"node '{event['node']}' back {event['recovery_s']:.2f} s after it died"
             print(f"dp-run: {message}", file=sys.stderr, flush=True)
-            node.report(OK, message, {"node": event["node"], "restart": event["restart"], "died_s": event["died_s"],
-                                      "back_s": event["back_s"], "recovery_s": event["recovery_s"]})
+            self._node.report(OK, message, {"node": event["node"], "restart": event["restart"], "died_s": event["died_s"],
+                                            "back_s": event["back_s"], "recovery_s": event["recovery_s"],
+                                            "gap_s": event["gap_s"], "warm": event["warm"]})
+            if self.warm_spares and event["node"] not in self.spares:
+                self._start_spare(event["node"])  # the next replacement, now that this one is back
 
     def check_alive(self) -> None:
         if self.respawn and self._node is not None:
@@ -366,10 +449,13 @@ class Runner:
         node = None
         try:
             self.start_nodes()
-            node = self._node = RunnerNode(self.scenario, self.domain_id, self.namespace)
+            node = self._node = RunnerNode(self.scenario, self.domain_id, self.namespace,
+                                           watch=self.watched_topics() if self.respawn else None)
             connections = {t: c for t, c in connections_for(self.scenario).items()
                            if not (self.realtime and t == contract.CLOCK)}
             self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
+            if self.respawn:
+                self.start_spares()
             start = self._started = time.monotonic()
             self.play(node)
             wall = time.monotonic() - start
@@ -535,6 +621,12 @@ class Runner:
         return 0
 
 
+def _stamp_s(msg) -> float | None:
+    """A message's header stamp in seconds (None for no message or one without a header)."""
+    header = getattr(msg, "header", None)
+    return None if header is None else header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -554,7 +646,12 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"markers on 'visualization' per second (default {DEFAULT_VIZ_RATE:g} in real time, 0 = off in lock-step)")
     parser.add_argument("--respawn", action="store_true",
                         help=f"real time: restart {', '.join(RESPAWNED)} when one dies (at most {MAX_RESPAWNS} times each)")
+    parser.add_argument("--cold-respawn", action="store_true",
+                        help="with --respawn: restart in a new process instead of a warm spare (slower; saves a process per node)")
     args = parser.parse_args(argv)
+    if args.cold_respawn and not args.respawn:
+        print("dp-run: --cold-respawn needs --respawn", file=sys.stderr)
+        return 2
     if args.respawn and not args.realtime:
         print("dp-run: --respawn needs --realtime (a lock-step run cannot lose a step and stay exact)", file=sys.stderr)
         return 2
@@ -586,7 +683,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id}{where} ({'real time' if args.realtime else 'lock-step'}), output {out}",
           file=sys.stderr)
     runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout,
-                    namespace=namespace, viz_rate=args.viz_rate, respawn=args.respawn)
+                    namespace=namespace, viz_rate=args.viz_rate, respawn=args.respawn, warm_spares=not args.cold_respawn)
     return runner.run()
 
 

@@ -8,6 +8,8 @@ recorder's counts. The waiting itself is done by :class:`dp_sim.run.Runner`.
 from __future__ import annotations
 
 import threading
+import time
+from collections import deque
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -21,8 +23,13 @@ from dp_interfaces.srv import RunUntil, SetThrusterFault
 from dp_sim.recorder import STATUS_TOPIC
 
 
+#: ``--respawn``: messages kept per watched output topic (at 20 Hz, 10 s).
+FLOW_DEPTH = 200
+
+
 class RunnerNode:
-    def __init__(self, scenario, domain_id: int, namespace: str = ""):
+    def __init__(self, scenario, domain_id: int, namespace: str = "", watch: dict | None = None):
+        """``watch``: ``{topic: (message type, QoS)}`` whose flow :meth:`first_after` answers about (``--respawn``)."""
         self.scenario = scenario
         self.namespace = ros.namespace_of(namespace)
         self.context = Context()
@@ -33,7 +40,13 @@ class RunnerNode:
         self.acks = 0
         self._acks_at_restore = 0
         self.counts: dict[str, int] = {}
+        self.ack_source_ns = 0
         self.node.create_subscription(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, self._on_ack, ros.QOS_LATCHED)
+        #: topic -> (receipt time.monotonic(), publisher's source time ns since the epoch, message), newest last.
+        self.flow: dict[str, deque] = {}
+        for topic, (msg_type, qos) in (watch or {}).items():
+            flow = self.flow[self.node.resolve_topic_name(topic)] = deque(maxlen=FLOW_DEPTH)
+            self.node.create_subscription(msg_type, topic, self._recorder_of(flow), qos)
         self.node.create_subscription(DiagnosticStatus, STATUS_TOPIC, self._on_recorder, ros.QOS_LATCHED)
         # dp-run's own events (node restarts) go where every other status goes, so the bag
         # holds them and dp-replay --diagnostics lists them.
@@ -52,9 +65,34 @@ class RunnerNode:
         except (rclpy.executors.ExternalShutdownException, KeyboardInterrupt):
             pass
 
-    def _on_ack(self, msg: PoseStamped) -> None:
+    def _on_ack(self, msg: PoseStamped, info) -> None:
         self.ack = msg
+        self.ack_source_ns = _source_ns(info)
         self.acks += 1
+
+    @staticmethod
+    def _recorder_of(flow: deque):
+        def on_message(msg, info) -> None:
+            flow.append((time.monotonic(), _source_ns(info), msg))
+        return on_message
+
+    def first_after(self, topic: str, source_ns: int, accept=lambda msg: True):
+        """``(receipt monotonic s, message)`` of the first message on a watched topic (resolved name) published after
+        ``source_ns`` (the publisher's clock, ns since the epoch) that ``accept`` takes; None if none yet."""
+        for received, sent, msg in list(self.flow.get(topic, ())):
+            if sent > source_ns and accept(msg):
+                return received, msg
+        return None
+
+    def last(self, topic: str):
+        flow = self.flow.get(topic)
+        return flow[-1][2] if flow else None
+
+    def subscriber_gids(self, node_name: str, topic: str) -> set:
+        """The endpoint GIDs of ``node_name``'s subscriptions to ``topic`` in our namespace (a restart makes new ones)."""
+        ns = self.namespace or "/"
+        infos = self.node.get_subscriptions_info_by_topic(self.node.resolve_topic_name(topic))
+        return {bytes(i.endpoint_gid) for i in infos if i.node_name == node_name and i.node_namespace == ns}
 
     def _on_recorder(self, msg: DiagnosticStatus) -> None:
         self.counts = {kv.key: int(kv.value) for kv in msg.values}
@@ -149,3 +187,11 @@ class RunnerNode:
         self.node.destroy_node()
         if self.context.ok():
             rclpy.shutdown(context=self.context)
+
+
+def _source_ns(info) -> int:
+    """The publisher's send time of a message (rmw ``source_timestamp``, ns since the epoch); 0 if not given."""
+    try:
+        return int(info["source_timestamp"])
+    except (KeyError, TypeError, ValueError):
+        return 0

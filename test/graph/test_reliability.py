@@ -20,13 +20,14 @@ DT = 1.0 / 20.0
 
 
 def node_pid(run, module: str) -> int:
-    """The PID of the node process running ``module`` under a dp-run."""
+    """The PID of the node process running ``module`` under a dp-run (not a warm spare still waiting)."""
     for pid in children_of(run.pid):
         try:
             argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            comm = Path(f"/proc/{pid}/comm").read_text().strip()
         except OSError:
             continue
-        if module.encode() in argv:
+        if module.encode() in argv and not comm.startswith("spare:"):
             return pid
     raise AssertionError(f"no process of {module} under dp-run {run.pid}")
 
