@@ -186,7 +186,7 @@ def run(res: dict, quick: bool, workdir: Path, domain_id: int) -> None:
     env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     rounds = 1 if quick else 3
     log(f"respawn: warm spares, {rounds} round(s) of SIGKILL of {', '.join(KILLED)}")
-    warm = one_run(workdir, domain_id, env, rounds, duration=40.0 + 25.0 * rounds, cold=False)
+    warm = one_run(workdir, domain_id, env, rounds, duration=25.0 + 15.0 * rounds, cold=False)
     res["respawn_runs"] = {"warm": warm}
     medians = _medians(warm.get("kills", {}))
     res["respawn_recovery_s"] = medians
@@ -198,7 +198,7 @@ def run(res: dict, quick: bool, workdir: Path, domain_id: int) -> None:
         seen.setdefault(r["node"], []).append(r["recovery_s"])
     res["respawn_dp_run_recovery_s"] = seen or None  # from the death dp-run saw, per kill
     log(f"respawn: cold restarts (--cold-respawn), {rounds} round(s)")
-    cold = one_run(workdir, domain_id, env, rounds, duration=40.0 + 25.0 * rounds, cold=True)
+    cold = one_run(workdir, domain_id, env, rounds, duration=25.0 + 15.0 * rounds, cold=True)
     res["respawn_runs"]["cold"] = cold
     res["respawn_recovery_s_cold"] = _medians(cold.get("kills", {}))
     log(f"respawn: warm {medians}, cold {res['respawn_recovery_s_cold']}")

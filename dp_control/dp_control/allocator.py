@@ -8,7 +8,12 @@ controller's anti-windup filter), ``dp/thruster_cmd``, ``dp/allocation``
 relative: resolved in the node's namespace.
 
 Real time: a watchdog commands zero thrust when ``/dp/tau_uc`` is older than
-``watchdog_timeout`` and says so in ``/dp/allocation``.
+``watchdog_timeout`` and says so in ``/dp/allocation``. A restarted allocator
+(``dp-run --respawn``) takes the accommodation from ``dp/thruster_health``
+(transient-local: the fault manager's last announcement reaches it at once),
+until the fault manager configures it through the service, which stays the
+authority (and brings a stuck thruster's known force, which the health
+message does not carry; the fault manager resends it on seeing the restart).
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from dp_control.allocator_diagnostics import AllocatorDiagnostics
 from dp_core.allocation import Allocation
 from dp_core.config import load_vehicle, with_method
 from dp_core.errors import InputError, UnderactuatedError
-from dp_interfaces.msg import AllocationStatus, ThrusterCommand
+from dp_interfaces.msg import AllocationStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import SetAllocatorConfig
 
 
@@ -70,11 +75,13 @@ class AllocatorNode(Node):
         self.pub_tau_d = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_D, ros.QOS_STEP)
         self.pub_cmd = self.create_publisher(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, ros.QOS_STEP)
         self.pub_status = self.create_publisher(AllocationStatus, ros.TOPIC_ALLOCATION, ros.QOS_STEP)
-        self.create_subscription(WrenchStamped, ros.TOPIC_TAU_UC, self.on_tau_uc, ros.QOS_STEP)
+        self.create_subscription(WrenchStamped, ros.TOPIC_TAU_UC, self.on_tau_uc, ros.step_input_qos(self.lockstep))
         self.create_service(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, self.on_set_config)
         self.add_on_set_parameters_callback(self._on_parameters)
+        self._configured = False  # by the fault manager's service: from then on health messages are not followed
         if not self.lockstep:
             self.create_timer(1.0 / self.rate, self._watchdog)
+            self.create_subscription(ThrusterHealth, ros.TOPIC_HEALTH, self.on_health, ros.QOS_LATCHED)
 
     def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
@@ -103,6 +110,26 @@ class AllocatorNode(Node):
         self._watchdog_tripped = False
         self._step = ros.step_of(msg.header.stamp, self.rate) if self.lockstep else self._step + 1
         self._publish(allocation, msg.header.stamp)
+
+    def on_health(self, msg: ThrusterHealth) -> None:
+        """Real time, until the service configures us: adopt the announced accommodation (a restart's state)."""
+        if self._configured:
+            return
+        effectiveness = [float(e) for e in msg.effectiveness]
+        if list(msg.names) != self.names or effectiveness == list(self.allocator.active.effectiveness):
+            return
+        known = [0.0] * len(self.names)
+        try:
+            configuration = self.allocator.configuration_for(effectiveness=effectiveness)
+            Accommodation(self.allocator).check(effectiveness, known)
+        except (UnderactuatedError, InputError) as exc:
+            self.rejections.reject("thruster_health", exc)
+            return
+        self.accommodation.configure(effectiveness, known)
+        failed = [n for n, h in zip(self.names, configuration.healthy) if not h]
+        self.get_logger().warning(
+            f"started while {ros.TOPIC_HEALTH} announces {'without ' + ', '.join(failed) if failed else 'effectiveness'} "
+            f"{effectiveness}: adopted it (condition number {configuration.condition_number:.4g})")
 
     def on_set_config(self, request, response):
         """Adopt a new configuration (now, or from ``effective_step``), or refuse it and change nothing."""
@@ -134,6 +161,7 @@ class AllocatorNode(Node):
             when = f"from step {step}"
         else:
             self.accommodation.configure(effectiveness, known)
+        self._configured = True
         response.success = True
         response.healthy = list(configuration.healthy)
         response.effectiveness = list(configuration.effectiveness)

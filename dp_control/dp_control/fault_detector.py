@@ -105,9 +105,9 @@ class FaultDetectorNode(Node):
         self._confirmed: set[int] = set()
         self._effectiveness = [1.0] * self.n   # the accommodated effectiveness last announced
         self.pub_status = self.create_publisher(FaultDetectorStatus, ros.TOPIC_FDI_STATUS, ros.QOS_STEP)
-        self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.QOS_STEP)
-        self.create_subscription(ThrusterCommand, ros.TOPIC_SIM_FORCE, self.on_force, ros.QOS_STEP)
-        self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.QOS_STEP)
+        self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.step_input_qos(self.lockstep))
+        self.create_subscription(ThrusterCommand, ros.TOPIC_SIM_FORCE, self.on_force, ros.step_input_qos(self.lockstep))
+        self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.step_input_qos(self.lockstep))
         self.create_subscription(ThrusterHealth, ros.TOPIC_HEALTH, self.on_health, ros.QOS_LATCHED)
         self.client = self.create_client(SetThrusterFault, ros.SRV_FAULT)
         # Per-thruster detector state for monitoring tools, on the step clock in lock-step.

@@ -79,6 +79,8 @@ class FaultManagerNode(Node):
         self._mismatch = 0       # consecutive allocations disagreeing with the accommodated state
         self._resync = None      # future of a configuration being sent again
         self._resync_ns = None   # steady ns of the last resend
+        self._last_step = None   # the allocator's last reported step (real time: counts from its start)
+        self._restarted = False  # the allocator restarted: send the configuration even if the effectiveness agrees
         self.resyncs = 0
         if not self.lockstep:
             self.create_subscription(AllocationStatus, ros.TOPIC_ALLOCATION, self.on_allocation, ros.QOS_MONITOR)
@@ -193,6 +195,11 @@ class FaultManagerNode(Node):
         if len(msg.effectiveness) != len(self.effectiveness) or self._busy:
             return
         reported = [float(e) for e in msg.effectiveness]
+        if self._last_step is not None and msg.step < self._last_step:
+            # Its step count began again: a new allocator, which may have taken the effectiveness
+            # from dp/thruster_health but not a stuck thruster's known force.
+            self._restarted = any(f != 0.0 for f in self.known_force)
+        self._last_step = msg.step
         if not self._learned:
             self._learned = True
             if reported == self.effectiveness:
@@ -207,11 +214,11 @@ class FaultManagerNode(Node):
                     f"(effectiveness {reported}): taking that as the accommodated state")
                 self.diagnostics.publish()
             return
-        if reported == self.effectiveness:
+        if reported == self.effectiveness and not self._restarted:
             self._mismatch = 0
             return
         self._mismatch += 1
-        if self._mismatch < RESYNC_AFTER or (self._resync is not None and not self._resync.done()):
+        if (self._mismatch < RESYNC_AFTER and not self._restarted) or (self._resync is not None and not self._resync.done()):
             return
         if not self.client.service_is_ready():
             return
@@ -220,10 +227,11 @@ class FaultManagerNode(Node):
             return  # allocations from before the last resend may still be arriving
         self._resync_ns = now
         self._mismatch = 0
+        self._restarted = False
         self.resyncs += 1
-        self.get_logger().warning(
-            f"the allocator reports effectiveness {reported}, not the accommodated {self.effectiveness} "
-            f"(restarted?): sending the configuration again ({self.resyncs} so far)")
+        why = ("the allocator restarted (its step count began again)" if reported == self.effectiveness else
+               f"the allocator reports effectiveness {reported}, not the accommodated {self.effectiveness} (restarted?)")
+        self.get_logger().warning(f"{why}: sending the configuration again ({self.resyncs} so far)")
         self._resync = self.client.call_async(SetAllocatorConfig.Request(
             healthy=list(self.healthy), effectiveness=list(self.effectiveness), known_force=list(self.known_force),
             effective_step=0,

@@ -217,6 +217,17 @@ QOS_MONITOR = reliable_qos(10, transient_local=False)
 #: Live viewers (dp-status, the visualizer) of per-step topics: volatile so that
 #: joining does not replay a backlog; matches the transient-local writers.
 QOS_VIEW = reliable_qos(20, transient_local=False)
+#: The control nodes' per-step inputs in real time: volatile. Nothing there needs
+#: history (the graph is matched before the first step), and a node restarted by
+#: ``dp-run --respawn`` would otherwise be handed up to 1000 stale messages per
+#: topic, all sent, decoded and skipped before the first fresh one: measured,
+#: up to 1.5 s of its way back on a loaded 2-core host.
+QOS_STEP_LIVE = reliable_qos(QOS_STEP.depth, transient_local=False)
+
+
+def step_input_qos(lockstep: bool) -> QoSProfile:
+    """What a node subscribes a per-step topic with: QOS_STEP in lock-step, QOS_STEP_LIVE in real time."""
+    return QOS_STEP if lockstep else QOS_STEP_LIVE
 
 
 # ---------------------------------------------------------------- time

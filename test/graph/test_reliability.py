@@ -160,7 +160,8 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
                                            "a restarted controller holding the set-point")
         procs.track_children(run)
         ack = probe.since("/dp/controller/setpoint")[-1]
-        assert (ack.pose.position.x, ack.pose.position.y) == (SETPOINT["n"], SETPOINT["e"])
+        assert (ack.pose.position.x, ack.pose.position.y) == (SETPOINT["n"], SETPOINT["e"]), \
+            f"a restarted controller acknowledged another set-point: {ack.pose.position}"
 
         def fault_manager_back(marks):
             health = probe.since("/dp/thruster_health", marks["/dp/thruster_health"])
@@ -183,9 +184,23 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
         # The bag holds the restarts as dp-run's diagnostics.
         from dp_sim.analysis import read_messages
 
-        messages, _ = read_messages(out / "bag", {"/diagnostics"})
+        messages, _ = read_messages(out / "bag", {"/diagnostics", "/dp/allocation"})
         events = [s for arr in messages["/diagnostics"] for s in arr.status if s.name == "dp_run: restarts"]
         assert sum("restarted" in s.message for s in events) == 3 and sum(" back " in s.message for s in events) == 3
+        # Each replacement was the node's warm spare, and the first one's spare was replaced in time for
+        # the next kills of other nodes (each node is killed once here).
+        assert all(r["warm"] for r in restarts), restarts
+        # The bag holds the allocator's outage: a gap in /dp/allocation's step stamps, no longer than the
+        # gap dp-run reports up to the first accommodated allocation (nominal ones may come first).
+        # (Real time: every stamp here is the wall clock; the controller's death ends the span looked at.)
+        back = {values(s)["node"]: values(s) for s in events if " back " in s.message}
+        gap = float(back["allocator"]["gap_s"])
+        controller_died = next(stamp_s(arr) for arr in messages["/diagnostics"] for s in arr.status
+                               if s.name == "dp_run: restarts" and "restarted" in s.message
+                               and values(s)["node"] == "motion_controller")
+        stamps = [stamp_s(m) for m in messages["/dp/allocation"] if stamp_s(m) < controller_died]
+        largest = max(b - a for a, b in zip(stamps, stamps[1:]))
+        assert 2 * DT < largest <= gap + 1e-6, (largest, gap)
         print(f"back after SIGKILL (probe): allocator {allocator_s:.2f} s, controller {controller_s:.2f} s, "
               f"fault manager {fault_manager_s:.2f} s; dp-run: {[(r['node'], r['recovery_s']) for r in restarts]}")
     finally:
