@@ -42,6 +42,14 @@ to ``bench/results-quick.json`` unless ``--out`` says otherwise):
   before anyone makes it: the simulator on the EventsExecutor too, its
   ``run_until`` driven by a topic pair instead of the ``async def`` service
   (``bench/node_shim.py``).
+- ``soak``: issue 11's soak, paper-1 stretched to 2 h simulated (144 000
+  lock-step steps) through ``dp-run``: per-node RSS growth from the first to
+  the last quarter, steps/s, every step once and in order in the bag
+  (``bench_soak``; ``--quick``: 10 simulated minutes).
+- ``respawn``: ``dp-run --realtime --respawn``, SIGKILL of the allocator, the
+  controller and the fault manager, 3 rounds; from the kill to dp-run's
+  "back" line, with warm spares and with ``--cold-respawn``
+  (``bench/respawn_bench.py``).
 - ``recorder``: ``dp-run`` on a copy of paper-1 at 200 Hz for 20 s (zero-loss
   check against the bag) with the executor chosen above, and the recorder
   alone (``python -m dp_sim.recorder`` under each ``DP_EXECUTOR``) fed by
@@ -948,6 +956,15 @@ def table(res: dict) -> str:
             rows.append((f"{group} {name}", f"{v:.1f} µs", "", ""))
     for name, v in (res.get("graph_cpu_per_step_us") or {}).items():
         rows.append((f"CPU per step in dp-run: {name}", f"{v:.0f} µs", "", ""))
+    for name, v in (res.get("respawn_recovery_s") or {}).items():
+        cold = (res.get("respawn_recovery_s_cold") or {}).get(name)
+        rows.append((f"respawn: SIGKILL -> back, {name}, median (cold) [respawn_recovery_s]",
+                     f"{fmt(v, 's')} s ({fmt(cold, 's')} s)", "<= 2 s", "" if v is None else "yes" if v <= 2.0 else "NO"))
+    if res.get("soak_steps_per_s") is not None:
+        rows.append(("soak: lock-step steps/s [soak_steps_per_s]", f"{fmt(res['soak_steps_per_s'])} steps/s", "", ""))
+        rows.append(("soak: bag complete [soak_bag_complete]", fmt(res.get("soak_bag_complete")), "yes", ""))
+    for name, g in sorted((res.get("soak_rss_mb") or {}).items()):
+        rows.append((f"soak: RSS growth {name} [soak_rss_mb]", f"{g['growth_mb']:+.2f} MB", "<= 10 MB", "yes" if g["growth_mb"] <= 10 else "NO"))
     w = [max(len(r[i]) for r in rows) for i in range(4)]
     lines = ["  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * x for x in w))

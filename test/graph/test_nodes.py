@@ -229,6 +229,85 @@ def test_realtime_watchdog_commands_zero_thrust(domain_id):
         h.close()
 
 
+def _health(names, effectiveness):
+    from dp_interfaces.msg import ThrusterHealth
+
+    msg = ThrusterHealth(names=list(names), effectiveness=[float(e) for e in effectiveness],
+                         healthy=[e > 0.0 for e in effectiveness], fully_actuated=True)
+    return msg
+
+
+def test_realtime_allocator_takes_the_accommodation_from_health_until_configured(domain_id):
+    """A restarted allocator (dp-run --respawn) allocates without a failed thruster from its first step on."""
+    from dp_interfaces.msg import ThrusterHealth
+
+    h = Harness(domain_id, AllocatorNode, [Parameter("lockstep", value=False), Parameter("control_rate", value=20.0)])
+    try:
+        h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
+        accommodated = [1.0, 1.0, 0.0, 1.0]
+        # Latched, as the fault manager publishes it: the sample reaches the allocator with the match.
+        health = h.publisher(ros.TOPIC_HEALTH, ThrusterHealth, ros.QOS_LATCHED)
+        health.publish(_health(h.node.names, accommodated))
+        wait_until(lambda: h.node.accommodation.effectiveness == accommodated, 10, "the allocator to adopt the health")
+        pub = h.publisher(ros.TOPIC_TAU_UC, WrenchStamped)
+        pub.publish(_wrench(0, 100.0, 100.0, 10.0))
+        status = h.got[ros.TOPIC_ALLOCATION]
+        wait_until(lambda: status, 10, "an allocation")
+        assert list(status[0].effectiveness) == accommodated and status[0].force[2] == 0.0
+        # Underactuating health is refused and counted; the state stays.
+        h.node.on_health(_health(h.node.names, [0.0, 1.0, 0.0, 1.0]))
+        assert h.node.accommodation.effectiveness == accommodated and h.node.rejections.count == 1
+        # Once the fault manager configures it, the service is the authority: health is not followed.
+        ok = h.call(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[True] * 4))
+        assert ok.success
+        h.node.on_health(_health(h.node.names, accommodated))
+        assert h.node.accommodation.effectiveness == [1.0] * 4
+    finally:
+        h.close()
+
+
+def test_fault_manager_resends_a_stuck_force_to_a_restarted_allocator(domain_id):
+    """The health message has no known force: on an allocator restart the fault manager sends it again."""
+    from dp_control.fault_manager import FaultManagerNode
+    from dp_interfaces.srv import SetThrusterFault
+
+    params = [Parameter("lockstep", value=False), Parameter("control_rate", value=20.0)]
+    h = Harness(domain_id, AllocatorNode, params)
+    fm = FaultManagerNode(context=h.context, parameter_overrides=params)
+    h.executor.add_node(fm)
+    allocator = h.node
+    try:
+        pub = h.publisher(ros.TOPIC_TAU_UC, WrenchStamped)
+        k = 0
+
+        def step():
+            nonlocal k
+            pub.publish(_wrench(k, 50.0, 20.0, 5.0))
+            k += 1
+            return False
+
+        wait_until(lambda: step() or fm._learned, 10, "the fault manager to learn the allocator's state")
+        reply = h.call(SetThrusterFault, ros.SRV_FAULT, SetThrusterFault.Request(
+            thruster="stern_port", failed=True, kind="stuck", stuck_force=40.0, use_stuck_force=True))
+        assert reply.success, reply.message
+        assert allocator.accommodation.known_force[2] == 40.0
+        for _ in range(5):
+            step()
+        wait_until(lambda: (fm._last_step or 0) >= 3, 10, "allocations after the fault")
+        # The restart: a new allocator in its place, with the fault manager's latched health only.
+        h.executor.remove_node(allocator)
+        allocator.destroy_node()
+        allocator = h.node = AllocatorNode(context=h.context, parameter_overrides=params)
+        h.executor.add_node(allocator)
+        wait_until(lambda: step() or allocator.accommodation.known_force[2] == 40.0, 10,
+                   "the stuck force back in the restarted allocator")
+        assert allocator.accommodation.effectiveness == [1.0, 1.0, 0.0, 1.0] and fm.resyncs == 1
+    finally:
+        h.executor.remove_node(fm)
+        fm.destroy_node()
+        h.close()
+
+
 # ---------------------------------------------------------------- fault detector
 
 def _detector_data(steps: int):
