@@ -108,9 +108,11 @@ class History:
     """Real time: tells a message replayed from before this node started from a fresh one.
 
     The per-step topics are transient-local (depth 1000, for lock-step and late
-    joiners), so a node restarted in a real-time run (``dp-run --respawn``) is
-    handed up to 1000 old messages at once; acting on them would put a burst of
-    stale commands into the graph. A message stamped more than ``horizon`` s
+    joiners), so a node restarted in a real-time run (``dp-run --respawn``)
+    that subscribed transient-local would be handed up to 1000 old messages at
+    once; acting on them would put a burst of stale commands into the graph.
+    The control nodes subscribe volatile in real time (``step_input_qos``), so
+    this is a guard for any subscriber that does not. A message stamped more than ``horizon`` s
     before the node started, and no older than the history can reach back
     (``depth`` messages at ``rate``, and 10 s), is from that history and is
     skipped (not a bad input: it is not counted); anything else is judged as

@@ -90,10 +90,10 @@ class ProcessGroup:
         spare.expected_exit = False
         return True
 
-    def crashed(self) -> NodeProcess | None:
-        """The first process that has exited while it was meant to run."""
+    def crashed(self, excused=lambda proc: False) -> NodeProcess | None:
+        """The first process that has exited while it was meant to run (and that ``excused(proc)`` does not excuse)."""
         for proc in self.processes:
-            if not proc.expected_exit and proc.popen.poll() is not None:
+            if not proc.expected_exit and proc.popen.poll() is not None and not excused(proc):
                 return proc
         return None
 

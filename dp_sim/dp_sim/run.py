@@ -403,11 +403,16 @@ class Runner:
             if self.warm_spares and event["node"] not in self.spares:
                 self._start_spare(event["node"])  # the next replacement, now that this one is back
 
+    def _restartable(self, proc) -> bool:
+        """``--respawn``: a node that the next check restarts (it may have died after this check's restarts)."""
+        return (self.respawn and self._node is not None and proc.name in RESPAWNED
+                and sum(1 for r in self.restarts if r["node"] == proc.name) < MAX_RESPAWNS)
+
     def check_alive(self) -> None:
         if self.respawn and self._node is not None:
             self._respawn_dead()
             self._follow_restarts()
-        proc = self.group.crashed()
+        proc = self.group.crashed(excused=self._restartable)
         if proc is not None and proc.name == DETECTOR[0] and self.detector_death is None:
             # The detector is a monitor: the graph goes on without it, and the run says so.
             proc.expected_exit = True
@@ -416,7 +421,7 @@ class Runner:
             print(f"dp-run: {self.detector_death}", file=sys.stderr)
             if self._node is not None:
                 self._node.drop_detector_gate()
-            proc = self.group.crashed()
+            proc = self.group.crashed(excused=self._restartable)
         if proc is not None:
             code = proc.popen.returncode
             raise RunError(

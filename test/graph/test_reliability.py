@@ -200,7 +200,7 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
                                and values(s)["node"] == "motion_controller")
         stamps = [stamp_s(m) for m in messages["/dp/allocation"] if stamp_s(m) < controller_died]
         largest = max(b - a for a, b in zip(stamps, stamps[1:]))
-        assert 2 * DT < largest <= gap + 1e-6, (largest, gap)
+        assert 2 * DT < largest <= gap + 0.001, (largest, gap)  # gap_s is rounded to 1 ms
         print(f"back after SIGKILL (probe): allocator {allocator_s:.2f} s, controller {controller_s:.2f} s, "
               f"fault manager {fault_manager_s:.2f} s; dp-run: {[(r['node'], r['recovery_s']) for r in restarts]}")
     finally:
