@@ -21,6 +21,7 @@ from rclpy.parameter import Parameter
 from rcl_interfaces.msg import SetParametersResult
 
 from dp_control import ros
+from dp_core import inputs
 from dp_core.accommodation import Accommodation
 from dp_control.allocator_diagnostics import AllocatorDiagnostics
 from dp_core.allocation import Allocation
@@ -90,6 +91,7 @@ class AllocatorNode(Node):
         if self.history.replayed(msg.header.stamp):
             return  # a demand from before a restart: acting on it would command stale thrust
         try:
+            inputs.check_frame(msg.header.frame_id, ros.BODY_FRAME, "tau_uc")
             tau_uc = ros.tau_of(msg.wrench)
             if self._pending:
                 self._adopt_due(ros.step_of(msg.header.stamp, self.rate))

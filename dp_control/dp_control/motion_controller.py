@@ -29,6 +29,7 @@ from rclpy.node import Node
 from dp_control import ros
 from dp_core.config import load_controller, load_vehicle
 from dp_core.controller import MotionController
+from dp_core import inputs
 from dp_core.errors import ConfigError, InputError
 from dp_core.open_loop import OpenLoopSchedule
 from dp_graph import diagnostics
@@ -102,9 +103,9 @@ class MotionControllerNode(Node):
 
     def on_setpoint(self, msg: PoseStamped) -> None:
         try:
-            if msg.header.frame_id not in ("", ros.WORLD_FRAME):
-                raise InputError(f"set-point frame must be '{ros.WORLD_FRAME}', got '{msg.header.frame_id}'")
+            inputs.check_frame(msg.header.frame_id, ros.WORLD_FRAME, "set-point")
             eta_ref = ros.eta_of_pose(msg.pose)
+            inputs.check_position("set-point", eta_ref[0], eta_ref[1])
         except InputError as exc:
             self.rejections.reject("set-point", exc)
             return
@@ -118,7 +119,10 @@ class MotionControllerNode(Node):
         if self.stop_time > 0.0 and ros.stamp_ns(msg.header.stamp) >= round(self.stop_time * 1e9):
             return
         try:
+            inputs.check_frame(msg.header.frame_id, ros.WORLD_FRAME, "odometry")
+            inputs.check_frame(msg.child_frame_id, ros.BODY_FRAME, "odometry child")
             state = ros.state_of(msg)
+            inputs.check_state(*state)
         except InputError as exc:
             # The step still happens, with the last safe command held.
             self.rejections.reject("odometry", exc)
@@ -135,7 +139,9 @@ class MotionControllerNode(Node):
 
     def on_tau_d(self, msg: WrenchStamped) -> None:
         try:
+            inputs.check_frame(msg.header.frame_id, ros.BODY_FRAME, "tau_d")
             tau_d = ros.tau_of(msg.wrench)
+            inputs.check_wrench("tau_d", tau_d)
         except InputError as exc:
             self.rejections.reject("tau_d", exc)
             return
@@ -171,7 +177,11 @@ class MotionControllerNode(Node):
             if self.open_loop is not None:
                 tau_uc = self._last_tau_uc = self.open_loop.at(ros.step_of(stamp, self.rate) if self.lockstep else self._steps)
             else:
-                tau_uc = self._last_tau_uc = self.controller.demand(self.eta_ref, eta, nu)
+                try:
+                    tau_uc = self._last_tau_uc = self.controller.demand(self.eta_ref, eta, nu)
+                except InputError as exc:  # an overflow the input checks did not foresee: hold the last demand
+                    self.rejections.reject("odometry", exc)
+                    tau_uc = self._last_tau_uc
         out = WrenchStamped()
         out.header.stamp = stamp
         out.header.frame_id = ros.BODY_FRAME

@@ -105,7 +105,7 @@ def step_rate_task(step_rate: StepRate, expected_hz: float, lockstep: bool):
 
 
 class RejectionsTask:
-    """A task: the dropped-input count; WARN while inputs were dropped in the last period."""
+    """A task: the dropped-input count, in all and per input (``rejected_<input>``); WARN while inputs were dropped in the last period."""
 
     def __init__(self, rejections):
         self.rejections = rejections
@@ -117,6 +117,9 @@ class RejectionsTask:
         self._seen = count
         status.add("rejected_inputs", count)
         status.add("rejected_last_period", new)
+        # Per input, so that a monitor (and the fuzz test) can tell which topic was bad.
+        for what, n in sorted(getattr(self.rejections, "by_input", {}).items()):
+            status.add("rejected_" + what.replace(" ", "_").replace("-", "_"), n)
         if new:
             status.summary(WARN, f"{new} inputs dropped in the last period ({count} in all); last safe command held")
         else:

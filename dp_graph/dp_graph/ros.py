@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -89,13 +89,15 @@ def controller_file_parameter(node) -> str:
 
 @dataclass
 class Rejections:
-    """Counts dropped inputs and warns, throttled, naming the latest reason."""
+    """Counts dropped inputs, in all and per input (``what``), and warns, throttled, naming the latest reason."""
 
     node: object
     count: int = 0
+    by_input: dict = field(default_factory=dict)
 
     def reject(self, what: str, reason: object) -> None:
         self.count += 1
+        self.by_input[what] = self.by_input.get(what, 0) + 1
         self.node.get_logger().warning(
             f"dropped {what}: {reason} ({self.count} dropped so far); keeping the last safe command",
             throttle_duration_sec=2.0,

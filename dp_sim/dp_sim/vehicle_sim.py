@@ -46,6 +46,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock as RosClock, ClockType
 
 from dp_graph import ros
+from dp_core import inputs
 from dp_core.config import load_vehicle
 from dp_core.errors import ConfigError, InputError, UnderactuatedError
 from dp_core.plant import Feedback, Plant, ThrusterFault
@@ -272,6 +273,7 @@ class VehicleSimNode(Node):
 
     def on_command(self, msg: ThrusterCommand) -> None:
         try:
+            inputs.check_frame(msg.header.frame_id, ros.BODY_FRAME, "thruster command")
             if list(msg.names) and list(msg.names) != self.names:
                 raise InputError(f"thruster names {list(msg.names)} differ from the configuration {self.names}")
             self.plant.check_command(msg.force)
@@ -401,6 +403,7 @@ class VehicleSimNode(Node):
             if request.failed:
                 fault = ThrusterFault(kind, float(request.stuck_force) if request.use_stuck_force else None,
                                       float(request.efficiency) if kind == "degraded" else 0.0)
+            self.plant.check_fault(index, fault)
         except KeyError as exc:
             response.success = False
             response.message = f"refused, state unchanged: {exc.args[0]}"

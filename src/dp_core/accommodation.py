@@ -17,6 +17,7 @@ import numpy as np
 
 from .allocation import Allocation, Allocator, AllocatorConfiguration
 from .errors import InputError
+from .inputs import check_forces_within
 
 
 class Accommodation:
@@ -29,6 +30,8 @@ class Accommodation:
         self.effectiveness = [1.0] * n
         self.known_force = [0.0] * n      # N, the force a stuck thruster holds (0 otherwise)
         self._columns = allocator.config.B.T.tolist()
+        self._L = allocator.config.L.tolist()
+        self._U = allocator.config.U.tolist()
         self._bias = None
 
     @property
@@ -43,6 +46,8 @@ class Accommodation:
         f = [0.0] * self.n if known_force is None or len(known_force) == 0 else [float(v) for v in known_force]
         if len(f) != self.n or not all(math.isfinite(v) for v in f):
             raise InputError(f"known_force must be {self.n} finite numbers (N), got {list(known_force)}")
+        # A stuck thruster holds what it could give: a force outside its limits is not one it holds.
+        check_forces_within([fi if ei == 0.0 else 0.0 for fi, ei in zip(f, e)], self._L, self._U, "known_force")
         return e, [fi if ei == 0.0 else 0.0 for fi, ei in zip(f, e)]  # only a removed thruster can hold a force
 
     def configure(self, effectiveness, known_force=None) -> AllocatorConfiguration:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate
-from .errors import ConfigError
+from .errors import ConfigError, InputError
 from .kinematics import rotated_error
 from .vehicle import DOF
 
@@ -79,7 +79,11 @@ class MotionController:
         eta_ref = _validate.finite3("eta_ref", eta_ref)
         eta = _validate.finite3("eta", eta)
         nu = _validate.finite3("nu", nu)
-        return self._demand(eta_ref, eta, nu)
+        tau_uc = self._demand(eta_ref, eta, nu)
+        if not (math.isfinite(tau_uc[0]) and math.isfinite(tau_uc[1]) and math.isfinite(tau_uc[2])):
+            # Finite but absurd inputs (1e308) overflow; the caller holds its last safe demand.
+            raise InputError(f"tau_uc overflowed to {list(tau_uc)} (inputs beyond any physical range)")
+        return tau_uc
 
     def _demand(self, eta_ref, eta, nu):
         ref = self.nu_ref = self.velocity_reference(eta_ref, eta)

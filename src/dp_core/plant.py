@@ -109,8 +109,23 @@ class Plant:
         """Today's fault: 0 N from the next step (``failed`` false restores the thruster)."""
         self.set_fault(index, ThrusterFault("failed") if failed else None)
 
+    def check_fault(self, index: int, fault: ThrusterFault | None) -> None:
+        """Raise ConfigError unless ``fault`` can act on thruster ``index``: a stuck force within its ``[L, U]``.
+
+        A thruster cannot hold more than it can give; a stuck force beyond
+        the limits would put that force on the hull (1e308 N, fuzzing found).
+        """
+        if not 0 <= index < len(self.faults):
+            raise ConfigError(f"thruster index must be in 0..{len(self.faults) - 1}, got {index}", key="thruster")
+        if fault is not None and fault.kind == "stuck" and fault.force is not None:
+            lo, hi = self._L[index], self._U[index]
+            if not lo <= fault.force <= hi:
+                raise ConfigError(f"a stuck force must lie within the thruster's limits [{lo:g}, {hi:g}] N, got {fault.force}",
+                                  key="stuck_force")
+
     def set_fault(self, index: int, fault: ThrusterFault | None) -> None:
-        """Apply a physical fault from the next step; ``None`` restores the thruster."""
+        """Apply a physical fault from the next step; ``None`` restores the thruster; ConfigError changes nothing."""
+        self.check_fault(index, fault)
         self.faults[index] = fault
         if fault is not None and fault.kind == "stuck":
             self._stuck[index] = self.last_applied[index] if fault.force is None else float(fault.force)

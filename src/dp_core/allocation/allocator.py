@@ -6,6 +6,7 @@ import numpy as np
 
 from .. import _validate
 from ..errors import InputError
+from ..inputs import check_demand
 from ..thrusters import ThrusterConfig
 from .configuration import DEFAULT_MAX_CONDITION, AllocatorConfiguration, ConfigurationCache
 from .strategies import Allocation, QPSettings, Strategy, strategy_class
@@ -79,6 +80,7 @@ class Allocator:
         and 4): ``u`` may leave the limits.
         """
         tau = _validate.finite3("tau_uc", tau_uc)
+        check_demand(tau)  # 1e308 is finite, but B-dagger tau overflows and the command becomes NaN
         if not anti_windup:
             return Allocation(1.0, tau, tau, tuple(self.active.pinv_box.project(tau)))
         return self.strategy.allocate(self.active, tau)
