@@ -36,7 +36,8 @@ from rclpy.node import Node
 
 from dp_control import ros
 from dp_core.config import load_vehicle
-from dp_core.errors import UnderactuatedError
+from dp_core.accommodation import Accommodation
+from dp_core.errors import InputError, UnderactuatedError
 from dp_graph import diagnostics
 from dp_interfaces.msg import AllocationStatus, ThrusterHealth
 from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
@@ -61,6 +62,8 @@ class FaultManagerNode(Node):
         vehicle = load_vehicle(common["vehicle_file"])
         self.thrusters = vehicle.thrusters
         self.model = vehicle.allocator()  # the same precomputed configurations the allocator holds
+        self.accommodation_check = Accommodation(self.model)  # the allocator's own checks, for reports and requests
+        self.rejections = ros.Rejections(self)
         self.healthy = [True] * len(self.thrusters)
         self.effectiveness = [1.0] * len(self.thrusters)
         self.known_force = [0.0] * len(self.thrusters)
@@ -91,6 +94,7 @@ class FaultManagerNode(Node):
         self.diagnostics = diagnostics.Diagnostics(self, lockstep=False)
         for i, name in enumerate(self.thrusters.names):
             self.diagnostics.add(f"thruster {name}", self._thruster_task(i))
+        self.diagnostics.add("rejected inputs", diagnostics.RejectionsTask(self.rejections))
 
     def _thruster_task(self, i: int):
         def task(status) -> None:
@@ -162,7 +166,8 @@ class FaultManagerNode(Node):
             return self._fill(response, False, f"refused, state unchanged: {exc}")
         if not await self._within_timeout(self.client.service_is_ready):
             return self._fill(response, False, f"refused, state unchanged: allocator service {ros.SRV_ALLOCATOR_CONFIG} is not available")
-        step = int(request.effective_step)
+        # Real time acts at once (the allocator ignores the step too); a stamp of step 2**64 - 1 cannot be sent.
+        step = int(request.effective_step) if self.lockstep else 0
         future = self.client.call_async(SetAllocatorConfig.Request(
             healthy=[e > 0.0 for e in effectiveness], effectiveness=effectiveness, known_force=known, effective_step=step,
         ))
@@ -190,7 +195,13 @@ class FaultManagerNode(Node):
 
     def on_allocation(self, msg: AllocationStatus) -> None:
         """Real time: adopt the allocator's state once after our start; later, re-send ours if it differs."""
-        if len(msg.effectiveness) != len(self.effectiveness) or self._busy:
+        try:
+            # Not the allocator's (another length, NaN, outside [0, 1]): never adopted, never a resend.
+            self.accommodation_check.check(msg.effectiveness)
+        except InputError as exc:
+            self.rejections.reject("allocation report", exc)
+            return
+        if self._busy:
             return
         reported = [float(e) for e in msg.effectiveness]
         if not self._learned:

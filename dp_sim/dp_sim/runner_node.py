@@ -7,6 +7,7 @@ recorder's counts. The waiting itself is done by :class:`dp_sim.run.Runner`.
 
 from __future__ import annotations
 
+import sys
 import threading
 
 import rclpy
@@ -16,6 +17,8 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from dp_core import inputs
+from dp_core.errors import InputError
 from dp_graph import ros
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 from dp_sim.recorder import STATUS_TOPIC
@@ -33,6 +36,7 @@ class RunnerNode:
         self.acks = 0
         self._acks_at_restore = 0
         self.counts: dict[str, int] = {}
+        self.rejected_status = 0   # malformed recorder status messages ignored
         self.node.create_subscription(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, self._on_ack, ros.QOS_LATCHED)
         self.node.create_subscription(DiagnosticStatus, STATUS_TOPIC, self._on_recorder, ros.QOS_LATCHED)
         # dp-run's own events (node restarts) go where every other status goes, so the bag
@@ -57,7 +61,16 @@ class RunnerNode:
         self.acks += 1
 
     def _on_recorder(self, msg: DiagnosticStatus) -> None:
-        self.counts = {kv.key: int(kv.value) for kv in msg.values}
+        try:
+            counts = inputs.check_counts((kv.key, kv.value) for kv in msg.values)
+        except InputError as exc:
+            # Not the recorder's (a count that is no count): keep the last ones. Raising here
+            # would end dp-run's executor thread, and with it every service call of the run.
+            self.rejected_status += 1
+            if self.rejected_status in (1, 10, 100, 1000, 10000):  # throttled: a flood must not flood the terminal
+                print(f"dp-run: ignored a malformed {STATUS_TOPIC} ({self.rejected_status} so far): {exc}", file=sys.stderr)
+            return
+        self.counts = counts
 
     # ------------------------------------------------------------ graph
 

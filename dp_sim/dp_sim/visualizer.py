@@ -26,6 +26,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from visualization_msgs.msg import Marker, MarkerArray
 
+from dp_core import inputs
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError
 from dp_core.geometry import body_to_world, hull_outline, limit_of, thrust_arrows
@@ -87,6 +88,12 @@ class VisualizerNode(Node):
             pass  # keep the last good pose; the controller counts bad odometry
 
     def _on_allocation(self, msg: AllocationStatus) -> None:
+        try:
+            # The markers index these per thruster: another length would end the node (fuzzing found).
+            inputs.check_per_thruster("allocation", len(self.names), force=list(msg.force), healthy=list(msg.healthy))
+            inputs.check_finite("allocation", [msg.alpha])
+        except InputError:
+            return  # keep the last valid allocation; the allocator's own status is what monitors read
         self.allocation = msg
 
     def _on_setpoint(self, msg: PoseStamped) -> None:

@@ -90,3 +90,18 @@ def check_counts(pairs) -> dict[str, int]:
             raise InputError(f"count of {key[:60]!r} must be a non-negative integer, got {text[:60]!r}")
         out[str(key)] = int(text)
     return out
+
+
+def check_per_thruster(what: str, n: int, **arrays) -> None:
+    """Each named array has one entry per thruster (``n``); every float in them is finite."""
+    for name, values in arrays.items():
+        if len(values) != n:
+            raise InputError(f"{what}: {name} must have {n} entries (one per thruster), got {len(values)}")
+        if any(isinstance(v, float) and not math.isfinite(v) for v in values):
+            raise InputError(f"{what}: {name} must be finite")
+
+
+def check_finite(what: str, values) -> None:
+    """Every value finite."""
+    if not all(math.isfinite(float(v)) for v in values):
+        raise InputError(f"{what}: values must be finite, got {list(values)[:8]}")
