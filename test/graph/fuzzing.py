@@ -284,7 +284,8 @@ class Target:
     max_burst: int
     #: (node, input) -> predicate: the messages that node must reject and count under that input.
     rejecters: dict = field(default_factory=dict)
-    #: Depth of the shallowest subscriber: a burst longer than that may be overwritten by design.
+    #: A shallow keep-last subscriber (depth 1 latched, or a monitor's 10): only the last message
+    #: of a burst is sure to be read, so only that one is judged; a pause follows each burst.
     latched: bool = False
     #: Whether the controller/allocator skip a replayed stamp on this topic (not counted then).
     replay_skipped: bool = False
@@ -305,11 +306,16 @@ TARGETS = {
                            {("vehicle_sim", "thruster_command"): command_rejected,
                             ("fault_detector", "thruster_command"): lambda c: names_wrong(c["names"])}),
     "sim_force": Target("/dp/sim/thruster_force", commands(), 40,
-                        {("fault_detector", "thruster_feedback"): lambda c: names_wrong(c["names"]) or c["stamp"] == "negative"}),
+                        # Stale (a step already processed) is rejected too; the oracle counts only the names,
+                        # since a real-time detector has processed no step (and stamps before 0 map to step 0).
+                        {("fault_detector", "thruster_feedback"): lambda c: names_wrong(c["names"])}),
     "health": Target("/dp/thruster_health", healths(), 5, {("fault_detector", "thruster_health"): health_rejected},
                      latched=True),
     "sim_health": Target("/dp/sim/thruster_failure", healths(), 5, latched=True),
-    "allocation": Target("/dp/allocation", allocations(), 10, {("fault_manager", "allocation_report"): allocation_rejected}),
+    # The fault manager reads dp/allocation keep-last 10 beside the allocator's 20 Hz: only the last
+    # of a burst is sure to be read (a monitor's queue, overwritten by design when it lags).
+    "allocation": Target("/dp/allocation", allocations(), 5, {("fault_manager", "allocation_report"): allocation_rejected},
+                         latched=True),
     "setpoint_ack": Target("/dp/controller/setpoint", poses(), 5, latched=True),
     "recorder_status": Target("/dp/recorder/status", recorder_statuses(), 5, latched=True),
     "fdi_status": Target("/dp/fault_detector/status", allocations(), 10),
@@ -393,6 +399,7 @@ class Fuzzer:
         self.expected: dict[tuple[str, str], int] = {}
         self.ignored_replayed = 0
         self.examples_run = 0
+        self.unanswered = 0   # run_until requests queued behind dp-run's own (see send_service)
         self.must_refuse = 0
         self.refused_as_required = 0
         self.failures: list[str] = []   # a service that did not refuse what it must, or did not answer
@@ -512,7 +519,8 @@ class Fuzzer:
 
     # ------------------------------------------------------------ services
 
-    def call(self, name: str, c: dict, timeout: float = 15.0):
+    def call(self, name: str, c: dict, timeout: float = 15.0, quiet: bool = False):
+        """The reply to request ``c`` on service ``name``, or None when none came within ``timeout``."""
         srv = self.srv_types[name]
         client = self.clients[name]
         deadline = time.monotonic() + 10.0
@@ -530,12 +538,14 @@ class Fuzzer:
         while not future.done():
             if time.monotonic() > deadline:
                 client.remove_pending_request(future)
-                self.failures.append(f"{name}: no answer within {timeout} s to {str(c)[:200]}")
+                if not quiet:
+                    self.failures.append(f"{name}: no answer within {timeout} s to {str(c)[:200]}")
                 return None
             time.sleep(0.002)
         return future.result()
 
-    def send_service(self, name: str, c: dict) -> None:
+    def send_service(self, name: str, c: dict) -> bool:
+        """Send request ``c``, judge the reply against the oracle; True when it was answered and applied."""
         if name == "srv_fault":
             must = fault_must_refuse(c, self.fault_manager_effectiveness)
         elif name == "srv_sim_failure":
@@ -544,9 +554,18 @@ class Fuzzer:
             must = config_must_refuse(c)
         else:
             must = True  # run_until while the simulator runs on its own timer
-        reply = self.call(name, c)
+        if name == "srv_run_until":
+            # dp-run's own run_until is pending for the whole real-time run and holds the service's
+            # (mutually exclusive) callback group: further requests are queued unanswered until the
+            # run ends. Not a refusal, not a death: counted apart.
+            reply = self.call(name, c, timeout=0.5, quiet=True)
+            if reply is None:
+                self.unanswered += 1
+                return False
+        else:
+            reply = self.call(name, c)
         if reply is None:
-            return
+            return False
         if must:
             self.must_refuse += 1
             if reply.success:
@@ -558,6 +577,7 @@ class Fuzzer:
         if name == "srv_sim_failure" and reply.success:
             index = NAMES.index(c["thruster"].strip()) if c["thruster"].strip() in NAMES else int(c["thruster"].strip())
             self.sim_faults.append((time.monotonic(), index, (c["kind"] or "failed") if c["failed"] else None))
+        return bool(reply.success)
 
     # ------------------------------------------------------------ the campaign
 

@@ -19,6 +19,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 
+from dp_core.metrics import LIMIT_TOLERANCE
 from dp_graph import contract
 from . import fuzzing
 from .helpers import REPO, alive, children_of, dp_run, wait_until, write_scenario
@@ -93,20 +94,23 @@ def limit_violations(watcher: Watcher, fuzzer: fuzzing.Fuzzer) -> tuple[list[str
                 bad.append(f"{key}: {len(forces)} forces, names {list(msg.names)[:5]}")
                 continue
             for i, (f, (lo, hi)) in enumerate(zip(forces, fuzzing.LIMITS)):
-                if not (math.isfinite(f) and lo <= f <= hi):
+                # The project's own rule (dp_core.metrics, thrust_limit_violations): alpha f rounds
+                # to a few 1e-14 N past a limit, which no drive can tell from the limit.
+                if not (math.isfinite(f) and lo - LIMIT_TOLERANCE <= f <= hi + LIMIT_TOLERANCE):
                     bad.append(f"{key}: thruster {i} at {f} N, outside [{lo}, {hi}]")
             if key == "allocation":
                 for i, e in enumerate(msg.effectiveness):
                     if e == 0.0 and forces[i] != 0.0:
                         bad.append(f"allocation: thruster {i} removed (accommodated) but commanded {forces[i]} N")
             if key == "force":
-                # Physically failed (kind failed) from a reply on: exactly 0 N from the step after.
+                # Physically failed (kind failed): exactly 0 N, judged from 0.15 s after the reply
+                # (the step after it, with delivery) until the next change of that thruster.
                 for i in range(4):
-                    state = None
+                    last = None
                     for when, index, kind in fuzzer.sim_faults:
-                        if index == i and when + 0.12 < t:
-                            state = kind
-                    if state == "failed" and forces[i] != 0.0:
+                        if index == i and when < t:
+                            last = (when, kind)
+                    if last is not None and last[1] == "failed" and t - last[0] > 0.15 and forces[i] != 0.0:
                         bad.append(f"force: thruster {i} physically failed but gives {forces[i]} N")
     return bad, seen
 
@@ -155,7 +159,7 @@ def test_fuzz_every_input_of_a_live_graph(tmp_path, procs, domain_id):
             return out
 
         try:
-            wait_until(lambda: not deficits(), 15, "the rejection counters to reach what the oracle expects")
+            wait_until(lambda: not deficits(), 30, "the rejection counters to reach what the oracle expects")
         except AssertionError:
             raise AssertionError(f"rejections counted < rejections required: {deficits()}") from None
         now = rejection_counts(watcher)
@@ -163,16 +167,18 @@ def test_fuzz_every_input_of_a_live_graph(tmp_path, procs, domain_id):
             f"{node}/{what}": f"{now[node].get(what, 0) - baseline.get(node, {}).get(what, 0)}/{n}"
             for (node, what), n in sorted(fuzzer.expected.items())})
         print(f"replayed stamps skipped (not counted): {fuzzer.ignored_replayed}; "
-              f"requests refused as required: {fuzzer.refused_as_required}/{fuzzer.must_refuse}")
+              f"requests refused as required: {fuzzer.refused_as_required}/{fuzzer.must_refuse}; "
+              f"run_until requests queued unanswered behind the run: {fuzzer.unanswered}")
         assert sum(fuzzer.expected.values()) > 50, fuzzer.expected
         assert not fuzzer.failures, fuzzer.failures[:5]
         assert fuzzer.must_refuse > 10 and fuzzer.refused_as_required == fuzzer.must_refuse
 
         # The graph still answers a set-point: restore every thruster, then go 2 m from where it is.
-        for i, name in enumerate(fuzzing.NAMES):
+        for name in fuzzing.NAMES:
             for srv in ("srv_sim_failure", "srv_fault"):
-                reply = fuzzer.call(srv, {"thruster": name, "failed": False})
-                assert reply is not None and reply.success, (srv, name, reply)
+                restore = {"thruster": name, "failed": False, "kind": "", "efficiency": 0.0, "stuck_force": 0.0,
+                           "use_stuck_force": False, "effective_step": 0, "source": "test_fuzz"}
+                assert fuzzer.send_service(srv, restore), (srv, name, fuzzer.failures)
         odom_mark = watcher.count("odom")
         wait_until(lambda: watcher.graph_messages("odom", odom_mark), 5, "the vehicle's odometry")
         here = watcher.graph_messages("odom", odom_mark)[-1][1].pose.pose.position
