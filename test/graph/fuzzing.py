@@ -32,6 +32,7 @@ from hypothesis import seed as hypothesis_seed
 from hypothesis import strategies as st
 
 from dp_core.inputs import DEMAND_LIMIT, POSITION_LIMIT, VELOCITY_LIMIT
+from dp_core.metrics import LIMIT_TOLERANCE
 
 NAMES = ["bow_port", "bow_starboard", "stern_port", "stern_starboard"]
 LIMITS = [(-150.0, 150.0)] * 4        # config/vehicle.yaml: every thruster +-150 N
@@ -558,7 +559,7 @@ class Fuzzer:
             # dp-run's own run_until is pending for the whole real-time run and holds the service's
             # (mutually exclusive) callback group: further requests are queued unanswered until the
             # run ends. Not a refusal, not a death: counted apart.
-            reply = self.call(name, c, timeout=0.5, quiet=True)
+            reply = self.call(name, c, timeout=0.2, quiet=True)
             if reply is None:
                 self.unanswered += 1
                 return False
@@ -628,3 +629,225 @@ class Fuzzer:
         self.node.destroy_node()
         if self.context.ok():
             self.rclpy.shutdown(context=self.context)
+
+
+# ---------------------------------------------------------------- watching the graph
+
+class Watcher:
+    """Raw subscriptions on the graph's outputs; messages the fuzzer sent itself are told apart by their bytes."""
+
+    TOPICS = {"cmd": ("/dp/thruster_cmd", "ThrusterCommand"), "force": ("/dp/sim/thruster_force", "ThrusterCommand"),
+              "allocation": ("/dp/allocation", "AllocationStatus"), "odom": ("/dp/sim/odom", "Odometry"),
+              "diagnostics": ("/diagnostics", "DiagnosticArray"), "status": ("/dp/controller/status", "ControllerStatus")}
+
+    def __init__(self, fuzzer: Fuzzer):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+
+        from dp_graph import contract
+        from dp_interfaces import msg as dp_msg
+
+        self.fuzzer = fuzzer
+        self.lock = threading.Lock()
+        self.raw: dict[str, list] = {key: [] for key in self.TOPICS}
+        known = {"Odometry": Odometry, "DiagnosticArray": DiagnosticArray}
+        self.types = {key: known.get(t) or getattr(dp_msg, t) for key, (_, t) in self.TOPICS.items()}
+        qos = contract.reliable_qos(1000, transient_local=False)
+        for key, (topic, _) in self.TOPICS.items():
+            fuzzer.node.create_subscription(self.types[key], topic, self._keeper(key), qos, raw=True)
+
+    def _keeper(self, key):
+        def keep(data: bytes) -> None:
+            with self.lock:
+                self.raw[key].append((time.monotonic(), data))
+        return keep
+
+    def graph_messages(self, key: str, start: int = 0) -> list:
+        """``(arrival, msg)`` of every message on ``key`` not sent by the fuzzer."""
+        from rclpy.serialization import deserialize_message
+
+        with self.lock:
+            items = list(self.raw[key][start:])
+        return [(t, deserialize_message(d, self.types[key])) for t, d in items if d not in self.fuzzer.sent_bytes]
+
+    def count(self, key: str) -> int:
+        with self.lock:
+            return len(self.raw[key])
+
+
+def rejection_counts(watcher: Watcher) -> dict:
+    """The latest ``rejected_<input>`` values of every node's 'rejected inputs' status (the graph's, not ours)."""
+    out = {}
+    for _, array in watcher.graph_messages("diagnostics", max(0, watcher.count("diagnostics") - 200)):
+        for status in array.status:
+            node, _, task = status.name.partition(": ")
+            if task == "rejected inputs":
+                out[node] = {kv.key[len("rejected_"):]: int(kv.value) for kv in status.values if kv.key.startswith("rejected_")}
+    return out
+
+
+def limit_violations(watcher: Watcher, fuzzer: Fuzzer) -> tuple[list[str], dict]:
+    """Every graph message that commands or applies a force outside [L, U], or a failed thruster off 0 N."""
+    bad, seen = [], {}
+    for key in ("cmd", "force", "allocation"):
+        msgs = watcher.graph_messages(key)
+        seen[key] = len(msgs)
+        for t, msg in msgs:
+            forces = list(msg.force)
+            if len(forces) != 4 or list(msg.names) != NAMES:
+                bad.append(f"{key}: {len(forces)} forces, names {list(msg.names)[:5]}")
+                continue
+            for i, (f, (lo, hi)) in enumerate(zip(forces, LIMITS)):
+                # The project's own rule (dp_core.metrics, thrust_limit_violations): alpha f rounds
+                # to a few 1e-14 N past a limit, which no drive can tell from the limit.
+                if not (math.isfinite(f) and lo - LIMIT_TOLERANCE <= f <= hi + LIMIT_TOLERANCE):
+                    bad.append(f"{key}: thruster {i} at {f} N, outside [{lo}, {hi}]")
+            if key == "allocation":
+                for i, e in enumerate(msg.effectiveness):
+                    if e == 0.0 and forces[i] != 0.0:
+                        bad.append(f"allocation: thruster {i} removed (accommodated) but commanded {forces[i]} N")
+            if key == "force":
+                # Physically failed (kind failed): exactly 0 N, judged from 0.15 s after the reply
+                # (the step after it, with delivery) until the next change of that thruster.
+                for i in range(4):
+                    last = None
+                    for when, index, kind in fuzzer.sim_faults:
+                        if index == i and when < t:
+                            last = (when, kind)
+                    if last is not None and last[1] == "failed" and t - last[0] > 0.15 and forces[i] != 0.0:
+                        bad.append(f"force: thruster {i} physically failed but gives {forces[i]} N")
+    return bad, seen
+
+
+# ---------------------------------------------------------------- one campaign on one live graph
+
+#: The nodes whose rejection counters the oracle checks.
+COUNTING_NODES = ("motion_controller", "allocator", "vehicle_sim", "fault_detector", "fault_manager")
+
+
+def run_graph_campaign(workdir, procs, domain_id: int, examples_per_target: int, rounds: int, log=print) -> dict:
+    """Start a real-time graph, fuzz it, then give it a set-point; return what was seen (no assertion).
+
+    ``procs`` is a :class:`helpers.Processes` (it reaps everything). The
+    graph is ``dp-run --realtime`` (every node of the graph and the
+    visualizer) and a real-time ``fault_detector`` beside it: dp-run has no
+    real-time fault detection (a real-time run with ``fault_detection: true``
+    never matches, the simulator listening to the detector only in lock-step).
+    """
+    import os
+    import subprocess
+    import sys
+
+    from .helpers import REPO, alive, dp_run, wait_until, write_scenario
+
+    t0_ns = time.time_ns()
+    out = {"examples_per_target": examples_per_target, "rounds": rounds}
+    scenario = write_scenario(workdir / "fuzz.yaml", duration=3600.0,
+                              setpoints=[{"t": 0.0, "n": 1.0, "e": -1.0, "psi_deg": 10.0}])
+    run = dp_run(procs, scenario, workdir / "out", domain_id, "--realtime")
+    detector = procs.start([sys.executable, "-m", "dp_control.fault_detector", "--ros-args",
+                            "-p", "lockstep:=false", "-p", f"vehicle_file:={REPO / 'config' / 'vehicle.yaml'}"],
+                           env=dict(os.environ, ROS_DOMAIN_ID=str(domain_id)), stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    fuzzer = Fuzzer(domain_id, t0_ns)
+    watcher = Watcher(fuzzer)
+    try:
+        wait_until(lambda: watcher.count("status") > 20 or run.poll() is not None, 60, "the graph to run")
+        if run.poll() is not None:
+            raise AssertionError(f"dp-run exited before the campaign: {run.communicate()[1][-2000:]}")
+        wait_until(lambda: set(COUNTING_NODES) <= set(rejection_counts(watcher)), 10, "every node's rejected-inputs status")
+        nodes = procs.track_children(run) + [detector.pid]
+        out["node_processes"] = len(nodes)
+        out["graph_up_s"] = (time.time_ns() - t0_ns) / 1e9
+        baseline = rejection_counts(watcher)
+
+        def graph_alive():
+            return run.poll() is None and all(alive(pid) for pid in nodes)
+
+        started = time.monotonic()
+        try:
+            fuzzer.campaign(examples_per_target, graph_alive, rounds=rounds)
+        except AssertionError as exc:
+            out["aborted"] = str(exc)[:2000]
+        out["campaign_s"] = time.monotonic() - started
+        out["messages"], out["requests"] = fuzzer.messages, fuzzer.requests
+        out["sent"], out["calls"] = dict(fuzzer.sent), dict(fuzzer.calls)
+        out["dead"] = [pid for pid in nodes if not alive(pid)]
+        out["dp_run_exit"] = run.poll()
+        log(f"fuzz: {fuzzer.messages} messages and {fuzzer.requests} requests in {out['campaign_s']:.1f} s; "
+            f"{len(out['dead'])} node processes dead")
+
+        def counted():
+            now = rejection_counts(watcher)
+            return {key: now.get(key[0], {}).get(key[1], 0) - baseline.get(key[0], {}).get(key[1], 0)
+                    for key in fuzzer.expected}
+
+        def deficits():
+            got = counted()
+            return {key: (got[key], n) for key, n in fuzzer.expected.items() if got[key] < n}
+
+        if not out["dead"] and out["dp_run_exit"] is None:
+            try:
+                wait_until(lambda: not deficits(), 30, "the rejection counters to reach what the oracle expects")
+            except AssertionError:
+                pass
+        got = counted()
+        out["rejections"] = {f"{node}/{what}": {"counted": got[(node, what)], "required": n}
+                             for (node, what), n in sorted(fuzzer.expected.items())}
+        out["deficits"] = {f"{k[0]}/{k[1]}": v for k, v in deficits().items()}
+        out["replayed_skipped"] = fuzzer.ignored_replayed
+        out["must_refuse"], out["refused_as_required"] = fuzzer.must_refuse, fuzzer.refused_as_required
+        out["run_until_unanswered"] = fuzzer.unanswered
+        out["service_failures"] = list(fuzzer.failures)
+        log(f"rejections counted/required: {out['rejections']}; requests refused as required "
+            f"{fuzzer.refused_as_required}/{fuzzer.must_refuse}")
+
+        out["setpoint"] = answer_setpoint(fuzzer, watcher) if graph_alive() else {"answered": False, "why": "graph down"}
+        bad, seen = limit_violations(watcher, fuzzer)
+        out["limit_violations"], out["watched"] = bad, seen
+        out["dead"] = [pid for pid in nodes if not alive(pid)]
+        out["dp_run_exit"] = run.poll()
+        out["total_s"] = (time.time_ns() - t0_ns) / 1e9
+        return out
+    finally:
+        fuzzer.close()
+
+
+def answer_setpoint(fuzzer: Fuzzer, watcher: Watcher, timeout: float = 20.0) -> dict:
+    """Restore every thruster, send a valid set-point 1.8 m from the vehicle; did it take it and close half the gap?"""
+    from .helpers import wait_until
+
+    for name in NAMES:
+        for srv in ("srv_sim_failure", "srv_fault"):
+            restore = {"thruster": name, "failed": False, "kind": "", "efficiency": 0.0, "stuck_force": 0.0,
+                       "use_stuck_force": False, "effective_step": 0, "source": "fuzz campaign"}
+            if not fuzzer.send_service(srv, restore):
+                return {"answered": False, "why": f"{srv} did not restore {name}: {fuzzer.failures[-1:]}"}
+    odom_mark = watcher.count("odom")
+    wait_until(lambda: watcher.graph_messages("odom", odom_mark), 5, "the vehicle's odometry")
+    here = watcher.graph_messages("odom", odom_mark)[-1][1].pose.pose.position
+    goal = (here.x + 1.5, here.y - 1.0)
+    status_mark = watcher.count("status")
+    sent = time.monotonic()
+    fuzzer.send_burst("setpoint", False, [{"frame": "ned", "stamp": "now", "n": goal[0], "e": goal[1], "q": (0.0, 0.0, 0.0, 1.0)}])
+    out = {"goal": goal, "start_distance_m": math.hypot(here.x - goal[0], here.y - goal[1])}
+
+    def taken():
+        return any(abs(m.eta_ref[0] - goal[0]) < 1e-9 and abs(m.eta_ref[1] - goal[1]) < 1e-9
+                   for _, m in watcher.graph_messages("status", status_mark))
+
+    def distance():
+        msgs = watcher.graph_messages("odom", max(0, watcher.count("odom") - 3))
+        p = msgs[-1][1].pose.pose.position if msgs else here
+        return math.hypot(p.x - goal[0], p.y - goal[1])
+
+    try:
+        wait_until(taken, 5, "the controller to take the set-point")
+        out["acknowledged_s"] = time.monotonic() - sent
+        wait_until(lambda: distance() < 0.5 * out["start_distance_m"], timeout, "the vehicle to close half the distance")
+        out["half_distance_s"] = time.monotonic() - sent
+        out["answered"] = True
+    except AssertionError as exc:
+        out["answered"], out["why"] = False, str(exc)
+    out["final_distance_m"] = distance()
+    return out
