@@ -42,6 +42,10 @@ to ``bench/results-quick.json`` unless ``--out`` says otherwise):
   before anyone makes it: the simulator on the EventsExecutor too, its
   ``run_until`` driven by a topic pair instead of the ``async def`` service
   (``bench/node_shim.py``).
+- ``fuzz``: the fuzz campaign of ``test/graph/test_fuzz.py`` ten times larger
+  (100 hypothesis examples per input topic and service, about 9 700 hostile
+  messages and 400 requests) on one live real-time graph: ``fuzz_messages``,
+  ``fuzz_node_deaths``, limit violations, rejections required and counted.
 - ``recorder``: ``dp-run`` on a copy of paper-1 at 200 Hz for 20 s (zero-loss
   check against the bag) with the executor chosen above, and the recorder
   alone (``python -m dp_sim.recorder`` under each ``DP_EXECUTOR``) fed by
@@ -80,14 +84,15 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 PY = sys.executable
 SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
-SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi", "capability"]
+SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi", "capability",
+            "fuzz"]
 
 #: ROS domain ids this benchmark may use, one per measurement.
 DOMAINS = {
     "probe_async_single": 41, "probe_async_events": 42, "hop_single": 43, "hop_events": 44,
     "callbacks": 45, "graph_single": 46, "graph_events": 47, "graph_events_once": 48,
     "overhead_single": 49, "overhead_events": 57, "recorder_graph": 50, "recorder_blast_single": 51, "recorder_blast_events": 52,
-    "probe_idle": 53, "probe_deliver": 54, "whatif_b": 55, "whatif_c": 56,
+    "probe_idle": 53, "probe_deliver": 54, "whatif_b": 55, "whatif_c": 56, "fuzz": 58,
 }
 
 #: (results key, target, comparison, unit, label) of every target.
@@ -117,6 +122,9 @@ TARGETS = [
     ("capability_dynamic_s", 120.0, "<=", "s", "dynamic capability, 10 deg x 5 masks x scaled, direct"),
     ("identify_error_pct_noise_free", 1.0, "<=", "%", "identification, noise free, max |error| of T_v, K_v"),
     ("identify_error_pct_noisy", 5.0, "<=", "%", "identification, --nav-noise, max |error| of T_v, K_v"),
+    ("fuzz_node_deaths", 0, "<=", "", "fuzzing: node processes dead (dp-run counts as one)"),
+    ("fuzz_limit_violations", 0, "<=", "", "fuzzing: forces outside the limits, failed thrusters off 0 N"),
+    ("fuzz_rejection_deficit", 0, "<=", "", "fuzzing: required rejections not counted"),
 ]
 
 
@@ -319,6 +327,41 @@ def bench_fdi(res: dict, quick: bool) -> None:
 
 
 # ====================================================================== executor probes
+
+def bench_fuzz(res: dict, quick: bool, workdir: Path) -> None:
+    """The fuzz campaign of test/graph/test_fuzz.py, ten times larger (100 examples per target, 10 rounds).
+
+    ``fuzz_messages``: hostile messages sent; ``fuzz_node_deaths``: node
+    processes dead at the end, plus one if dp-run exited. Quick: the test's size.
+    """
+    sys.path.insert(0, str(ROOT / "test"))
+    from graph import fuzzing  # noqa: E402  (the test's campaign, reused)
+    from graph.helpers import Processes  # noqa: E402
+
+    per_target, rounds = (10, 2) if quick else (100, 10)
+    os.environ["ROS_DOMAIN_ID"] = str(DOMAINS["fuzz"])
+    procs = Processes()
+    try:
+        r = fuzzing.run_graph_campaign(workdir, procs, DOMAINS["fuzz"], per_target, rounds, log=log)
+    finally:
+        leftovers = procs.reap()
+    res["fuzz_examples_per_target"] = per_target
+    res["fuzz_messages"] = r["messages"]
+    res["fuzz_requests"] = r["requests"]
+    res["fuzz_node_deaths"] = len(r["dead"]) + (1 if r["dp_run_exit"] is not None else 0)
+    res["fuzz_limit_violations"] = len(r["limit_violations"])
+    res["fuzz_rejections_required"] = sum(v["required"] for v in r["rejections"].values())
+    res["fuzz_rejections_counted"] = sum(v["counted"] for v in r["rejections"].values())
+    res["fuzz_rejection_deficit"] = sum(n - got for got, n in r["deficits"].values())
+    res["fuzz_requests_refused_as_required"] = f"{r['refused_as_required']}/{r['must_refuse']}"
+    res["fuzz_service_failures"] = len(r["service_failures"])
+    res["fuzz_setpoint_answered"] = r["setpoint"].get("answered")
+    res["fuzz_setpoint_half_distance_s"] = r["setpoint"].get("half_distance_s")
+    res["fuzz_campaign_s"] = round(r["campaign_s"], 1)
+    res["fuzz_aborted"] = r.get("aborted", "")
+    res["fuzz_leftover_processes"] = len(leftovers)
+    res["fuzz_rejections"] = r["rejections"]
+
 
 def bench_probes(res: dict, quick: bool) -> None:
     secs = 1.0 if quick else 2.0
@@ -898,6 +941,7 @@ def main(argv=None) -> int:
         "recorder": lambda: bench_recorder(res, args.quick, workdir),
         "fdi": lambda: bench_fdi(res, args.quick),
         "capability": lambda: __import__("capability_bench").run(res, args.quick),
+        "fuzz": lambda: bench_fuzz(res, args.quick, workdir),
     }
     try:
         for name in sections:
