@@ -17,7 +17,7 @@ import numpy as np
 
 from .allocation import Allocation, Allocator, AllocatorConfiguration
 from .errors import InputError
-from .inputs import check_forces_within
+from .inputs import clamp_estimates
 
 
 class Accommodation:
@@ -46,9 +46,10 @@ class Accommodation:
         f = [0.0] * self.n if known_force is None or len(known_force) == 0 else [float(v) for v in known_force]
         if len(f) != self.n or not all(math.isfinite(v) for v in f):
             raise InputError(f"known_force must be {self.n} finite numbers (N), got {list(known_force)}")
-        # A stuck thruster holds what it could give: a force outside its limits is not one it holds.
-        check_forces_within([fi if ei == 0.0 else 0.0 for fi, ei in zip(f, e)], self._L, self._U, "known_force")
-        return e, [fi if ei == 0.0 else 0.0 for fi, ei in zip(f, e)]  # only a removed thruster can hold a force
+        # A stuck thruster holds what it could give: an estimate a little past a limit is the limit,
+        # one far past it is refused (only a removed thruster can hold a force).
+        held = clamp_estimates([fi if ei == 0.0 else 0.0 for fi, ei in zip(f, e)], self._L, self._U, "known_force")
+        return e, held
 
     def configure(self, effectiveness, known_force=None) -> AllocatorConfiguration:
         """Adopt ``effectiveness`` (0 removed, 1 healthy) and stuck forces, or raise and change nothing."""

@@ -71,14 +71,28 @@ def check_wrench(what: str, tau) -> None:
     _bounded(what, "X Y N", tau, DEMAND_LIMIT, "N or N m")
 
 
-def check_forces_within(forces, L, U, what: str) -> None:
-    """Per-thruster forces (N) finite and within ``[L_i, U_i]``, one per thruster."""
+#: Fraction of a thruster's range ``U - L`` an estimated force may lie beyond a limit.
+ESTIMATE_TOLERANCE = 0.05
+
+
+def clamp_estimates(forces, L, U, what: str, tolerance: float = ESTIMATE_TOLERANCE) -> list[float]:
+    """Estimated per-thruster forces (N) clamped into ``[L_i, U_i]``; beyond ``tolerance (U - L)`` an error.
+
+    A stuck thruster's force is estimated from noisy feedback: one stuck at
+    its limit reads a little beyond it, which is the limit. Far beyond it
+    (1e308 N) it is no estimate of anything.
+    """
     if len(forces) != len(L):
         raise InputError(f"{what} must have {len(L)} entries (one per thruster), got {len(forces)}")
+    out = []
     for i, (f, lo, hi) in enumerate(zip(forces, L, U)):
         f = float(f)
-        if not (math.isfinite(f) and lo <= f <= hi):
-            raise InputError(f"{what}[{i}] = {f} N is outside the thruster's limits [{lo:g}, {hi:g}] N")
+        slack = tolerance * (hi - lo)
+        if not (math.isfinite(f) and lo - slack <= f <= hi + slack):
+            raise InputError(f"{what}[{i}] = {f} N is outside the thruster's limits [{lo:g}, {hi:g}] N "
+                             f"(by more than {slack:g} N)")
+        out.append(min(max(f, lo), hi))
+    return out
 
 
 def check_counts(pairs) -> dict[str, int]:

@@ -81,7 +81,10 @@ def test_stuck_force_outside_the_limits_is_refused_by_accommodation():
     acc = Accommodation(VEHICLE.allocator())
     e = [1.0, 1.0, 0.0, 1.0]
     assert acc.check(e, [0.0, 0.0, 150.0, 0.0])[1] == [0.0, 0.0, 150.0, 0.0]
-    for bad in (150.0 + 1e-6, -1e308, 1e308):
+    # An estimate from noisy feedback a little past the limit is the limit (a thruster stuck there).
+    assert acc.check(e, [0.0, 0.0, 151.0, 0.0])[1] == [0.0, 0.0, 150.0, 0.0]
+    assert acc.check(e, [0.0, 0.0, -164.9, 0.0])[1] == [0.0, 0.0, -150.0, 0.0]
+    for bad in (165.0 + 1e-6, -1e308, 1e308):
         with pytest.raises(InputError, match="outside the thruster's limits"):
             acc.check(e, [0.0, 0.0, bad, 0.0])
     # A force given for a thruster in use is ignored (only a removed one holds a force), whatever it is.

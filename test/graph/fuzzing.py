@@ -31,7 +31,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import seed as hypothesis_seed
 from hypothesis import strategies as st
 
-from dp_core.inputs import DEMAND_LIMIT, POSITION_LIMIT, VELOCITY_LIMIT
+from dp_core.inputs import DEMAND_LIMIT, ESTIMATE_TOLERANCE, POSITION_LIMIT, VELOCITY_LIMIT
 from dp_core.metrics import LIMIT_TOLERANCE
 
 NAMES = ["bow_port", "bow_starboard", "stern_port", "stern_starboard"]
@@ -244,7 +244,9 @@ def fault_must_refuse(c, effectiveness, limits=LIMITS) -> bool:
         return True
     if kind == "degraded" and not (0.0 < c["efficiency"] < 1.0):
         return True
-    if kind == "stuck" and not (math.isfinite(c["stuck_force"]) and limits[index][0] <= c["stuck_force"] <= limits[index][1]):
+    lo, hi = limits[index]
+    slack = ESTIMATE_TOLERANCE * (hi - lo)   # the fault manager takes a force this far past a limit as the limit
+    if kind == "stuck" and not (math.isfinite(c["stuck_force"]) and lo - slack <= c["stuck_force"] <= hi + slack):
         return True
     if effectiveness is not None and kind in ("failed", "stuck"):
         removed = sum(1 for i, e in enumerate(effectiveness) if e == 0.0 and i != index)
@@ -271,7 +273,8 @@ def config_must_refuse(c) -> bool:
     if f:
         if len(f) != 4 or not _finite(*f):
             return True
-        if any(ei == 0.0 and not lo <= fi <= hi for fi, ei, (lo, hi) in zip(f, e, LIMITS)):
+        if any(ei == 0.0 and not lo - ESTIMATE_TOLERANCE * (hi - lo) <= fi <= hi + ESTIMATE_TOLERANCE * (hi - lo)
+               for fi, ei, (lo, hi) in zip(f, e, LIMITS)):
             return True
     return False
 
