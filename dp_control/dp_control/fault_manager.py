@@ -162,7 +162,10 @@ class FaultManagerNode(Node):
         known[index] = float(request.stuck_force) if request.failed and kind == "stuck" else 0.0
         try:
             self.model.configuration_for(effectiveness=effectiveness)
-        except UnderactuatedError as exc:
+            # The allocator's own check: a stuck force far past the limits is refused here already,
+            # one a little past them (an estimate from noisy feedback) is the limit.
+            _, known = self.accommodation_check.check(effectiveness, known)
+        except (UnderactuatedError, InputError) as exc:
             return self._fill(response, False, f"refused, state unchanged: {exc}")
         if not await self._within_timeout(self.client.service_is_ready):
             return self._fill(response, False, f"refused, state unchanged: allocator service {ros.SRV_ALLOCATOR_CONFIG} is not available")
