@@ -352,6 +352,30 @@ def actions(name: str):
     return burst()
 
 
+def draw_campaign(examples_per_target: int, rounds: int = 1) -> list:
+    """Every example of a campaign, in sending order: ``rounds`` passes over :data:`EVERYTHING`.
+
+    Each target and round has its own fixed seed; a target whose strategy
+    has fewer distinct values than asked for (``run_until``) gets fewer.
+    """
+    per_round = max(1, examples_per_target // rounds)
+    plan: list = []
+    for r in range(rounds):
+        for name in EVERYTHING:
+            drawn: list = []
+
+            @settings(max_examples=per_round, derandomize=True, database=None, deadline=None,
+                      phases=[Phase.generate], suppress_health_check=list(HealthCheck))
+            @given(actions(name))
+            def collect(action):
+                drawn.append(action)
+
+            # A fixed seed of each target and round (derandomize alone would give them all one).
+            hypothesis_seed(zlib.crc32(f"{name}/{r}".encode()))(collect)()
+            plan.extend(drawn)
+    return plan
+
+
 # ---------------------------------------------------------------- the fuzz node
 
 class Fuzzer:
@@ -403,6 +427,7 @@ class Fuzzer:
         self.expected: dict[tuple[str, str], int] = {}
         self.ignored_replayed = 0
         self.examples_run = 0
+        self.planned = 0
         self.unanswered = 0   # run_until requests queued behind dp-run's own (see send_service)
         self.must_refuse = 0
         self.refused_as_required = 0
@@ -586,24 +611,19 @@ class Fuzzer:
     # ------------------------------------------------------------ the campaign
 
     def campaign(self, examples_per_target: int, graph_alive=lambda: True, rounds: int = 1) -> None:
-        """``examples_per_target`` hypothesis examples for every topic and service, derandomized.
+        """``examples_per_target`` hypothesis examples for every topic and service, sent in ``rounds``.
 
-        The same every time: each target's examples come from a fixed seed, in
-        ``rounds`` interleaved passes over the targets (so that a service's
-        state changes meet every topic's messages). Stops at the first example
-        after which ``graph_alive()`` is false.
+        The examples are drawn first, all of them, and only then sent: drawn
+        with a fixed seed per target and round and nothing else running, they
+        are the same every time (drawn while sending, hypothesis' engine saw
+        the graph's timing and drew a few more or fewer). The rounds are
+        interleaved over the targets so that a service's state changes meet
+        every topic's messages. Stops at the first example after which
+        ``graph_alive()`` is false.
         """
-        per_round = max(1, examples_per_target // rounds)
-        for r in range(rounds):
-            for name in EVERYTHING:
-                self._run_target(name, per_round, r, graph_alive)
-
-    def _run_target(self, name: str, examples: int, seed: int, graph_alive) -> None:
-        @settings(max_examples=examples, derandomize=True, database=None, deadline=None,
-                  phases=[Phase.generate], suppress_health_check=list(HealthCheck))
-        @given(actions(name))
-        def run(action):
-            name, fast, cases = action
+        plan = draw_campaign(examples_per_target, rounds)
+        self.planned = len(plan)
+        for name, fast, cases in plan:
             if name in SERVICES:
                 self.send_service(name, cases[0])
             else:
@@ -611,9 +631,6 @@ class Fuzzer:
             self.examples_run += 1
             if not graph_alive():
                 raise AssertionError(f"the graph lost a process after example {self.examples_run}: {name} {str(cases)[:500]}")
-
-        # A fixed seed of each target and round (derandomize alone would give them all one).
-        hypothesis_seed(zlib.crc32(f"{name}/{seed}".encode()))(run)()
 
     @property
     def messages(self) -> int:
