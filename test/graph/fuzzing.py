@@ -49,7 +49,12 @@ IGNORED = {
     "navigation": "forwards dp/sim/odom undecoded (no noise): the controller judges and counts what it forwards",
     "recorder": "records every topic as bytes: it judges nothing",
     "visualizer": "keeps the last valid pose, allocation and set-point for its markers; counts nothing",
-    "dp_run": "ignores malformed recorder status (logged, counted in its summary) and acknowledgements",
+    "dp_run": "skips a malformed recorder status (logged, throttled; counted in RunnerNode.rejected_status) "
+              "and takes acknowledgements as they come",
+    "state topics": "nothing judges a ThrusterHealth's or an AllocationStatus's stamp or frame",
+    "shallow subscribers": "keep-last depth 1 (latched) or 10 (the fault manager's dp/allocation): only the "
+                           "last message of a burst is sure to be read, so only that one is required",
+    "run_until": "queued unanswered while dp-run's own real-time run_until holds the service",
     "motion_controller/allocator stamps": "real time acts on arrival: stamps are not judged, except that a "
                                            "stamp from before the node started is skipped as replayed history (not counted)",
     "fault_manager": "a dp/allocation report of another length or with effectiveness outside [0, 1] is rejected "
