@@ -1,4 +1,4 @@
-"""``dp-run SCENARIO.yaml [--out DIR] [--realtime] [--namespace NS]``: a scenario through the node graph, recorded.
+"""``dp-run SCENARIO.yaml [--out DIR] [--realtime] [--namespace NS] [--nodes A,B,.. [--no-timeline]]``: a scenario through the node graph, recorded.
 
 Every node runs as its own OS process on a fresh ``ROS_DOMAIN_ID`` (unless
 one is given) with loopback-only discovery, in namespace ``NS`` if given
@@ -12,6 +12,14 @@ act at exactly the step the reference simulation applies them. Real time:
 the simulator steps on the wall clock from the moment the runner asks it to
 run to the final step, and stops there (exactly ``duration * control_rate``
 steps).
+
+Across hosts (real time only): ``--nodes`` starts only the named nodes here;
+the rest run under a ``dp-run`` on another host of the same domain. Exactly one
+of them plays the timeline (set-points, faults, the simulator's start): the
+one without ``--no-timeline``. It waits until the whole graph, wherever its
+nodes run, is matched, as a single-host run does. A ``--no-timeline`` host
+waits for its own nodes, follows the run on ``dp/sim/odom`` and ends after the
+final step (or on SIGINT/SIGTERM); see :meth:`Runner.follow`.
 """
 
 from __future__ import annotations
@@ -96,6 +104,15 @@ RESPAWN_SETTLE_S = 0.3
 
 #: Started only when markers are asked for (``--viz-rate``; real time by default).
 VISUALIZER = (contract.NODE_VISUALIZER, "dp_sim.visualizer")
+#: ``--nodes``: every name it accepts.
+NODE_NAMES = (*NODES, DETECTOR[0], VISUALIZER[0])
+#: ``--no-timeline``: how long after the simulator's final step the host keeps its nodes up,
+#: so that a recorder on another host still gets the last messages (reliable resends).
+LINGER_S = 3.0
+#: ``--no-timeline``: with the simulator on another host, the final step counts as reached
+#: this long after the scenario's duration has passed since its first step was seen here
+#: (odometry lost to a partition would otherwise keep the count short for ever).
+FOLLOW_SLACK_S = 2.0
 #: Markers per second in real time unless --viz-rate says otherwise; lock-step: none.
 DEFAULT_VIZ_RATE = 5.0
 #: Lock-step runs go to the next event in chunks of at most this many steps ...
@@ -216,8 +233,12 @@ class Progress:
 class Runner:
     def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float,
                  extra_parameters: dict | None = None, namespace: str = "", viz_rate: float | None = None,
-                 respawn: bool = False):
+                 respawn: bool = False, nodes: frozenset[str] | None = None, timeline: bool = True):
         self.scenario = scenario
+        #: ``--nodes``: the nodes started on this host (None: the whole graph).
+        self.local_nodes = nodes
+        #: False (``--no-timeline``): another host's dp-run plays set-points, faults and the start.
+        self.timeline = timeline
         self.respawn = respawn
         #: ``--respawn``: one entry per restart (node, exit code, times from the start of the run, s).
         self.restarts: list[dict] = []
@@ -253,6 +274,8 @@ class Runner:
         nodes = nodes_for(self.scenario)
         if self.viz_rate > 0:
             nodes[VISUALIZER[0]] = VISUALIZER[1]
+        if self.local_nodes is not None:
+            nodes = {name: module for name, module in nodes.items() if name in self.local_nodes}
         self._args, self._modules = args, nodes
         for name, module in nodes.items():
             self.group.start_module(name, module, args)
@@ -366,18 +389,32 @@ class Runner:
         node = None
         try:
             self.start_nodes()
-            node = self._node = RunnerNode(self.scenario, self.domain_id, self.namespace)
-            connections = {t: c for t, c in connections_for(self.scenario).items()
-                           if not (self.realtime and t == contract.CLOCK)}
-            self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
-            start = self._started = time.monotonic()
-            self.play(node)
+            # A host without the timeline is not the graph's dp-run: its node has a name of its own.
+            name = contract.NODE_RUNNER if self.timeline else f"{contract.NODE_RUNNER}_host_{os.getpid()}"
+            node = self._node = RunnerNode(self.scenario, self.domain_id, self.namespace, name=name,
+                                           follow=not self.timeline)
+            if self.timeline:
+                connections = {t: c for t, c in connections_for(self.scenario).items()
+                               if not (self.realtime and t == contract.CLOCK)}
+                self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
+                start = self._started = time.monotonic()
+                self.play(node)
+                self._ended = "final step"
+            else:
+                start = self._started = time.monotonic()
+                self.follow(node)
             wall = time.monotonic() - start
         except RunError as exc:
             print(f"dp-run: {exc}", file=sys.stderr)
+            if self.local_nodes is not None:
+                self._ended = f"error (exit {exc.exit_code})"
+                self._write_host(math.nan)
             return exc.exit_code
         except KeyboardInterrupt:
             print("\ndp-run: interrupted; stopping every node", file=sys.stderr)
+            if self.local_nodes is not None:
+                self._ended = "interrupted"
+                self._write_host(math.nan)
             return 130
         finally:
             if node is not None:
@@ -385,6 +422,49 @@ class Runner:
             self.group.stop_all()
             signal.signal(signal.SIGTERM, previous)
         return self.finish(wall)
+
+    def follow(self, node) -> None:
+        """``--no-timeline``: wait for this host's nodes, then follow the run to its final step.
+
+        The run begins when another host's dp-run starts the simulator; this host
+        waits ``--timeout`` s for its first step. It has reached the final step when
+        ``N + 1`` states were seen on ``dp/sim/odom``, or, should some be lost to a
+        partition (the simulator on another host), ``FOLLOW_SLACK_S`` after the
+        scenario's duration from the first. A recorder here then gets every state
+        and applied force; then LINGER_S for the other host's recorder.
+        """
+        names = set(self._modules)
+        self.wait_for(lambda: names <= node.node_names(), f"this host's nodes ({', '.join(sorted(names))}) to come up")
+        print(f"dp-run: {', '.join(sorted(names))} up; waiting for the timeline host to start the run", file=sys.stderr, flush=True)
+        self.wait_for(lambda: node.states_seen > 0, "the run to begin (the timeline host's first step)")
+        first = time.monotonic()
+        N = self.scenario.steps
+        duration = self.scenario.duration
+        self.wait_for(lambda: node.states_seen >= N + 1 or time.monotonic() - first >= duration + FOLLOW_SLACK_S,
+                      "the final step", timeout=self.timeout + duration * 2)
+        self.progress.show(duration, final=True)
+        if contract.NODE_RECORDER in names:
+            ns = self.namespace
+            self._wait_recorded(node, {contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1,
+                                       contract.resolve(contract.TOPIC_SIM_FORCE, ns): N})
+        end = time.monotonic() + LINGER_S
+        self.wait_for(lambda: time.monotonic() >= end, "the linger after the final step")
+        self._ended = "final step"
+
+    def _write_host(self, wall: float) -> None:
+        """``--nodes``: OUT/host.json, what this host ran and how its part ended."""
+        node = self._node
+        info = {
+            "nodes": sorted(self._modules), "timeline": self.timeline, "domain_id": self.domain_id,
+            "namespace": self.namespace, "ended": getattr(self, "_ended", "error"),
+            "wall_time": None if math.isnan(wall) else wall,
+            "states_seen": node.states_seen if node is not None and not self.timeline else None,
+            "recorder_here": contract.NODE_RECORDER in self._modules,
+            "discovery": {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")},
+        }
+        if self.respawn:
+            info["restarts"] = [{k: v for k, v in r.items() if not k.startswith("_")} for r in self.restarts]
+        (self.out / "host.json").write_text(json.dumps(info, indent=2) + "\n")
 
     def play(self, node) -> None:
         scenario = self.scenario
@@ -505,6 +585,13 @@ class Runner:
     def finish(self, wall: float) -> int:
         from dp_sim.analysis import load_run, read_messages
 
+        if self.local_nodes is not None:
+            self._write_host(wall)
+            if contract.NODE_RECORDER not in self._modules:
+                print(f"dp-run: this host's part ended ({self._ended}); wrote {self.out / 'host.json'} "
+                      "(the bag and summary are on the recorder's host)", file=sys.stderr)
+                return 0
+
         try:
             run = load_run(self.bag)
             _, counts = read_messages(self.bag, topics=set())
@@ -535,6 +622,25 @@ class Runner:
         return 0
 
 
+def parse_nodes(value: str | None, realtime: bool, no_timeline: bool) -> frozenset[str] | None:
+    """``--nodes`` as a set of node names (None: the whole graph here); ValueError names the flag and the fault."""
+    if value is None:
+        if no_timeline:
+            raise ValueError("--no-timeline needs --nodes (a host running the whole graph plays its own timeline)")
+        return None
+    if not realtime:
+        raise ValueError("--nodes needs --realtime (a lock-step graph steps in one clock; it is not split across hosts)")
+    names = [n.strip() for n in value.split(",")]
+    if not any(names):
+        raise ValueError("--nodes: empty list; name at least one node")
+    if "" in names:
+        raise ValueError(f"--nodes: empty name in {value!r}")
+    unknown = [n for n in names if n not in NODE_NAMES]
+    if unknown:
+        raise ValueError(f"--nodes: unknown node {', '.join(repr(n) for n in unknown)}; known: {', '.join(NODE_NAMES)}")
+    return frozenset(names)
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -554,7 +660,18 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"markers on 'visualization' per second (default {DEFAULT_VIZ_RATE:g} in real time, 0 = off in lock-step)")
     parser.add_argument("--respawn", action="store_true",
                         help=f"real time: restart {', '.join(RESPAWNED)} when one dies (at most {MAX_RESPAWNS} times each)")
+    parser.add_argument("--nodes", metavar="NAME,NAME,...",
+                        help=f"real time: start only these nodes on this host ({', '.join(NODE_NAMES)}); "
+                             "the others run under a dp-run on another host")
+    parser.add_argument("--no-timeline", action="store_true",
+                        help="with --nodes: leave set-points, faults and the start to the dp-run on another host; "
+                             "follow the run and end after its final step")
     args = parser.parse_args(argv)
+    try:
+        local_nodes = parse_nodes(args.nodes, args.realtime, args.no_timeline)
+    except ValueError as exc:
+        print(f"dp-run: {exc}", file=sys.stderr)
+        return 2
     if args.respawn and not args.realtime:
         print("dp-run: --respawn needs --realtime (a lock-step run cannot lose a step and stay exact)", file=sys.stderr)
         return 2
@@ -571,6 +688,15 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"dp-run: {exc}", file=sys.stderr)
         return 2
+    if local_nodes is not None:
+        if DETECTOR[0] in local_nodes and not scenario.fault_detection:
+            print(f"dp-run: --nodes: {DETECTOR[0]} runs only in a scenario with fault_detection: true", file=sys.stderr)
+            return 2
+        if VISUALIZER[0] in local_nodes and args.viz_rate == 0:
+            print(f"dp-run: --nodes: {VISUALIZER[0]} named but --viz-rate is 0", file=sys.stderr)
+            return 2
+        if VISUALIZER[0] not in local_nodes and args.viz_rate is None:
+            args.viz_rate = 0.0  # markers only on the host that names the visualizer
     out = args.out or Path("runs") / scenario.name
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         if not args.force:
@@ -585,8 +711,13 @@ def main(argv: list[str] | None = None) -> int:
     where = f" in namespace {namespace}" if namespace else ""
     print(f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id}{where} ({'real time' if args.realtime else 'lock-step'}), output {out}",
           file=sys.stderr)
+    if local_nodes is not None:
+        discovery = ", ".join(f"{k}={os.environ[k]}" for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS") if k in os.environ)
+        print(f"dp-run: this host runs {', '.join(sorted(local_nodes))}"
+              f"{'' if not args.no_timeline else ' (timeline on another host)'}; {discovery}", file=sys.stderr)
     runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout,
-                    namespace=namespace, viz_rate=args.viz_rate, respawn=args.respawn)
+                    namespace=namespace, viz_rate=args.viz_rate, respawn=args.respawn,
+                    nodes=local_nodes, timeline=not args.no_timeline)
     return runner.run()
 
 

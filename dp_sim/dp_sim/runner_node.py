@@ -22,12 +22,18 @@ from dp_sim.recorder import STATUS_TOPIC
 
 
 class RunnerNode:
-    def __init__(self, scenario, domain_id: int, namespace: str = ""):
+    def __init__(self, scenario, domain_id: int, namespace: str = "", name: str = ros.NODE_RUNNER, follow: bool = False):
         self.scenario = scenario
         self.namespace = ros.namespace_of(namespace)
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = Node(ros.NODE_RUNNER, namespace=self.namespace or None, context=self.context)
+        self.node = Node(name, namespace=self.namespace or None, context=self.context)
+        #: ``follow``: states seen on dp/sim/odom (a ``--no-timeline`` host follows the run with them).
+        self.states_seen = 0
+        if follow:
+            from nav_msgs.msg import Odometry
+
+            self.node.create_subscription(Odometry, ros.TOPIC_SIM_ODOM, self._on_state, ros.QOS_STEP)
         self.pub_setpoint = self.node.create_publisher(PoseStamped, ros.TOPIC_SETPOINT, ros.QOS_LATCHED)
         self.ack: PoseStamped | None = None
         self.acks = 0
@@ -55,6 +61,14 @@ class RunnerNode:
     def _on_ack(self, msg: PoseStamped) -> None:
         self.ack = msg
         self.acks += 1
+
+    def _on_state(self, msg) -> None:
+        self.states_seen += 1
+
+    def node_names(self) -> set[str]:
+        """The names of the nodes up in our namespace (on any host of the domain)."""
+        ns = self.namespace or "/"
+        return {name for name, node_ns in self.node.get_node_names_and_namespaces() if node_ns == ns}
 
     def _on_recorder(self, msg: DiagnosticStatus) -> None:
         self.counts = {kv.key: int(kv.value) for kv in msg.values}
