@@ -68,11 +68,17 @@ def nodes_for(scenario: Scenario) -> dict:
     return NODES | ({DETECTOR[0]: DETECTOR[1]} if scenario.fault_detection else {})
 
 
-def connections_for(scenario: Scenario) -> dict:
-    """What dp-run waits to see matched: the contract's connections, and the detector's when it runs."""
-    out = {t: (p, list(s)) for t, (p, s) in contract.CONNECTIONS.items()}
+def connections_for(scenario: Scenario, realtime: bool = False) -> dict:
+    """What dp-run waits to see matched: the contract's connections, and the detector's when it runs.
+
+    In real time there is no ``/clock``, and the simulator does not listen to the
+    detector's status (it gates only lock-step runs).
+    """
+    out = {t: (p, list(s)) for t, (p, s) in contract.CONNECTIONS.items() if not (realtime and t == contract.CLOCK)}
     if scenario.fault_detection:
         for topic, (pub, subs) in contract.DETECTOR_CONNECTIONS.items():
+            if realtime and topic == contract.TOPIC_FDI_STATUS:
+                subs = [s for s in subs if s != contract.NODE_SIM]
             if topic in out:
                 out[topic][1].extend(subs)
             else:
@@ -394,8 +400,7 @@ class Runner:
             node = self._node = RunnerNode(self.scenario, self.domain_id, self.namespace, name=name,
                                            follow=not self.timeline)
             if self.timeline:
-                connections = {t: c for t, c in connections_for(self.scenario).items()
-                               if not (self.realtime and t == contract.CLOCK)}
+                connections = connections_for(self.scenario, self.realtime)
                 self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
                 start = self._started = time.monotonic()
                 self.play(node)

@@ -14,3 +14,18 @@ def procs():
     finally:
         leftovers = tracker.reap()
         assert not leftovers, f"processes outlived their test and had to be killed: {leftovers}"
+
+
+@pytest.fixture
+def netns_pair():
+    """Two network namespaces joined by one veth pair (test/graph/netns.py); skips where they cannot be made."""
+    from .netns import NetnsPair, Unavailable
+
+    try:
+        pair = NetnsPair.create()
+    except Unavailable as exc:
+        pytest.skip(f"no network namespaces here: {exc}")
+    try:
+        yield pair
+    finally:
+        pair.close()

@@ -1,0 +1,51 @@
+"""``python topic_log.py OUT.jsonl``: log the drives' applied force and the state, one JSON line per message.
+
+Run inside a network namespace beside ``vehicle_sim`` (test_netns.py): what the
+thrusters did during a partition is seen where they are, not across the link.
+Each line: ``{"topic", "t" (the message stamp, s), "recv" (time.time()), ...}``.
+Ends on SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import time
+
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+
+from dp_graph import contract
+from dp_interfaces.msg import ThrusterCommand
+
+
+def main(path: str) -> int:
+    rclpy.init()
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    node = rclpy.create_node("topic_log")
+    out = open(path, "w", buffering=1)
+
+    def stamp(msg) -> float:
+        return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    def on_force(msg):
+        out.write(json.dumps({"topic": "force", "t": stamp(msg), "recv": time.time(), "force": list(msg.force)}) + "\n")
+
+    def on_odom(msg):
+        p = msg.pose.pose.position
+        out.write(json.dumps({"topic": "odom", "t": stamp(msg), "recv": time.time(), "n": p.x, "e": p.y}) + "\n")
+
+    node.create_subscription(ThrusterCommand, contract.TOPIC_SIM_FORCE, on_force, contract.QOS_STEP)
+    node.create_subscription(Odometry, contract.TOPIC_SIM_ODOM, on_odom, contract.QOS_STEP)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    out.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1]))
