@@ -80,7 +80,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 PY = sys.executable
 SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
-SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi", "capability"]
+SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi", "capability", "netns"]
 
 #: ROS domain ids this benchmark may use, one per measurement.
 DOMAINS = {
@@ -117,6 +117,7 @@ TARGETS = [
     ("capability_dynamic_s", 120.0, "<=", "s", "dynamic capability, 10 deg x 5 masks x scaled, direct"),
     ("identify_error_pct_noise_free", 1.0, "<=", "%", "identification, noise free, max |error| of T_v, K_v"),
     ("identify_error_pct_noisy", 5.0, "<=", "%", "identification, --nav-noise, max |error| of T_v, K_v"),
+    ("partition_drive_zero_thrust_s", 0.55, "<=", "s", "drive-cabinet partition: link down -> 0 N (timeout 0.5 s + 1 step)"),
 ]
 
 
@@ -898,6 +899,7 @@ def main(argv=None) -> int:
         "recorder": lambda: bench_recorder(res, args.quick, workdir),
         "fdi": lambda: bench_fdi(res, args.quick),
         "capability": lambda: __import__("capability_bench").run(res, args.quick),
+        "netns": lambda: __import__("netns_bench").run(res, args.quick, workdir),
     }
     try:
         for name in sections:

@@ -7,6 +7,12 @@ with several properties read from it (test budget: about 40 s each).
 * Drive cabinet: ``vehicle_sim`` alone on one side, the controllers on the
   other; a 2 s partition must fail safe (0 N at the drives while cut off,
   back at the set-point after, no node dead, no fault detected).
+* Vessel/shore: the vessel (vehicle_sim, navigation, motion_controller,
+  allocator) cut off from the shore (fault_manager, recorder, timeline, CLIs)
+  for 10 s keeps station with its last configuration; afterwards the shore
+  has everything (the bag is complete) and a fresh CLI there sees the
+  accommodated state, nothing stale. (Whether IAE and step rate stay within
+  the run-to-run spread is measured by ``make bench``, section netns.)
 """
 
 from __future__ import annotations
@@ -113,3 +119,72 @@ def test_drive_cabinet_partition_fails_safe(tmp_path, netns_pair, domain_id):
     print(f"drive cabinet: 0 N {zero_s:.3f} s after the link went down (timeout {COMMAND_TIMEOUT} s, step {DT} s); "
           f"thrust again {thrust_back_s:.2f} s after it returned; worst drift {worst:.3f} m; "
           f"back within {BACK_M} m {recovery_s:.2f} s after it returned")
+
+
+VESSEL_NODES = "vehicle_sim,navigation,motion_controller,allocator"
+SHORE_NODES = "fault_manager,recorder"
+ACCOMMODATED = [1.0, 1.0, 0.0, 1.0]  # stern_port removed
+
+
+def test_vessel_keeps_station_through_a_shore_partition(tmp_path, netns_pair, domain_id):
+    """10 s without the shore: no step lost, thrust and the accommodation kept; the shore catches up after."""
+    from dp_sim.analysis import read_messages
+
+    pair = netns_pair
+    vessel, shore = pair.a, pair.b
+    duration = 24.0
+    scenario = write_scenario(tmp_path / "shore.yaml", duration=duration, setpoints=[SETPOINT],
+                              initial={"n": SETPOINT["n"], "e": SETPOINT["e"], "psi_deg": SETPOINT["psi_deg"]},
+                              faults=[{"t": 1.0, "thruster": "stern_port", "accommodate": True}])
+    log = tmp_path / "vessel.jsonl"
+    pair.start(vessel, [BIN / "python", REPO / "test" / "graph" / "topic_log.py", log], domain_id)
+    on_vessel = dp_run(pair, vessel, scenario, tmp_path / "vessel", domain_id, "--nodes", VESSEL_NODES, "--no-timeline")
+    on_shore = dp_run(pair, shore, scenario, tmp_path / "shore", domain_id, "--nodes", SHORE_NODES)
+
+    def accommodated_and_holding():
+        messages = read_log(log)
+        return (any(m["topic"] == "allocation" and m["effectiveness"] == ACCOMMODATED for m in messages)
+                and held_at_setpoint(log, 5.0))
+
+    wait_until(lambda: accommodated_and_holding() or on_vessel.poll() is not None or on_shore.poll() is not None,
+               90, "the vessel holding station with stern_port accommodated")
+    assert on_vessel.poll() is None and on_shore.poll() is None, (on_vessel.communicate()[1], on_shore.communicate()[1])
+    down, up = pair.partition(10.0)
+    # A fresh CLI on the shore after the link returned: it learns the vessel's state anew.
+    wait_until(lambda: any(m["topic"] == "odom" and m["t"] > up + 1.0 for m in read_log(log)), 20, "steps after the link returned")
+    status = pair.run(shore, [BIN / "dp-status", "--once", "--json", "--timeout", "20"], domain_id, timeout=60)
+
+    _, shore_err = on_shore.communicate(timeout=90)
+    _, vessel_err = on_vessel.communicate(timeout=30)
+    assert on_shore.returncode == 0, shore_err
+    assert on_vessel.returncode == 0, vessel_err
+
+    messages = read_log(log)
+    states = [m for m in messages if m["topic"] == "odom"]
+    during = [m for m in states if down <= m["t"] <= up]
+    # The vessel stepped on at its rate: no step lost while the shore was away ...
+    gaps = [b["t"] - a["t"] for a, b in zip(during, during[1:])]
+    assert len(during) >= 10.0 / DT * 0.9 and max(gaps) < 4 * DT, f"{len(during)} steps in 10 s, largest gap {max(gaps):.3f} s"
+    # ... held station with thrust (the drives never timed out: their allocator is on board) ...
+    forces = [m for m in messages if m["topic"] == "force" and down <= m["t"] <= up]
+    assert all(any(f != 0.0 for f in m["force"]) for m in forces), "the drives went to 0 N without the shore"
+    assert max(error_m(m) for m in during) < BACK_M, "the vessel drifted off while the shore was away"
+    # ... and with the configuration it had: the allocator kept stern_port removed.
+    allocations = [m for m in messages if m["topic"] == "allocation" and m["t"] >= down]
+    assert allocations and all(m["effectiveness"] == ACCOMMODATED for m in allocations)
+
+    # The shore caught up: a fresh dp-status there sees stern_port out of the allocation and
+    # physically failed (transient-local health from the vessel), nothing stale.
+    assert status.returncode == 0, status.stderr
+    snapshot = json.loads(status.stdout)
+    stern = next(t for t in snapshot["thrusters"] if t["name"] == "stern_port")
+    assert not stern["in_allocation"] and not stern["physically_working"] and stern["effectiveness"] == 0.0
+    assert all(t["in_allocation"] for t in snapshot["thrusters"] if t["name"] != "stern_port")
+    # The recorder on the shore holds every state and applied force, the partition's included.
+    result = json.loads((tmp_path / "shore" / "summary.json").read_text())
+    N = round(duration / DT)
+    assert result["messages"]["/dp/sim/odom"] >= N + 1 and result["messages"]["/dp/sim/thruster_force"] >= N
+    recorded, _ = read_messages(tmp_path / "shore" / "bag", {"/dp/thruster_health"})
+    assert list(recorded["/dp/thruster_health"][-1].effectiveness) == ACCOMMODATED
+    print(f"vessel/shore: {len(during)} steps during the 10 s partition (largest gap {max(gaps):.3f} s), "
+          f"largest error {max(error_m(m) for m in during):.3f} m; shore bag {result['messages']['/dp/sim/odom']} states")

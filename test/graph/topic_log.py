@@ -1,4 +1,4 @@
-"""``python topic_log.py OUT.jsonl``: log the drives' applied force and the state, one JSON line per message.
+"""``python topic_log.py OUT.jsonl``: log the drives' applied force, the state and the allocation, one JSON line each.
 
 Run inside a network namespace beside ``vehicle_sim`` (test_netns.py): what the
 thrusters did during a partition is seen where they are, not across the link.
@@ -18,7 +18,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 
 from dp_graph import contract
-from dp_interfaces.msg import ThrusterCommand
+from dp_interfaces.msg import AllocationStatus, ThrusterCommand
 
 
 def main(path: str) -> int:
@@ -37,7 +37,12 @@ def main(path: str) -> int:
         p = msg.pose.pose.position
         out.write(json.dumps({"topic": "odom", "t": stamp(msg), "recv": time.time(), "n": p.x, "e": p.y}) + "\n")
 
+    def on_allocation(msg):
+        out.write(json.dumps({"topic": "allocation", "t": stamp(msg), "recv": time.time(),
+                              "effectiveness": list(msg.effectiveness)}) + "\n")
+
     node.create_subscription(ThrusterCommand, contract.TOPIC_SIM_FORCE, on_force, contract.QOS_STEP)
+    node.create_subscription(AllocationStatus, contract.TOPIC_ALLOCATION, on_allocation, contract.QOS_STEP)
     node.create_subscription(Odometry, contract.TOPIC_SIM_ODOM, on_odom, contract.QOS_STEP)
     try:
         rclpy.spin(node)

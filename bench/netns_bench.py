@@ -1,0 +1,147 @@
+"""Bench section ``netns``: the graph split over two network namespaces and the link cut (issue 11).
+
+Needs root (network namespaces); otherwise the section records why it was
+skipped. Uses the test harness (test/graph/netns.py) and the drives-side
+logger (test/graph/topic_log.py), which sees the applied force and the state
+where the simulator runs, whatever the link does.
+
+* ``partition_drive_*``: drive-cabinet topology (vehicle_sim alone on one side),
+  2 s partition while holding station: time from link-down to 0 N at every
+  drive; from link-up to thrust again; from link-up to within 0.1 m of the set-point.
+* ``partition_shore_*``: vessel/shore topology (vehicle_sim, navigation,
+  motion_controller, allocator on the vessel; fault_manager, recorder and the
+  timeline on the shore), starting at the set-point in a 0.3 m/s current.
+  Position IAE (|n error| + |e error|, m s, from ``IAE_FROM_S`` after the first
+  step to the end, so the start-up of a loaded machine is not in it) and step
+  rate, from the vessel's own log, of >= 3 runs without a partition and one
+  with a 10 s partition from 8 s; ``partition_shore_error_ratio`` = partition
+  IAE / median IAE, with the spread (min and max over median) beside it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT / "test" / "graph"))
+
+from netns import NetnsPair, Unavailable  # noqa: E402
+
+BIN = Path(sys.executable).parent
+LOGGER = ROOT / "test" / "graph" / "topic_log.py"
+SETPOINT = {"t": 0.0, "n": 1.0, "e": -0.5, "psi_deg": 5.0}
+VESSEL = "vehicle_sim,navigation,motion_controller,allocator"
+SHORE = "fault_manager,recorder"
+CONTROL = "navigation,motion_controller,allocator,fault_manager,recorder"
+BACK_M = 0.1
+#: Station-keeping IAE is taken from this many seconds after the first step on.
+IAE_FROM_S = 5.0
+
+
+def log(msg: str) -> None:
+    print(f"[bench {time.strftime('%H:%M:%S')}] netns: {msg}", file=sys.stderr, flush=True)
+
+
+def _scenario(path: Path, duration: float, initial: dict) -> Path:
+    data = {"name": path.stem, "duration": duration, "control_rate": 20.0, "sim_substeps": 10, "anti_windup": True,
+            "current": {"speed": 0.3, "direction_deg": 30.0}, "initial": initial, "setpoints": [SETPOINT],
+            "vehicle": str(ROOT / "config" / "vehicle.yaml"), "controller": str(ROOT / "config" / "controller.yaml")}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _read(path: Path) -> list[dict]:
+    out = []
+    for line in path.read_text().splitlines() if path.exists() else []:
+        if line.endswith("}"):
+            out.append(json.loads(line))
+    return out
+
+
+def _error(m: dict) -> float:
+    return math.hypot(m["n"] - SETPOINT["n"], m["e"] - SETPOINT["e"])
+
+
+def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: float, initial: dict,
+               partition_at: float | None, partition_s: float) -> dict:
+    """One run: ``local`` nodes (with vehicle_sim, --no-timeline) on side a, ``remote`` (timeline) on side b."""
+    work.mkdir(parents=True, exist_ok=True)
+    scenario = _scenario(work / "s.yaml", duration, initial)
+    logfile = work / "drives.jsonl"
+    with NetnsPair.create() as pair:
+        common = ["--realtime", "--domain-id", domain_id, "--no-progress", "--force"]
+        pair.start(pair.a, [sys.executable, LOGGER, logfile], domain_id)
+        a = pair.start(pair.a, [BIN / "dp-run", scenario, *common, "--out", work / "a", "--nodes", local, "--no-timeline"], domain_id)
+        b = pair.start(pair.b, [BIN / "dp-run", scenario, *common, "--out", work / "b", "--nodes", remote], domain_id)
+        down = up = None
+        if partition_at is not None:
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and a.poll() is None and b.poll() is None:
+                states = [m for m in _read(logfile) if m["topic"] == "odom"]
+                if len(states) > partition_at * 20:
+                    break
+                time.sleep(0.1)
+            down, up = pair.partition(partition_s)
+        _, err_b = b.communicate(timeout=duration + 120)
+        _, err_a = a.communicate(timeout=60)
+    if a.returncode != 0 or b.returncode != 0:
+        raise RuntimeError(f"split run failed: {a.returncode} {err_a[-500:]} / {b.returncode} {err_b[-500:]}")
+    messages = _read(logfile)
+    states = [m for m in messages if m["topic"] == "odom"]
+    forces = [m for m in messages if m["topic"] == "force"]
+    t = [m["t"] for m in states]
+    iae = sum(abs(m["n"] - SETPOINT["n"]) + abs(m["e"] - SETPOINT["e"]) for m in states if m["t"] >= t[0] + IAE_FROM_S) / 20.0
+    out = {"iae_m_s": iae, "steps_per_s": (len(t) - 1) / (t[-1] - t[0]), "states": len(states)}
+    if down is not None:
+        zero = next((m for m in forces if down < m["t"] < up and all(f == 0.0 for f in m["force"])), None)
+        out["zero_thrust_s"] = None if zero is None else zero["t"] - down
+        back_thrust = next((m for m in forces if m["t"] > up and any(f != 0.0 for f in m["force"])), None)
+        out["thrust_back_s"] = None if back_thrust is None else back_thrust["t"] - up
+        worst = max((m for m in states if m["t"] > down), key=_error)
+        back = next((m for m in states if m["t"] > worst["t"] and _error(m) <= BACK_M), None)
+        out["recovery_s"] = None if back is None else back["t"] - up
+        out["worst_drift_m"] = _error(worst)
+    return out
+
+
+def run(res: dict, quick: bool, workdir: Path) -> None:
+    try:
+        NetnsPair.create().close()
+    except Unavailable as exc:
+        res["netns_skipped"] = str(exc)
+        log(f"skipped: {exc}")
+        return
+    at_setpoint = {"n": SETPOINT["n"], "e": SETPOINT["e"], "psi_deg": SETPOINT["psi_deg"]}
+    drives = []
+    for i in range(1 if quick else 3):
+        d = _split_run(workdir / f"netns-drive-{i}", 60 + i, "vehicle_sim", CONTROL, 16.0, at_setpoint, 5.0, 2.0)
+        log(f"drive cabinet run {i}: {d}")
+        drives.append(d)
+    for key in ("zero_thrust_s", "thrust_back_s", "recovery_s", "worst_drift_m"):
+        values = [d[key] for d in drives if d.get(key) is not None]
+        res[f"partition_drive_{key}"] = statistics.median(values) if values else None
+    res["partition_drive_runs"] = len(drives)
+
+    duration = 24.0
+    plain = []
+    for i in range(3):
+        d = _split_run(workdir / f"netns-shore-{i}", 64 + i, VESSEL, SHORE, duration, at_setpoint, None, 0.0)
+        log(f"vessel/shore run {i} without partition: {d}")
+        plain.append(d)
+    cut = _split_run(workdir / "netns-shore-cut", 68, VESSEL, SHORE, duration, at_setpoint, 8.0, 10.0)
+    log(f"vessel/shore run with a 10 s partition: {cut}")
+    iaes = [d["iae_m_s"] for d in plain]
+    rates = [d["steps_per_s"] for d in plain]
+    base = statistics.median(iaes)
+    res["partition_shore_error_ratio"] = cut["iae_m_s"] / base
+    res["partition_shore_error_ratio_spread"] = [min(iaes) / base, max(iaes) / base]
+    res["partition_shore_iae_m_s"] = {"partition": cut["iae_m_s"], "no_partition": iaes}
+    res["partition_shore_steps_per_s"] = {"partition": cut["steps_per_s"], "no_partition": rates}
