@@ -16,6 +16,9 @@ where the simulator runs, whatever the link does.
   rate, from the vessel's own log, of >= 3 runs without a partition and one
   with a 10 s partition from 8 s; ``partition_shore_error_ratio`` = partition
   IAE / median IAE, with the spread (min and max over median) beside it.
+* ``congestion_*``: drive-cabinet topology, one run free (its bytes/s through
+  the veth size the traffic) and one under a tbf rate of half the busier
+  direction's: step rate, IAE, largest error, steps at 0 N at the drives.
 """
 
 from __future__ import annotations
@@ -42,6 +45,8 @@ VESSEL = "vehicle_sim,navigation,motion_controller,allocator"
 SHORE = "fault_manager,recorder"
 CONTROL = "navigation,motion_controller,allocator,fault_manager,recorder"
 BACK_M = 0.1
+#: Congestion: the tbf rate as a share of the busier direction's unconstrained traffic.
+CONGESTION_SHARE = 0.5
 #: Station-keeping IAE is taken from this many seconds after the first step on.
 IAE_FROM_S = 5.0
 
@@ -71,12 +76,18 @@ def _error(m: dict) -> float:
 
 
 def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: float, initial: dict,
-               partition_at: float | None, partition_s: float) -> dict:
-    """One run: ``local`` nodes (with vehicle_sim, --no-timeline) on side a, ``remote`` (timeline) on side b."""
+               partition_at: float | None, partition_s: float, rate: str | None = None) -> dict:
+    """One run: ``local`` nodes (with vehicle_sim, --no-timeline) on side a, ``remote`` (timeline) on side b.
+
+    ``rate``: a tbf limit on both veth ends for the whole run (congestion).
+    """
     work.mkdir(parents=True, exist_ok=True)
     scenario = _scenario(work / "s.yaml", duration, initial)
     logfile = work / "drives.jsonl"
     with NetnsPair.create() as pair:
+        if rate is not None:
+            pair.rate_limit(rate)
+        counters0 = pair.link_counters(pair.a)
         common = ["--realtime", "--domain-id", domain_id, "--no-progress", "--force"]
         pair.start(pair.a, [sys.executable, LOGGER, logfile], domain_id)
         a = pair.start(pair.a, [BIN / "dp-run", scenario, *common, "--out", work / "a", "--nodes", local, "--no-timeline"], domain_id)
@@ -92,6 +103,7 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
             down, up = pair.partition(partition_s)
         _, err_b = b.communicate(timeout=duration + 120)
         _, err_a = a.communicate(timeout=60)
+        counters1 = pair.link_counters(pair.a)
     if a.returncode != 0 or b.returncode != 0:
         raise RuntimeError(f"split run failed: {a.returncode} {err_a[-500:]} / {b.returncode} {err_b[-500:]}")
     messages = _read(logfile)
@@ -99,7 +111,15 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
     forces = [m for m in messages if m["topic"] == "force"]
     t = [m["t"] for m in states]
     iae = sum(abs(m["n"] - SETPOINT["n"]) + abs(m["e"] - SETPOINT["e"]) for m in states if m["t"] >= t[0] + IAE_FROM_S) / 20.0
-    out = {"iae_m_s": iae, "steps_per_s": (len(t) - 1) / (t[-1] - t[0]), "states": len(states)}
+    span = t[-1] - t[0]
+    started = next((m["t"] for m in forces if any(f != 0.0 for f in m["force"])), t[0])
+    out = {"iae_m_s": iae, "steps_per_s": (len(t) - 1) / span, "states": len(states),
+           # bytes/s through side a's veth end over the run's span (discovery and start-up included)
+           "a_tx_bytes_per_s": (counters1["tx_bytes"] - counters0["tx_bytes"]) / span,
+           "a_rx_bytes_per_s": (counters1["rx_bytes"] - counters0["rx_bytes"]) / span,
+           # steps at 0 N on every drive after thrust first flowed (the drives' command timeout)
+           "zero_thrust_steps": sum(1 for m in forces if m["t"] > started and all(f == 0.0 for f in m["force"])),
+           "max_error_m": max(_error(m) for m in states if m["t"] >= t[0] + IAE_FROM_S)}
     if down is not None:
         zero = next((m for m in forces if down < m["t"] < up and all(f == 0.0 for f in m["force"])), None)
         out["zero_thrust_s"] = None if zero is None else zero["t"] - down
@@ -145,3 +165,18 @@ def run(res: dict, quick: bool, workdir: Path) -> None:
     res["partition_shore_error_ratio_spread"] = [min(iaes) / base, max(iaes) / base]
     res["partition_shore_iae_m_s"] = {"partition": cut["iae_m_s"], "no_partition": iaes}
     res["partition_shore_steps_per_s"] = {"partition": cut["steps_per_s"], "no_partition": rates}
+
+    # Congestion, drive-cabinet topology (the control loop crosses the link): one run free, to
+    # size the traffic, then one with a tbf rate of CONGESTION_SHARE of the busier direction.
+    free = _split_run(workdir / "netns-congestion-free", 69, "vehicle_sim", CONTROL, 16.0, at_setpoint, None, 0.0)
+    busier = max(free["a_tx_bytes_per_s"], free["a_rx_bytes_per_s"])
+    rate_bit = int(busier * 8 * CONGESTION_SHARE)
+    limited = _split_run(workdir / "netns-congestion-tbf", 70, "vehicle_sim", CONTROL, 16.0, at_setpoint, None, 0.0,
+                         rate=f"{rate_bit}bit")
+    log(f"congestion: free {free}; tbf {rate_bit} bit/s: {limited}")
+    res["congestion_tbf_bit_per_s"] = rate_bit
+    res["congestion_free"] = {k: free[k] for k in ("steps_per_s", "iae_m_s", "max_error_m", "zero_thrust_steps",
+                                                   "a_tx_bytes_per_s", "a_rx_bytes_per_s")}
+    res["congestion_limited"] = {k: limited[k] for k in res["congestion_free"]}
+    res["congestion_zero_thrust_steps"] = limited["zero_thrust_steps"]
+    res["congestion_error_ratio"] = limited["iae_m_s"] / free["iae_m_s"] if free["iae_m_s"] > 0 else None

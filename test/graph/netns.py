@@ -189,9 +189,13 @@ class NetnsPair:
             _ip("-n", side.netns, "link", "set", side.dev, "up" if up else "down")
 
     def partition(self, seconds: float) -> tuple[float, float]:
-        """Set the link down for ``seconds``, then up; the wall-clock times (``time.time()``) of both."""
-        self.link(False)
+        """Set the link down for ``seconds``, then up; the wall-clock times (``time.time()``) of both.
+
+        ``down`` is taken just before the first end goes down (nothing passes after it),
+        ``up`` once both ends are up again (the link can carry traffic from then on).
+        """
         down = time.time()
+        self.link(False)
         try:
             time.sleep(seconds)  # the partition's stated length, not a wait for an event
         finally:
