@@ -104,7 +104,8 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
         _, err_b = b.communicate(timeout=duration + 120)
         _, err_a = a.communicate(timeout=60)
         counters1 = pair.link_counters(pair.a)
-    if a.returncode != 0 or b.returncode != 0:
+    failed = a.returncode != 0 or b.returncode != 0
+    if failed and rate is None:
         raise RuntimeError(f"split run failed: {a.returncode} {err_a[-500:]} / {b.returncode} {err_b[-500:]}")
     messages = _read(logfile)
     states = [m for m in messages if m["topic"] == "odom"]
@@ -119,7 +120,10 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
            "a_rx_bytes_per_s": (counters1["rx_bytes"] - counters0["rx_bytes"]) / span,
            # steps at 0 N on every drive after thrust first flowed (the drives' command timeout)
            "zero_thrust_steps": sum(1 for m in forces if m["t"] > started and all(f == 0.0 for f in m["force"])),
-           "max_error_m": max(_error(m) for m in states if m["t"] >= t[0] + IAE_FROM_S)}
+           "max_error_m": max(_error(m) for m in states if m["t"] >= t[0] + IAE_FROM_S),
+           "exit_codes": [a.returncode, b.returncode],
+           # under congestion a dp-run may fail (e.g. its recorder never got the states): why, in its last line
+           "error": (err_b.strip().splitlines() or [""])[-1] if failed else ""}
     if down is not None:
         zero = next((m for m in forces if down < m["t"] < up and all(f == 0.0 for f in m["force"])), None)
         out["zero_thrust_s"] = None if zero is None else zero["t"] - down
@@ -177,6 +181,6 @@ def run(res: dict, quick: bool, workdir: Path) -> None:
     res["congestion_tbf_bit_per_s"] = rate_bit
     res["congestion_free"] = {k: free[k] for k in ("steps_per_s", "iae_m_s", "max_error_m", "zero_thrust_steps",
                                                    "a_tx_bytes_per_s", "a_rx_bytes_per_s")}
-    res["congestion_limited"] = {k: limited[k] for k in res["congestion_free"]}
+    res["congestion_limited"] = {k: limited[k] for k in (*res["congestion_free"], "exit_codes", "error")}
     res["congestion_zero_thrust_steps"] = limited["zero_thrust_steps"]
     res["congestion_error_ratio"] = limited["iae_m_s"] / free["iae_m_s"] if free["iae_m_s"] > 0 else None

@@ -191,19 +191,25 @@ class NetnsPair:
     def partition(self, seconds: float) -> tuple[float, float]:
         """Set the link down for ``seconds``, then up; the wall-clock times (``time.time()``) of both.
 
-        ``down`` is taken just before the first end goes down (nothing passes after it),
-        ``up`` once both ends are up again (the link can carry traffic from then on).
+        ``down`` is taken as soon as the first end is down (a veth whose peer is down has
+        no carrier: nothing passes either way from then on), ``up`` once both ends are
+        up again (the link can carry traffic from then on).
         """
+        _ip("-n", self.a.netns, "link", "set", self.a.dev, "down")
         down = time.time()
-        self.link(False)
         try:
-            time.sleep(seconds)  # the partition's stated length, not a wait for an event
+            _ip("-n", self.b.netns, "link", "set", self.b.dev, "down")
+            time.sleep(max(0.0, seconds - (time.time() - down)))  # the partition's stated length, not a wait for an event
         finally:
             self.link(True)
         return down, time.time()
 
-    def rate_limit(self, rate: str | None, burst: str = "8kbit", latency: str = "50ms") -> None:
-        """A ``tbf`` rate limit (e.g. ``"200kbit"``) on both veth ends; ``None`` removes it."""
+    def rate_limit(self, rate: str | None, burst: str = "16kb", latency: str = "50ms") -> None:
+        """A ``tbf`` rate limit (e.g. ``"200kbit"``) on both veth ends; ``None`` removes it.
+
+        The bucket must hold more than one full packet: with a burst below the MTU, tbf
+        drops every larger packet (DDS discovery's among them) whatever the rate.
+        """
         for side in (self.a, self.b):
             if rate is None:
                 subprocess.run(["tc", "-n", side.netns, "qdisc", "del", "dev", side.dev, "root"],
