@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import math
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -88,7 +89,9 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
         if rate is not None:
             pair.rate_limit(rate)
         counters0 = pair.link_counters(pair.a)
-        common = ["--realtime", "--domain-id", domain_id, "--no-progress", "--force"]
+        # 120 s for any one graph event: discovery of ~100 endpoints across two namespaces took
+        # over 60 s once at a load average of 12 (the control side never saw the graph matched).
+        common = ["--realtime", "--domain-id", domain_id, "--no-progress", "--force", "--timeout", "120"]
         pair.start(pair.a, [sys.executable, LOGGER, logfile], domain_id)
         a = pair.start(pair.a, [BIN / "dp-run", scenario, *common, "--out", work / "a", "--nodes", local, "--no-timeline"], domain_id)
         b = pair.start(pair.b, [BIN / "dp-run", scenario, *common, "--out", work / "b", "--nodes", remote], domain_id)
@@ -101,7 +104,7 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
                     break
                 time.sleep(0.1)
             down, up = pair.partition(partition_s)
-        _, err_b = b.communicate(timeout=duration + 120)
+        _, err_b = b.communicate(timeout=duration + 300)
         _, err_a = a.communicate(timeout=60)
         counters1 = pair.link_counters(pair.a)
     failed = a.returncode != 0 or b.returncode != 0
@@ -143,7 +146,20 @@ def run(res: dict, quick: bool, workdir: Path) -> None:
         res["netns_skipped"] = str(exc)
         log(f"skipped: {exc}")
         return
-    at_setpoint = {"n": SETPOINT["n"], "e": SETPOINT["e"], "psi_deg": SETPOINT["psi_deg"]}
+    res["netns_errors"] = []
+    for part in (_drive, _shore, _congestion):
+        try:
+            part(res, quick, workdir)
+        except (RuntimeError, OSError, ValueError, subprocess.SubprocessError) as exc:  # one failed run must not lose the other figures
+            res["netns_errors"].append(f"{part.__name__[1:]}: {exc}"[:2000])
+            log(f"{part.__name__[1:]} failed: {exc}")
+
+
+AT_SETPOINT = {"n": SETPOINT["n"], "e": SETPOINT["e"], "psi_deg": SETPOINT["psi_deg"]}
+
+
+def _drive(res: dict, quick: bool, workdir: Path) -> None:
+    at_setpoint = AT_SETPOINT
     drives = []
     for i in range(1 if quick else 3):
         d = _split_run(workdir / f"netns-drive-{i}", 60 + i, "vehicle_sim", CONTROL, 16.0, at_setpoint, 5.0, 2.0)
@@ -154,6 +170,9 @@ def run(res: dict, quick: bool, workdir: Path) -> None:
         res[f"partition_drive_{key}"] = statistics.median(values) if values else None
     res["partition_drive_runs"] = len(drives)
 
+
+def _shore(res: dict, quick: bool, workdir: Path) -> None:
+    at_setpoint = AT_SETPOINT
     duration = 24.0
     plain = []
     for i in range(3):
@@ -170,6 +189,9 @@ def run(res: dict, quick: bool, workdir: Path) -> None:
     res["partition_shore_iae_m_s"] = {"partition": cut["iae_m_s"], "no_partition": iaes}
     res["partition_shore_steps_per_s"] = {"partition": cut["steps_per_s"], "no_partition": rates}
 
+
+def _congestion(res: dict, quick: bool, workdir: Path) -> None:
+    at_setpoint = AT_SETPOINT
     # Congestion, drive-cabinet topology (the control loop crosses the link): one run free, to
     # size the traffic, then one with a tbf rate of CONGESTION_SHARE of the busier direction.
     free = _split_run(workdir / "netns-congestion-free", 69, "vehicle_sim", CONTROL, 16.0, at_setpoint, None, 0.0)

@@ -40,7 +40,7 @@ BACK_M = 0.1
 
 def dp_run(pair, side, scenario: Path, out: Path, domain_id: int, *extra):
     return pair.start(side, [BIN / "dp-run", scenario, "--realtime", "--out", out, "--domain-id", domain_id,
-                             "--no-progress", *extra], domain_id)
+                             "--no-progress", "--timeout", "120", *extra], domain_id)
 
 
 def read_log(path: Path) -> list[dict]:
