@@ -12,7 +12,7 @@ where the simulator runs, whatever the link does.
   motion_controller, allocator on the vessel; fault_manager, recorder and the
   timeline on the shore), starting at the set-point in a 0.3 m/s current.
   Position IAE (|n error| + |e error|, m s, from ``IAE_FROM_S`` after the first
-  step to the end, so the start-up of a loaded machine is not in it) and step
+  step, where the partition starts, to the end: a start-up on a loaded machine is not in it) and step
   rate, from the vessel's own log, of >= 3 runs without a partition and one
   with a 10 s partition from 8 s; ``partition_shore_error_ratio`` = partition
   IAE / median IAE, with the spread (min and max over median) beside it.
@@ -48,8 +48,9 @@ CONTROL = "navigation,motion_controller,allocator,fault_manager,recorder"
 BACK_M = 0.1
 #: Congestion: the tbf rate as a share of the busier direction's unconstrained traffic.
 CONGESTION_SHARE = 0.5
-#: Station-keeping IAE is taken from this many seconds after the first step on.
-IAE_FROM_S = 5.0
+#: Station-keeping IAE is taken from this many seconds after the first step on: the partition's start
+#: (a start-up on a loaded machine can time the drives out for a second; its tail is not the partition's).
+IAE_FROM_S = 8.0
 
 
 def log(msg: str) -> None:
@@ -74,6 +75,35 @@ def _read(path: Path) -> list[dict]:
 
 def _error(m: dict) -> float:
     return math.hypot(m["n"] - SETPOINT["n"], m["e"] - SETPOINT["e"])
+
+
+def _drive_timeouts(log_path: Path, before: float | None) -> int:
+    """How many times vehicle_sim's command timeout tripped (its log), before ``before`` (epoch s) if given."""
+    count = 0
+    for line in log_path.read_text(errors="replace").splitlines() if log_path.exists() else []:
+        if "thrusters at 0 N until a fresh command arrives" in line:
+            try:
+                epoch = float(line.split("[")[2].split("]")[0])
+            except (IndexError, ValueError):
+                epoch = 0.0
+            if before is None or epoch < before:
+                count += 1
+    return count
+
+
+#: A shore run whose drives timed out before the partition is run again, at most this often.
+MAX_RETRIES = 2
+
+
+def _clean_run(res: dict, what: str, *args) -> dict:
+    """``_split_run(*args)``, again while the drives timed out before the partition (counted in res)."""
+    for attempt in range(MAX_RETRIES + 1):
+        d = _split_run(*args)
+        if d["early_drive_timeouts"] == 0 or attempt == MAX_RETRIES:
+            return d
+        res["partition_shore_discarded_runs"] = res.get("partition_shore_discarded_runs", 0) + 1
+        log(f"{what}: the drives timed out before any partition (start-up on a loaded machine); running it again")
+    return d
 
 
 def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: float, initial: dict,
@@ -124,6 +154,9 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
            # steps at 0 N on every drive after thrust first flowed (the drives' command timeout)
            "zero_thrust_steps": sum(1 for m in forces if m["t"] > started and all(f == 0.0 for f in m["force"])),
            "max_error_m": max(_error(m) for m in states if m["t"] >= t[0] + IAE_FROM_S),
+           # drive time-outs before the partition (or in a run without one): a start-up on a loaded
+           # machine that left the drives at 0 N makes the run's IAE incomparable
+           "early_drive_timeouts": _drive_timeouts(work / "a" / "logs" / "vehicle_sim.log", down),
            "exit_codes": [a.returncode, b.returncode],
            # under congestion a dp-run may fail (e.g. its recorder never got the states): why, in its last line
            "error": (err_b.strip().splitlines() or [""])[-1] if failed else ""}
@@ -174,12 +207,15 @@ def _drive(res: dict, quick: bool, workdir: Path) -> None:
 def _shore(res: dict, quick: bool, workdir: Path) -> None:
     at_setpoint = AT_SETPOINT
     duration = 24.0
+    res["partition_shore_discarded_runs"] = 0
     plain = []
     for i in range(3):
-        d = _split_run(workdir / f"netns-shore-{i}", 64 + i, VESSEL, SHORE, duration, at_setpoint, None, 0.0)
+        d = _clean_run(res, f"vessel/shore run {i}", workdir / f"netns-shore-{i}", 64 + i, VESSEL, SHORE, duration,
+                       at_setpoint, None, 0.0)
         log(f"vessel/shore run {i} without partition: {d}")
         plain.append(d)
-    cut = _split_run(workdir / "netns-shore-cut", 68, VESSEL, SHORE, duration, at_setpoint, 8.0, 10.0)
+    cut = _clean_run(res, "vessel/shore partition run", workdir / "netns-shore-cut", 68, VESSEL, SHORE, duration,
+                     at_setpoint, 8.0, 10.0)
     log(f"vessel/shore run with a 10 s partition: {cut}")
     iaes = [d["iae_m_s"] for d in plain]
     rates = [d["steps_per_s"] for d in plain]
