@@ -94,7 +94,7 @@ ROOT = HERE.parent
 PY = sys.executable
 SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
 SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi",
-            "capability", "soak", "respawn", "fuzz"]
+            "capability", "soak", "respawn", "fuzz", "netns"]
 
 #: ROS domain ids this benchmark may use, one per measurement.
 DOMAINS = {
@@ -137,6 +137,7 @@ TARGETS = [
     ("fuzz_node_deaths", 0, "<=", "", "fuzzing: node processes dead (dp-run counts as one)"),
     ("fuzz_limit_violations", 0, "<=", "", "fuzzing: forces outside the limits, failed thrusters off 0 N"),
     ("fuzz_rejection_deficit", 0, "<=", "", "fuzzing: required rejections not counted"),
+    ("partition_drive_zero_thrust_s", 0.55, "<=", "s", "drive-cabinet partition: link down -> 0 N (timeout 0.5 s + 1 step)"),
 ]
 
 
@@ -1083,6 +1084,7 @@ def main(argv=None) -> int:
         "soak": lambda: bench_soak(res, args.quick, workdir),
         "respawn": lambda: __import__("respawn_bench").run(res, args.quick, workdir, DOMAINS["respawn"]),
         "fuzz": lambda: bench_fuzz(res, args.quick, workdir),
+        "netns": lambda: __import__("netns_bench").run(res, args.quick, workdir),
     }
     try:
         for name in sections:

@@ -31,13 +31,20 @@ FLOW_DEPTH = 200
 
 
 class RunnerNode:
-    def __init__(self, scenario, domain_id: int, namespace: str = "", watch: dict | None = None):
+    def __init__(self, scenario, domain_id: int, namespace: str = "", watch: dict | None = None,
+                 name: str = ros.NODE_RUNNER, follow: bool = False):
         """``watch``: ``{topic: (message type, QoS)}`` whose flow :meth:`first_after` answers about (``--respawn``)."""
         self.scenario = scenario
         self.namespace = ros.namespace_of(namespace)
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = Node(ros.NODE_RUNNER, namespace=self.namespace or None, context=self.context)
+        self.node = Node(name, namespace=self.namespace or None, context=self.context)
+        #: ``follow``: states seen on dp/sim/odom (a ``--no-timeline`` host follows the run with them).
+        self.states_seen = 0
+        if follow:
+            from nav_msgs.msg import Odometry
+
+            self.node.create_subscription(Odometry, ros.TOPIC_SIM_ODOM, self._on_state, ros.QOS_STEP)
         self.pub_setpoint = self.node.create_publisher(PoseStamped, ros.TOPIC_SETPOINT, ros.QOS_LATCHED)
         self.ack: PoseStamped | None = None
         self.acks = 0
@@ -97,6 +104,14 @@ class RunnerNode:
         ns = self.namespace or "/"
         infos = self.node.get_subscriptions_info_by_topic(self.node.resolve_topic_name(topic))
         return {bytes(i.endpoint_gid) for i in infos if i.node_name == node_name and i.node_namespace == ns}
+
+    def _on_state(self, msg) -> None:
+        self.states_seen += 1
+
+    def node_names(self) -> set[str]:
+        """The names of the nodes up in our namespace (on any host of the domain)."""
+        ns = self.namespace or "/"
+        return {name for name, node_ns in self.node.get_node_names_and_namespaces() if node_ns == ns}
 
     def _on_recorder(self, msg: DiagnosticStatus) -> None:
         try:
