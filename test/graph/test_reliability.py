@@ -226,10 +226,9 @@ def _node_name(pid: int) -> str:
     return module.rsplit(".", 1)[-1]
 
 
-#: Simulated seconds. Issue 11 asks 10 minutes (12 000 steps at 20 Hz): 85 s of wall time on this
-#: 2-core machine beside another graph test, too long for the suite; 5 minutes here, and
-#: DP_SOAK_S=600 runs the full 10 (the 2-hour soak belongs in make bench).
-SOAK_S = float(os.environ.get("DP_SOAK_S", "300"))
+#: Simulated seconds: issue 11's 10 minutes (12 000 steps at 20 Hz); DP_SOAK_S shortens or
+#: lengthens it (the 2-hour soak belongs in make bench).
+SOAK_S = float(os.environ.get("DP_SOAK_S", "600"))
 
 
 def test_soak_lockstep_ten_minutes(tmp_path, procs, domain_id):
