@@ -1,7 +1,7 @@
 """Fuzzing a live real-time graph: hostile messages on every input topic and every service (issue 11, item 7).
 
 One graph run, one derandomized hypothesis campaign (``fuzzing.py``: 18
-targets x 10 examples, about 970 messages and 40 requests), then what must
+targets x 10 examples, 979 messages and 40 requests), then what must
 hold: no node died and dp-run runs on; no thruster was commanded or driven
 outside its limits (a physically failed one at exactly 0 N) at any time;
 every message the oracle says must be rejected was counted in the node's
