@@ -470,10 +470,30 @@ class Runner:
                 raise RunError(f"timed out after {self.timeout:.0f} s waiting for {what}", exit_code=4)
             event.wait(0.01)
 
-    def call(self, client, request, what: str):
-        future = client.call_async(request)
-        self.wait_for(future.done, what)
-        return future.result()
+    def call(self, client, request, what: str, servers: tuple[str, ...] = ()):
+        """Call a service and wait for the reply.
+
+        With ``--respawn`` a node among ``servers`` (the server and whatever it asks in
+        turn) may die while the request is in flight: the reply then never comes, or
+        says the server's own call timed out. The request, idempotent by contract,
+        goes again to the replacement.
+        """
+        while True:
+            restarts = self._restart_count(servers)
+            future = client.call_async(request)
+            self.wait_for(lambda: future.done() or self._restart_count(servers) != restarts, what)
+            if future.done():
+                reply = future.result()
+                if reply is not None and reply.success or self._restart_count(servers) == restarts:
+                    return reply
+            else:
+                client.remove_pending_request(future)
+            print(f"dp-run: {' or '.join(servers)} restarted before the reply came; asking again (waiting for {what})",
+                  file=sys.stderr)
+            self.wait_for(client.service_is_ready, f"{what} (its service back after a restart)")
+
+    def _restart_count(self, names: tuple[str, ...]) -> int:
+        return sum(1 for r in self.restarts if r["node"] in names)
 
     # ------------------------------------------------------------ the run
 
@@ -657,7 +677,8 @@ class Runner:
             raise RunError(f"physical fault at t = {t_k} s refused: {reply.message}")
         if fault.accommodate:
             request.stuck_force = reply.held_force   # what the thruster holds, known to the operator who announces it
-            reply = self.call(node.fault_manager, request, f"the fault manager to accommodate the fault at t = {t_k} s")
+            reply = self.call(node.fault_manager, request, f"the fault manager to accommodate the fault at t = {t_k} s",
+                              servers=(contract.NODE_FAULT_MANAGER, contract.NODE_ALLOCATOR))
             if not reply.success:
                 raise RunError(f"accommodation at t = {t_k} s refused: {reply.message}")
         print(f"dp-run: t = {t_k:g} s: {fault.thruster} {fault.kind if fault.failed else 'restored'}"
