@@ -107,7 +107,7 @@ def _clean_run(res: dict, what: str, *args) -> dict:
 
 
 def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: float, initial: dict,
-               partition_at: float | None, partition_s: float, rate: str | None = None) -> dict:
+               partition_at: float | None, partition_s: float, rate: str | None = None, timeout: float = 120.0) -> dict:
     """One run: ``local`` nodes (with vehicle_sim, --no-timeline) on side a, ``remote`` (timeline) on side b.
 
     ``rate``: a tbf limit on both veth ends for the whole run (congestion).
@@ -121,7 +121,7 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
         counters0 = pair.link_counters(pair.a)
         # 120 s for any one graph event: discovery of ~100 endpoints across two namespaces took
         # over 60 s once at a load average of 12 (the control side never saw the graph matched).
-        common = ["--realtime", "--domain-id", domain_id, "--no-progress", "--force", "--timeout", "120"]
+        common = ["--realtime", "--domain-id", domain_id, "--no-progress", "--force", "--timeout", timeout]
         pair.start(pair.a, [sys.executable, LOGGER, logfile], domain_id)
         a = pair.start(pair.a, [BIN / "dp-run", scenario, *common, "--out", work / "a", "--nodes", local, "--no-timeline"], domain_id)
         b = pair.start(pair.b, [BIN / "dp-run", scenario, *common, "--out", work / "b", "--nodes", remote], domain_id)
@@ -134,7 +134,7 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
                     break
                 time.sleep(0.1)
             down, up = pair.partition(partition_s)
-        _, err_b = b.communicate(timeout=duration + 300)
+        _, err_b = b.communicate(timeout=duration + 2.5 * timeout)
         _, err_a = a.communicate(timeout=60)
         counters1 = pair.link_counters(pair.a)
     failed = a.returncode != 0 or b.returncode != 0
@@ -234,7 +234,7 @@ def _congestion(res: dict, quick: bool, workdir: Path) -> None:
     busier = max(free["a_tx_bytes_per_s"], free["a_rx_bytes_per_s"])
     rate_bit = int(busier * 8 * CONGESTION_SHARE)
     limited = _split_run(workdir / "netns-congestion-tbf", 70, "vehicle_sim", CONTROL, 16.0, at_setpoint, None, 0.0,
-                         rate=f"{rate_bit}bit")
+                         rate=f"{rate_bit}bit", timeout=30.0)  # it may well fail: say so soon
     log(f"congestion: free {free}; tbf {rate_bit} bit/s: {limited}")
     res["congestion_tbf_bit_per_s"] = rate_bit
     res["congestion_free"] = {k: free[k] for k in ("steps_per_s", "iae_m_s", "max_error_m", "zero_thrust_steps",
