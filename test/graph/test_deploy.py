@@ -32,3 +32,16 @@ def test_bad_nodes_flags_exit_2_naming_the_flag(tmp_path, capsys, extra, message
     assert code == 2, stderr
     assert message in stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_netns_harness_says_why_it_cannot_run(monkeypatch):
+    """Not root, or no ip: the harness raises Unavailable with the reason (the netns tests skip with it)."""
+    from . import netns
+
+    monkeypatch.setattr(netns.os, "geteuid", lambda: 1000)
+    with pytest.raises(netns.Unavailable, match="need root"):
+        netns.NetnsPair.create()
+    monkeypatch.setattr(netns.os, "geteuid", lambda: 0)
+    monkeypatch.setattr(netns.shutil, "which", lambda name: None)
+    with pytest.raises(netns.Unavailable, match="no 'ip' command"):
+        netns.NetnsPair.create()
