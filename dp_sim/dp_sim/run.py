@@ -107,6 +107,9 @@ MAX_RESPAWNS = 5
 #: ``--respawn``: a restarted controller that has not acknowledged the restored set-point
 #: after this long gets it again (the first may have gone out before our writer matched it).
 SETPOINT_RESEND_S = 0.25
+#: ``--respawn``: a service request whose server restarted while it was in flight goes out
+#: again this often until a reply says yes (``Runner.call``).
+CALL_RESEND_S = 1.0
 
 
 #: Started only when markers are asked for (``--viz-rate``; real time by default).
@@ -475,22 +478,39 @@ class Runner:
 
         With ``--respawn`` a node among ``servers`` (the server and whatever it asks in
         turn) may die while the request is in flight: the reply then never comes, or
-        says the server's own call timed out. The request, idempotent by contract,
-        goes again to the replacement.
+        says the server's own call timed out. Once one has restarted, the request,
+        idempotent by contract, goes out again every ``CALL_RESEND_S`` until a reply
+        says yes: a replacement's service may show as ready before it can hear a
+        request, and a request sent then is lost.
         """
+        deadline = time.monotonic() + self.timeout
+        restarted = False
+        reply = None
         while True:
             restarts = self._restart_count(servers)
+            sent = time.monotonic()
             future = client.call_async(request)
-            self.wait_for(lambda: future.done() or self._restart_count(servers) != restarts, what)
+
+            def settled():
+                if future.done() or self._restart_count(servers) != restarts:
+                    return True
+                return (restarted and time.monotonic() - sent > CALL_RESEND_S) or time.monotonic() > deadline
+
+            self.wait_for(settled, what, timeout=self.timeout + CALL_RESEND_S)
+            if not restarted and self._restart_count(servers) != restarts:
+                restarted = True
+                print(f"dp-run: {' or '.join(servers)} restarted before the reply came; asking again until answered "
+                      f"(waiting for {what})", file=sys.stderr)
             if future.done():
                 reply = future.result()
-                if reply is not None and reply.success or self._restart_count(servers) == restarts:
+                if not restarted or (reply is not None and reply.success):
                     return reply
             else:
                 client.remove_pending_request(future)
-            print(f"dp-run: {' or '.join(servers)} restarted before the reply came; asking again (waiting for {what})",
-                  file=sys.stderr)
-            self.wait_for(client.service_is_ready, f"{what} (its service back after a restart)")
+            if time.monotonic() > deadline:
+                if reply is not None:
+                    return reply  # the last refusal: the caller says what it was
+                raise RunError(f"timed out after {self.timeout:.0f} s waiting for {what}", exit_code=4)
 
     def _restart_count(self, names: tuple[str, ...]) -> int:
         return sum(1 for r in self.restarts if r["node"] in names)
