@@ -631,13 +631,25 @@ class Runner:
         self._wait_recorded(node, expected)
         self.progress.show(scenario.duration, final=True)
 
-    def _setpoints_recorded(self) -> dict[str, int]:
-        """Every set-point sent, and its acknowledgement, as the recorder must hold them."""
-        return {contract.resolve(t, self.namespace): self._setpoints_sent
+    def _latched_recorded(self, node) -> dict[str, int]:
+        """What the recorder must hold of the latched topics: every set-point sent, its
+        acknowledgement, and every health message dp-run has seen."""
+        sent = {contract.resolve(t, self.namespace): self._setpoints_sent
                 for t in (contract.TOPIC_SETPOINT, contract.TOPIC_SETPOINT_ACTIVE)}
+        return sent | node.latched_seen()
+
+    def _hold_for_recorder(self, node) -> None:
+        """Lock-step: the next event only once the recorder holds every latched message so far.
+
+        Those publishers keep one message (the state, for late joiners), so a recorder still
+        behind on one would lose it to the next. Real time does not wait: events keep their
+        wall-clock times, whatever the recorder does.
+        """
+        if not self.realtime:
+            self.wait_for(lambda: node.recorded_at_least(self._latched_recorded(node)), "the recorder to hold every latched message")
 
     def _wait_recorded(self, node, expected: dict[str, int]) -> None:
-        expected = expected | self._setpoints_recorded()
+        expected = expected | self._latched_recorded(node)
         try:
             self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
         except RunError as exc:
@@ -673,10 +685,8 @@ class Runner:
     def _apply(self, node, k: int, events) -> None:
         t_k = k / self.scenario.control_rate
         for kind, value in events:
+            self._hold_for_recorder(node)
             if kind == "setpoint":
-                # The set-point and acknowledgement publishers keep one message (latched for
-                # late joiners), so a recorder still behind on the previous pair would lose it.
-                self.wait_for(lambda: node.recorded_at_least(self._setpoints_recorded()), "the recorder to hold the last set-point")
                 node.publish_setpoint(value, k)
                 self._setpoints_sent += 1
                 self.wait_for(lambda: node.setpoint_acknowledged(value, k), f"the controller to acknowledge the set-point at t = {t_k} s")

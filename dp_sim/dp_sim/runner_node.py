@@ -22,6 +22,7 @@ from rclpy.node import Node
 from dp_core import inputs
 from dp_core.errors import InputError
 from dp_graph import ros
+from dp_interfaces.msg import ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 from dp_sim.recorder import STATUS_TOPIC
 
@@ -53,6 +54,12 @@ class RunnerNode:
         self.ack_source_ns = 0
         self.rejected_status = 0   # malformed recorder status messages ignored
         self.node.create_subscription(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, self._on_ack, ros.QOS_LATCHED)
+        #: resolved topic -> messages seen on the graph's latched health topics (see ``latched_seen``).
+        self.latched: dict[str, int] = {}
+        for topic in (ros.TOPIC_HEALTH, ros.TOPIC_SIM_HEALTH):
+            resolved = self.node.resolve_topic_name(topic)
+            self.latched[resolved] = 0
+            self.node.create_subscription(ThrusterHealth, topic, self._counter_of(resolved), ros.QOS_LATCHED)
         #: topic -> (receipt time.monotonic(), publisher's source time ns since the epoch, message), newest last.
         self.flow: dict[str, deque] = {}
         for topic, (msg_type, qos) in (watch or {}).items():
@@ -75,6 +82,15 @@ class RunnerNode:
             self.executor.spin()
         except (rclpy.executors.ExternalShutdownException, KeyboardInterrupt):
             pass
+
+    def _counter_of(self, resolved: str):
+        def on_message(msg) -> None:
+            self.latched[resolved] += 1
+        return on_message
+
+    def latched_seen(self) -> dict[str, int]:
+        """Messages seen so far on the latched health topics: what the recorder must hold too."""
+        return dict(self.latched)
 
     def _on_ack(self, msg: PoseStamped, info) -> None:
         self.ack = msg
