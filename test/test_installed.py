@@ -59,7 +59,8 @@ def test_dp_run_from_any_directory(tmp_path):
     cwd = tmp_path / "elsewhere"
     scenario = bare_scenario(tmp_path / "scenarios" / "anywhere.yaml")
     cwd.mkdir()
-    result = subprocess.run([str(BIN / "dp-run"), str(scenario), "--out", "out", "--no-progress"], cwd=cwd,
+    result = subprocess.run([str(BIN / "dp-run"), str(scenario), "--out", "out", "--no-progress",
+                             "--domain-id", str(DOMAIN_INSTALLED)], cwd=cwd,
                             env=env_for(DOMAIN_INSTALLED), capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     from dp_core.config import CONFIG_DIR
@@ -116,7 +117,7 @@ def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
 
     # The whole graph from the install space, its nodes started as installed modules.
     scenario = bare_scenario(tmp_path / "scenarios" / "anywhere.yaml")
-    run = in_install_space(workspace, f"{install / 'dp_sim' / 'lib' / 'dp_sim' / 'dp-run'} {scenario} --out out --no-progress",
+    run = in_install_space(workspace, f"{install / 'dp_sim' / 'lib' / 'dp_sim' / 'dp-run'} {scenario} --out out --no-progress --domain-id {DOMAIN_COLCON}",
                            tmp_path, DOMAIN_COLCON)
     assert run.returncode == 0, run.stdout + run.stderr
     check_run(tmp_path / "out", install / "dp_core" / "share" / "dp_core" / "config")

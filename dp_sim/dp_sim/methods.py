@@ -201,7 +201,7 @@ def case_file(case: Case, scenario_dir: Path) -> Path:
 
 
 def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeout: float,
-                   methods=METHOD_ORDER, log=print) -> Comparison:
+                   methods=METHOD_ORDER, log=print, domain_ids=None) -> Comparison:
     """Every case through the graph with every method (reusing the paper runs), measured and drawn."""
     from dp_core.config import load_scenario, with_method
     from dp_core.errors import ConfigError
@@ -237,7 +237,7 @@ def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeo
                 continue
             path = variant_file(source, method, name, out_dir / "scenarios")
             log(f"methods: {name}")
-            code, output, wall = run_graph(path, mr.out_dir, fresh_domain_id(), timeout)
+            code, output, wall = run_graph(path, mr.out_dir, next(domain_ids) if domain_ids else fresh_domain_id(), timeout)
             mr.wall_time = wall
             mr.out_dir.mkdir(parents=True, exist_ok=True)
             (mr.out_dir / "dp-run.log").write_text(output)

@@ -17,6 +17,7 @@ run failed (the report says which), 2 bad input (a scenario file, an unknown
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import shutil
 import signal
@@ -95,8 +96,10 @@ def run_graph(scenario_file: Path, out: Path, domain_id: int | None, timeout: fl
     return proc.returncode, output.decode(errors="replace"), time.monotonic() - start
 
 
-def run_experiment5(scenario_dir: Path, out: Path, timeout: float):
-    """Experiment 5's three graph runs (fresh domain ids), analysed; ``([], missing)`` if its files are absent."""
+def run_experiment5(scenario_dir: Path, out: Path, timeout: float, domain_ids=None):
+    """Experiment 5's three graph runs, analysed; ``([], missing)`` if its files are absent.
+
+    ``domain_ids``: an iterator of ROS_DOMAIN_IDs to use in turn (default: a fresh one per run)."""
     from dp_sim import detection_report
 
     missing = detection_report.missing_files(scenario_dir)
@@ -110,7 +113,7 @@ def run_experiment5(scenario_dir: Path, out: Path, timeout: float):
         res = detection_report.DetectionRun(key, path, out / scenario.name, scenario)
         results.append(res)
         print(f"{PROG}: experiment 5, {res.label}: {scenario.name}", file=sys.stderr, flush=True)
-        code, output, res.wall_time = run_graph(path, res.out_dir, None, timeout)
+        code, output, res.wall_time = run_graph(path, res.out_dir, next(domain_ids) if domain_ids else None, timeout)
         res.out_dir.mkdir(parents=True, exist_ok=True)
         (res.out_dir / "dp-run.log").write_text(output)
         if code != 0:
@@ -127,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/paper"), help="output directory (default runs/paper)")
     parser.add_argument("--force", action="store_true", help="replace an existing output directory")
     parser.add_argument("--scenario-dir", type=Path, default=DEFAULT_SCENARIO_DIR, help="where the four paper-*.yaml files are")
-    parser.add_argument("--domain-ids", help="four ROS_DOMAIN_IDs, comma-separated (default: a fresh one per run)")
+    parser.add_argument("--domain-ids", help="four ROS_DOMAIN_IDs, comma-separated, used in turn by every graph run of the report "
+                                             "(default: a fresh one per run)")
     parser.add_argument("--timeout", type=float, default=60.0, help="dp-run's --timeout per graph event (s)")
     parser.add_argument("--methods", default=",".join(METHOD_ORDER),
                         help="allocation methods compared in the closed loop, comma-separated, or 'none' to skip the "
@@ -193,13 +197,20 @@ def main(argv: list[str] | None = None) -> int:
         res.reference_diff = report.compare(res.run, reference)
         print(f"{PROG}: {scenario.name} done in {wall:.1f} s (x{res.summary.get('real_time_factor', 0):.1f} real time)", file=sys.stderr, flush=True)
 
+    def later_ids():
+        # Given ids serve the later runs too, in turn: the runs go one after another, each
+        # reaped before the next, and a caller that shares the machine (a test suite beside
+        # other graphs) has chosen them to be its own. Otherwise each run takes a fresh one.
+        return itertools.cycle(domain_ids) if args.domain_ids else None
+
     comparison = None
     if methods:
         from dp_sim import methods as compare
 
         try:
             comparison = compare.run_comparison(out / "methods", args.scenario_dir, results, args.timeout, methods,
-                                                log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr, flush=True))
+                                                log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr, flush=True),
+                                                domain_ids=later_ids())
         except (ConfigError, OSError, ValueError) as exc:
             print(f"{PROG}: the allocation comparison FAILED: {exc}", file=sys.stderr)
 
@@ -207,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     extended = report.extended_reference(scenarios[4])
     sens = report.sensitivity(scenarios[4], own=extended)
     verdict_list = report.verdicts(results, extended, sens)
-    exp5, exp5_missing = run_experiment5(args.scenario_dir, out, args.timeout)
+    exp5, exp5_missing = run_experiment5(args.scenario_dir, out, args.timeout, domain_ids=later_ids())
     failed_capability = False
     wall_time = time.monotonic() - start
     text = report.render(results, scenarios, verdict_list, out_dir=out, wall_time=wall_time,

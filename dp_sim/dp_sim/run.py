@@ -649,7 +649,10 @@ class Runner:
             self.wait_for(lambda: node.recorded_at_least(self._latched_recorded(node)), "the recorder to hold every latched message")
 
     def _wait_recorded(self, node, expected: dict[str, int]) -> None:
-        expected = expected | self._latched_recorded(node)
+        if not self.realtime:
+            # Lock-step promises the whole run in the bag; real time records what arrived (a
+            # partition or a restart can re-deliver a latched message to one reader only).
+            expected = expected | self._latched_recorded(node)
         try:
             self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
         except RunError as exc:

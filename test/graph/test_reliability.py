@@ -50,7 +50,9 @@ def values(status) -> dict:
 
 def test_drives_zero_thrust_when_commands_stop_and_resume(tmp_path, procs, domain_id):
     """SIGSTOP the allocator: 0 N within command_timeout + one step, said in diagnostics; SIGCONT: back."""
-    scenario = write_scenario(tmp_path / "rt.yaml", duration=20.0, setpoints=[SETPOINT])
+    # 30 s: the stop comes during the 2.5 m approach, and the loop needs the rest to settle again
+    # (20 s left it 0.23 m short once, beside another test on two cores).
+    scenario = write_scenario(tmp_path / "rt.yaml", duration=30.0, setpoints=[SETPOINT])
     run = dp_run(procs, scenario, tmp_path / "out", domain_id, "--realtime", "--viz-rate", "0")
     probe = Probe(domain_id, {"/dp/sim/thruster_force": ThrusterCommand,
                               "/diagnostics": (DiagnosticArray, contract.QOS_MONITOR)})
