@@ -29,7 +29,7 @@ _DOMAINS = itertools.cycle(_worker_domains(os.environ.get("PYTEST_XDIST_WORKER",
 
 # The slowest files start first, so that two workers finish together instead of
 # one of them ending the run alone on a long file it picked up last.
-_SLOW_FIRST = ("test_installed.py", "test_report.py", "test_capability_cli.py", "test_reliability.py",
+_SLOW_FIRST = ("test_installed.py", "test_report.py", "test_netns.py", "test_capability_cli.py", "test_reliability.py",
                "test_realtime.py", "test_cli.py", "test_fleet.py", "test_replay.py")
 
 
