@@ -131,7 +131,9 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
 
     from dp_interfaces.msg import AllocationStatus, ThrusterHealth
 
-    scenario = write_scenario(tmp_path / "rt.yaml", duration=30.0, setpoints=[SETPOINT],
+    # 50 s: the three kills wait for the warm spares, which start once the graph is matched;
+    # beside another test on two cores a 30 s run once ended before the second kill.
+    scenario = write_scenario(tmp_path / "rt.yaml", duration=50.0, setpoints=[SETPOINT],
                               faults=[{"t": 1.0, "thruster": "stern_port", "accommodate": True}])
     out = tmp_path / "out"
     run = dp_run(procs, scenario, out, domain_id, "--realtime", "--respawn", "--viz-rate", "0")
