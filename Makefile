@@ -24,7 +24,7 @@ STAMP_PIP        := $(VENV)/.stamp-pip
 STAMP_MEND       := $(VENV)/.stamp-mend
 STAMP_INTERFACES := $(VENV)/.stamp-interfaces
 
-.PHONY: all venv setup test run bench clean
+.PHONY: all venv setup test test-netns run bench clean
 .DELETE_ON_ERROR:
 
 all: setup
@@ -43,8 +43,13 @@ $(STAMP_INTERFACES): $(STAMP_MEND) $(IFACE_SOURCES)
 	bash $(BOOTSTRAP) interfaces
 	@touch $@
 
+# The two-namespace tests (marker netns, root only) are left out for now: one of five
+# fresh-clone runs failed at the split graph's start-up (issue 11 stays open on it).
 test: setup
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile test
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not netns" test
+
+test-netns: setup
+	$(PY) -m pytest -q -m netns test
 
 # The paper's four experiments through the node graph: runs/paper/ (bags,
 # summaries, figures, report.md). Re-running replaces the previous results.
