@@ -43,11 +43,12 @@ $(STAMP_INTERFACES): $(STAMP_MEND) $(IFACE_SOURCES)
 	bash $(BOOTSTRAP) interfaces
 	@touch $@
 
-# The two-namespace tests (marker netns, root only) are left out for now: one of five
-# fresh-clone runs failed at the split graph's start-up (issue 11 stays open on it).
+# Every test, the two-namespace ones (marker netns: root only, they skip elsewhere) among them;
+# the 25 slowest are listed, so that the suite's time can be watched.
 test: setup
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not netns" test
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=25 test
 
+# The two-namespace tests alone.
 test-netns: setup
 	$(PY) -m pytest -q -m netns test
 

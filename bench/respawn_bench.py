@@ -34,7 +34,7 @@ import yaml
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 KILLED = {"allocator": "dp_control.allocator", "motion_controller": "dp_control.motion_controller",
-          "fault_manager": "dp_control.fault_manager"}
+          "fault_manager": "dp_control.fault_manager", "navigation": "dp_control.navigation"}
 
 
 def log(msg: str) -> None:

@@ -76,7 +76,7 @@ class AllocatorNode(Node):
         self.pub_tau_d = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_D, ros.QOS_STEP)
         self.pub_cmd = self.create_publisher(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, ros.QOS_STEP)
         self.pub_status = self.create_publisher(AllocationStatus, ros.TOPIC_ALLOCATION, ros.QOS_STEP)
-        self.create_subscription(WrenchStamped, ros.TOPIC_TAU_UC, self.on_tau_uc, ros.step_input_qos(self.lockstep))
+        self.create_subscription(WrenchStamped, ros.TOPIC_TAU_UC, self.on_tau_uc, ros.control_input_qos(self.lockstep))
         self.create_service(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, self.on_set_config)
         self.add_on_set_parameters_callback(self._on_parameters)
         self._configured = False  # by the fault manager's service: from then on health messages are not followed

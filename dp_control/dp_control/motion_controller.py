@@ -65,8 +65,8 @@ class MotionControllerNode(Node):
         self.pub_tau = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_UC, ros.QOS_STEP)
         self.pub_status = self.create_publisher(ControllerStatus, ros.TOPIC_CONTROLLER_STATUS, ros.QOS_STEP)
         self.pub_ack = self.create_publisher(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, ros.QOS_LATCHED)
-        self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.step_input_qos(self.lockstep))
-        self.create_subscription(WrenchStamped, ros.TOPIC_TAU_D, self.on_tau_d, ros.step_input_qos(self.lockstep))
+        self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.control_input_qos(self.lockstep))
+        self.create_subscription(WrenchStamped, ros.TOPIC_TAU_D, self.on_tau_d, ros.control_input_qos(self.lockstep))
         # Volatile, so that any reliable publisher matches; senders wait for the acknowledgement.
         self.create_subscription(PoseStamped, ros.TOPIC_SETPOINT, self.on_setpoint, ros.QOS_SETPOINT_IN)
         self.step_rate = diagnostics.StepRate()

@@ -37,10 +37,13 @@ class NavigationNode(Node):
         )
         self.noise = noise if noise.enabled else None
         self.rejections = ros.Rejections(self)
+        self.lockstep = ros.declare_common(self, vehicle=False, rate=False)["lockstep"]
         self.pub = self.create_publisher(Odometry, ros.TOPIC_NAV_ODOM, ros.QOS_STEP)
-        self.create_subscription(Odometry, ros.TOPIC_SIM_ODOM, self.on_odom, ros.QOS_STEP, raw=True)
+        self.create_subscription(Odometry, ros.TOPIC_SIM_ODOM, self.on_odom, ros.control_input_qos(self.lockstep), raw=True)
         self.forwarded = diagnostics.StepRate()
-        self.diagnostics = diagnostics.Diagnostics(self, lockstep=False)
+        # Lock-step: once per second of sim time, on the states' stamps, as the stepping nodes
+        # do (a short run can end within a second of wall time, before a wall-clock timer fires).
+        self.diagnostics = diagnostics.Diagnostics(self, lockstep=self.lockstep)
         self.diagnostics.add("odometry", self._diagnose)
 
     def _diagnose(self, status) -> None:
@@ -52,6 +55,10 @@ class NavigationNode(Node):
 
     def on_odom(self, data: bytes) -> None:
         self.forwarded.step()
+        if self.lockstep:
+            stamp = ros.raw_stamp_ns(data)
+            if stamp is not None:
+                self.diagnostics.tick(stamp)
         if self.noise is None:
             self.pub.publish(data)  # forwarded as serialized: no decode, no re-encode
             return

@@ -17,6 +17,8 @@ package may be absent (the bag reader decodes from embedded definitions).
 from __future__ import annotations
 
 import math
+import os
+import struct
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Wrench
@@ -225,15 +227,64 @@ QOS_VIEW = reliable_qos(20, transient_local=False)
 QOS_STEP_LIVE = reliable_qos(QOS_STEP.depth, transient_local=False)
 
 
+#: The control path's per-step inputs in real time: the simulator's odometry at
+#: navigation, the navigated odometry and tau_d at the controller, tau_uc at the
+#: allocator, the thruster commands at the drives. Best effort, keep-last 10,
+#: volatile: a lost sample is not worth re-sending, the next one is fresher. A reliable reader
+#: delivers in order, so one sample lost on a congested link holds every later
+#: one until its retransmission arrives (head-of-line blocking), and the
+#: retransmissions of stale samples crowd the link further: measured, a tbf
+#: rate limit at half the traffic left every drive at 0 N for a whole 16 s run.
+#: A best-effort reader takes the next fresh sample instead, and the stamps'
+#: staleness checks (allocator watchdog, drive command timeout) decide what is
+#: too old. The writers stay reliable: the recorder's readers still get every
+#: sample the link can carry, and a reliable writer matches best-effort readers.
+#: Depth 10, not 1: samples that arrive together (a burst, or a late executor)
+#: are each judged by the node, so every rejected one is counted, and the node's
+#: own freshness checks, not the middleware, decide which are too old.
+QOS_CONTROL_LIVE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
 def step_input_qos(lockstep: bool) -> QoSProfile:
-    """What a node subscribes a per-step topic with: QOS_STEP in lock-step, QOS_STEP_LIVE in real time."""
+    """What a monitoring node (the fault detector) subscribes a per-step topic with: QOS_STEP in lock-step, QOS_STEP_LIVE in real time."""
     return QOS_STEP if lockstep else QOS_STEP_LIVE
+
+
+#: ``DP_CONTROL_QOS=reliable`` in a node's environment gives its real-time control-path readers
+#: QOS_STEP_LIVE instead (reliable, in order): only to measure what best effort buys (make bench).
+CONTROL_QOS_ENV = "DP_CONTROL_QOS"
+
+
+def control_input_qos(lockstep: bool) -> QoSProfile:
+    """What a control-path node subscribes its per-step input with: QOS_STEP in lock-step (every step, in order), QOS_CONTROL_LIVE in real time."""
+    if lockstep:
+        return QOS_STEP
+    choice = os.environ.get(CONTROL_QOS_ENV, "best_effort")
+    if choice not in ("best_effort", "reliable"):
+        raise ValueError(f"{CONTROL_QOS_ENV}={choice!r}: must be 'best_effort' (the default) or 'reliable'")
+    return QOS_STEP_LIVE if choice == "reliable" else QOS_CONTROL_LIVE
 
 
 # ---------------------------------------------------------------- time
 
 def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def raw_stamp_ns(data: bytes) -> int | None:
+    """The stamp of a serialized message that begins with a ``Time`` (a ``std_msgs/Header``, or ``rosgraph_msgs/Clock``).
+
+    Reads only the first 8 bytes after the CDR encapsulation header, so a node that
+    forwards or records messages undecoded still knows their time. None for a
+    message too short to hold one, or a nanosecond field out of range.
+    """
+    if len(data) < 12:
+        return None
+    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec if nanosec < 1_000_000_000 else None
 
 
 def to_stamp(ns: int) -> Time:

@@ -113,7 +113,7 @@ class History:
     joiners), so a node restarted in a real-time run (``dp-run --respawn``)
     that subscribed transient-local would be handed up to 1000 old messages at
     once; acting on them would put a burst of stale commands into the graph.
-    The control nodes subscribe volatile in real time (``step_input_qos``), so
+    The control nodes subscribe volatile in real time (``control_input_qos``, ``step_input_qos``), so
     this is a guard for any subscriber that does not. A message stamped more than ``horizon`` s
     before the node started, and no older than the history can reach back
     (``depth`` messages at ``rate``, and 10 s), is from that history and is

@@ -47,6 +47,7 @@ class RecorderNode(Node):
         self.discover = ros.declare(self, "discover", True, "also record /dp/ topics that appear later")
         run_info = ros.declare(self, "run_info", "", "JSON run description stored as custom data 'dp_run' in metadata.yaml")
         detection = ros.declare(self, "fault_detection", False, "also record the fault detector's topics from the start (the run has one)")
+        self.lockstep = ros.declare_common(self, vehicle=False, rate=False)["lockstep"]
         if not output:
             raise ValueError("parameter 'output' (bag directory) is required")
         self.bag = BagWriter(Path(output), custom_data={"dp_run": run_info} if run_info else None)
@@ -57,11 +58,13 @@ class RecorderNode(Node):
         self._volatile = {self.resolve_topic_name(t) for t in VOLATILE_TOPICS}
         self._prefix = self.resolve_topic_name("dp") + "/"
         self._status_topic = self.resolve_topic_name(STATUS_TOPIC)
+        # Lock-step: once per second of sim time, on the recorded /clock (see _record), as the
+        # stepping nodes do: a short run can end before a wall-clock timer's first tick.
+        self.diagnostics = Diagnostics(self, lockstep=self.lockstep)
         for topic, msgtype in ros.topics_for(detection).items():
             if topic not in ros.ON_DEMAND_TOPICS:
                 self._record(self.resolve_topic_name(topic), msgtype)
         self._on_demand = {self.resolve_topic_name(t) for t in ros.ON_DEMAND_TOPICS}
-        self.diagnostics = Diagnostics(self, lockstep=False)
         self.diagnostics.add("recording", self._diagnose)
         self.pub_status = self.create_publisher(DiagnosticStatus, STATUS_TOPIC, ros.QOS_LATCHED)
         self.create_timer(0.1, self._publish_status)
@@ -83,6 +86,15 @@ class RecorderNode(Node):
             # Without sim time the node's clock is the system clock (rcl's ROS_TIME is
             # CLOCK_REALTIME): read it directly, a tenth of the cost of clock.now().
             write(topic, clock.now().nanoseconds if self._sim_time else time_ns(), data)
+
+        if self.lockstep and topic == ros.CLOCK:
+            record = callback
+
+            def callback(data: bytes) -> None:  # noqa: F811 - the clock's: record, then tick the diagnostics
+                record(data)
+                stamp = ros.raw_stamp_ns(data)
+                if stamp is not None:
+                    self.diagnostics.tick(stamp)
 
         qos = QOS_RECORD_VOLATILE if topic in self._volatile else QOS_RECORD
         self._subs[topic] = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)

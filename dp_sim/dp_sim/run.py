@@ -89,9 +89,11 @@ def connections_for(scenario: Scenario, realtime: bool = False) -> dict:
 #: ``--respawn``: the nodes restarted when they die, and the topic whose flow says one is back.
 #: Not the simulator: it stands in for the vessel and its drives, whose state no restart
 #: can give back. Not the recorder: the bag is the run's record, and a second writer
-#: would start a second bag. Not navigation: it forwards the simulator's odometry
-#: undecoded and would replay its transient-local history (not done yet).
+#: would start a second bag. Navigation is: in real time it subscribes volatile
+#: (``contract.QOS_CONTROL_LIVE``), so a replacement forwards only fresh odometry, never
+#: the simulator's transient-local history (which it forwards undecoded, unchecked).
 RESPAWNED = {
+    contract.NODE_NAVIGATION: contract.TOPIC_NAV_ODOM,
     contract.NODE_ALLOCATOR: contract.TOPIC_ALLOCATION,
     contract.NODE_CONTROLLER: contract.TOPIC_TAU_UC,
     contract.NODE_FAULT_MANAGER: contract.TOPIC_HEALTH,
@@ -100,7 +102,7 @@ RESPAWNED = {
 }
 #: ``--respawn``: the nodes whose output is per step: the gap between the stamps of the dead
 #: process's last output and the new one's first is the outage (``gap_s``), recorded.
-PER_STEP_OUTPUT = (contract.NODE_ALLOCATOR, contract.NODE_CONTROLLER, contract.NODE_DETECTOR)
+PER_STEP_OUTPUT = (contract.NODE_NAVIGATION, contract.NODE_ALLOCATOR, contract.NODE_CONTROLLER, contract.NODE_DETECTOR)
 #: ``--respawn``: restarts per node and run; one more death ends the run (exit 3): a node
 #: that keeps dying is a fault to look at, not to hide.
 MAX_RESPAWNS = 5
@@ -300,11 +302,13 @@ class Runner:
     def watched_topics(self) -> dict:
         """``--respawn``: what the runner node follows to tell when a restarted node is back."""
         from geometry_msgs.msg import WrenchStamped
+        from nav_msgs.msg import Odometry
         from visualization_msgs.msg import MarkerArray
 
         from dp_interfaces.msg import AllocationStatus, FaultDetectorStatus, ThrusterHealth
 
-        watch = {contract.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
+        watch = {contract.TOPIC_NAV_ODOM: (Odometry, contract.QOS_VIEW),
+                 contract.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
                  contract.TOPIC_TAU_UC: (WrenchStamped, contract.QOS_VIEW),
                  contract.TOPIC_HEALTH: (ThrusterHealth, contract.QOS_LATCHED)}
         if DETECTOR[0] in self._modules:
@@ -528,10 +532,16 @@ class Runner:
             # A host without the timeline is not the graph's dp-run: its node has a name of its own.
             name = contract.NODE_RUNNER if self.timeline else f"{contract.NODE_RUNNER}_host_{os.getpid()}"
             node = self._node = RunnerNode(self.scenario, self.domain_id, self.namespace, name=name,
-                                           follow=not self.timeline, watch=self.watched_topics() if self.respawn else None)
+                                           follow=not self.timeline, watch=self.watched_topics() if self.respawn else None,
+                                           recorder_status=self.timeline or contract.NODE_RECORDER in self._modules)
             if self.timeline:
                 connections = connections_for(self.scenario, self.realtime)
-                self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
+                try:
+                    self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
+                except RunError as exc:
+                    missing = node.graph_missing(connections)
+                    raise RunError(f"{exc}; still missing: {'; '.join(missing) or 'nothing (matched at the last moment)'}",
+                                   exc.exit_code) from None
                 if self.respawn:
                     self.start_spares()
                 start = self._started = time.monotonic()

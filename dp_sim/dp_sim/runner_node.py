@@ -15,6 +15,7 @@ from collections import deque
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
+from rclpy._rclpy_pybind11 import NodeNameNonExistentError
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -33,8 +34,13 @@ FLOW_DEPTH = 200
 
 class RunnerNode:
     def __init__(self, scenario, domain_id: int, namespace: str = "", watch: dict | None = None,
-                 name: str = ros.NODE_RUNNER, follow: bool = False):
-        """``watch``: ``{topic: (message type, QoS)}`` whose flow :meth:`first_after` answers about (``--respawn``)."""
+                 name: str = ros.NODE_RUNNER, follow: bool = False, recorder_status: bool = True):
+        """``watch``: ``{topic: (message type, QoS)}`` whose flow :meth:`first_after` answers about (``--respawn``).
+
+        ``recorder_status``: follow the recorder's counts (10 Hz). A ``--no-timeline``
+        host without the recorder has no use for them, and across a slow link they
+        are load the control topics would share it with.
+        """
         self.scenario = scenario
         self.namespace = ros.namespace_of(namespace)
         self.context = Context()
@@ -65,7 +71,8 @@ class RunnerNode:
         for topic, (msg_type, qos) in (watch or {}).items():
             flow = self.flow[self.node.resolve_topic_name(topic)] = deque(maxlen=FLOW_DEPTH)
             self.node.create_subscription(msg_type, topic, self._recorder_of(flow), qos)
-        self.node.create_subscription(DiagnosticStatus, STATUS_TOPIC, self._on_recorder, ros.QOS_LATCHED)
+        if recorder_status:
+            self.node.create_subscription(DiagnosticStatus, STATUS_TOPIC, self._on_recorder, ros.QOS_LATCHED)
         # dp-run's own events (node restarts) go where every other status goes, so the bag
         # holds them and dp-replay --diagnostics lists them.
         self.pub_events = self.node.create_publisher(DiagnosticArray, ros.TOPIC_DIAGNOSTICS, ros.QOS_MONITOR)
@@ -145,23 +152,43 @@ class RunnerNode:
 
     def graph_ready(self, connections: dict) -> bool:
         """Every node up in our namespace, every connection matched both ways, every service answering."""
+        return not self.graph_missing(connections, first_only=True)
+
+    def graph_missing(self, connections: dict, first_only: bool = False) -> list[str]:
+        """What :meth:`graph_ready` still waits for, one phrase each (a start-up time-out names them)."""
         node = self.node
         ns = self.namespace or "/"
+        missing = []
         for topic, (publisher, subscribers) in connections.items():
             resolved = node.resolve_topic_name(topic)
             pubs = {i.node_name for i in node.get_publishers_info_by_topic(resolved) if i.node_namespace == ns}
             subs = {i.node_name for i in node.get_subscriptions_info_by_topic(resolved) if i.node_namespace == ns}
-            if publisher not in pubs or not set(subscribers) <= subs:
-                return False
-        clients = [self.sim_failure, self.fault_manager, self.run_until_client]
-        if not all(c.service_is_ready() for c in clients):
-            return False
-        services = {name for name, _ in node.get_service_names_and_types_by_node(ros.NODE_ALLOCATOR, ns)}
+            if publisher not in pubs:
+                missing.append(f"{resolved} has no publisher {publisher}")
+            absent = sorted(set(subscribers) - subs)
+            if absent:
+                missing.append(f"{resolved} lacks subscriber(s) {', '.join(absent)}")
+            if missing and first_only:
+                return missing
+        for client in (self.sim_failure, self.fault_manager, self.run_until_client):
+            if not client.service_is_ready():
+                missing.append(f"service {client.srv_name} not ready")
+        try:
+            services = {name for name, _ in node.get_service_names_and_types_by_node(ros.NODE_ALLOCATOR, ns)}
+        except NodeNameNonExistentError:
+            services = set()  # the allocator itself is not in the graph (yet)
         if node.resolve_service_name(ros.SRV_ALLOCATOR_CONFIG) not in services:
-            return False
+            missing.append(f"service {node.resolve_service_name(ros.SRV_ALLOCATOR_CONFIG)} not offered by {ros.NODE_ALLOCATOR}")
         # Our own set-point publisher matched with the controller and the recorder,
         # and the recorder's counts reaching us (they are what the run's end waits on).
-        return self.pub_setpoint.get_subscription_count() >= 2 and bool(self.counts)
+        matched = self.pub_setpoint.get_subscription_count()
+        if matched < 2:
+            missing.append(f"our {self.pub_setpoint.topic_name} publisher matched by {matched} of 2 subscribers")
+        if not self.counts:
+            missing.append("no recorder status received yet")
+        if missing and not first_only:
+            missing.append(f"nodes seen: {', '.join(sorted(self.node_names())) or 'none'}")
+        return missing
 
     # ------------------------------------------------------------ actions
 

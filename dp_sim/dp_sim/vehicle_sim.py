@@ -55,6 +55,9 @@ from dp_graph import diagnostics
 from dp_interfaces.msg import FaultDetectorStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 
+#: Real time: the longest the first step waits for the state's subscribers to be matched (s).
+START_MATCH_GRACE_S = 2.0
+
 
 class VehicleSimNode(Node):
     def __init__(self, **kwargs):
@@ -136,7 +139,7 @@ class VehicleSimNode(Node):
         self.pub_clock = self.create_publisher(Clock, ros.CLOCK, ros.QOS_STEP) if self.lockstep else None
         self.pub_health = self.create_publisher(ThrusterHealth, ros.TOPIC_SIM_HEALTH, ros.QOS_LATCHED)
         self._publish_health()
-        self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.QOS_STEP)
+        self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.control_input_qos(self.lockstep))
         self.create_service(SetThrusterFault, ros.SRV_SIM_FAILURE, self.on_set_failure)
         if self.gate:
             # Only a gated run listens: without a detector the topic must not exist in the graph
@@ -304,6 +307,29 @@ class VehicleSimNode(Node):
     # ------------------------------------------------------------ real time
 
     def _start_realtime(self) -> None:
+        """Step on the wall clock, once every subscriber of the state seen in the graph is matched by our writer.
+
+        In real time the control path reads volatile (``contract.QOS_CONTROL_LIVE``):
+        a state published before navigation's reader is matched here is lost to
+        it, and the drives would time out at the start. Across hosts that match
+        comes up to a second after the other host's discovery says the graph is
+        complete. At most ``START_MATCH_GRACE_S`` is waited; then it starts anyway,
+        saying so.
+        """
+        started = self.steady.now().nanoseconds
+        self._timer = self.create_timer(0.01, lambda: self._start_when_matched(started), clock=self.steady)
+
+    def _start_when_matched(self, started_ns: int) -> None:
+        seen = self.count_subscribers(ros.TOPIC_SIM_ODOM)
+        matched = self.pub_odom.get_subscription_count()
+        waited = (self.steady.now().nanoseconds - started_ns) * 1e-9
+        if matched < seen and waited < START_MATCH_GRACE_S:
+            return
+        if matched < seen:
+            self.get_logger().warning(f"starting with {matched} of the {seen} subscribers of {self.pub_odom.topic_name} "
+                                      f"matched after {waited:.1f} s: the others miss the first states")
+        self._timer.cancel()
+        self.destroy_timer(self._timer)
         # The graph has one timeout from the first step to deliver its first command.
         self._command_ns = self.steady.now().nanoseconds
         self._publish_state()

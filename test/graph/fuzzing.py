@@ -34,6 +34,8 @@ from hypothesis import strategies as st
 from dp_core.inputs import DEMAND_LIMIT, ESTIMATE_TOLERANCE, POSITION_LIMIT, VELOCITY_LIMIT
 from dp_core.metrics import LIMIT_TOLERANCE
 
+from .helpers import SpunNode
+
 NAMES = ["bow_port", "bow_starboard", "stern_port", "stern_starboard"]
 LIMITS = [(-150.0, 150.0)] * 4        # config/vehicle.yaml: every thruster +-150 N
 CONTROL_RATE = 20.0
@@ -383,14 +385,10 @@ def draw_campaign(examples_per_target: int, rounds: int = 1) -> list:
 
 # ---------------------------------------------------------------- the fuzz node
 
-class Fuzzer:
+class Fuzzer(SpunNode):
     """An rclpy node in the graph's domain that sends what the oracle judges, and tallies it."""
 
     def __init__(self, domain_id: int, t0_ns: int):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         from geometry_msgs.msg import PoseStamped, WrenchStamped
         from nav_msgs.msg import Odometry
@@ -399,11 +397,8 @@ class Fuzzer:
         from dp_interfaces.msg import AllocationStatus, FaultDetectorStatus, ThrusterCommand, ThrusterHealth
         from dp_interfaces.srv import RunUntil, SetAllocatorConfig, SetThrusterFault
 
-        self.rclpy = rclpy
+        super().__init__(domain_id, "fuzzer")
         self.t0_ns = t0_ns
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("fuzzer", context=self.context)
         types = {"setpoint": PoseStamped, "nav_odom": Odometry, "sim_odom": Odometry, "tau_d": WrenchStamped,
                  "tau_uc": WrenchStamped, "thruster_cmd": ThrusterCommand, "sim_force": ThrusterCommand,
                  "health": ThrusterHealth, "sim_health": ThrusterHealth, "allocation": AllocationStatus,
@@ -421,10 +416,7 @@ class Fuzzer:
         }
         self.srv_types = {"srv_fault": SetThrusterFault, "srv_sim_failure": SetThrusterFault,
                           "srv_config": SetAllocatorConfig, "srv_run_until": RunUntil}
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        self.spin()
         #: Serialized bytes of every message sent: a probe tells the graph's own messages from ours by them.
         self.sent_bytes: set[bytes] = set()
         self.sent: dict[str, int] = {name: 0 for name in TARGETS}
@@ -442,12 +434,6 @@ class Fuzzer:
         self.sim_faults: list[tuple[float, int, str | None]] = []
         self._last_stamp: dict[str, object] = {}
         self._last_policy: dict[str, str] = {}
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - the context shut down under the spin
-            pass
 
     # ------------------------------------------------------------ messages
 
@@ -644,17 +630,6 @@ class Fuzzer:
     @property
     def requests(self) -> int:
         return sum(self.calls.values())
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(timeout=5.0)
-        if self.thread.is_alive():
-            self.rclpy.shutdown(context=self.context)
-            self.thread.join(timeout=10.0)
-        self.node.destroy_node()
-        if self.context.ok():
-            self.rclpy.shutdown(context=self.context)
-
 
 # ---------------------------------------------------------------- watching the graph
 

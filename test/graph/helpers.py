@@ -116,26 +116,28 @@ def dp_run(procs: Processes, scenario: Path, out: Path, domain_id: int, *extra) 
     return procs.start([BIN / "dp-run", scenario, "--out", out, "--domain-id", domain_id, "--no-progress", *extra])
 
 
-class Probe:
-    """An rclpy node in the test process, spun in a thread, that collects messages per topic."""
+class SpunNode:
+    """An rclpy node of its own context in the test process, spun by an executor in a thread.
 
-    def __init__(self, domain_id: int, topics: dict):
+    Subclasses build their publishers, subscriptions and clients on ``self.node``
+    and then call :meth:`spin`; :meth:`close` ends it all, even a spin that
+    missed the executor's shutdown.
+    """
+
+    def __init__(self, domain_id: int, name: str):
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-
-        from dp_control import ros
 
         self.rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("test_probe", context=self.context)
-        self.messages: dict[str, list] = {t: [] for t in topics}
-        self.lock = threading.Lock()
-        for topic, spec in topics.items():
-            # A type (transient-local, as the per-step topics), or (type, QoS).
-            msg_type, qos = spec if isinstance(spec, tuple) else (spec, ros.QOS_STEP)
-            self.node.create_subscription(msg_type, topic, self._collector(topic), qos)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = None
+        self.thread = None
+
+    def spin(self) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -146,6 +148,35 @@ class Probe:
             self.executor.spin()
         except Exception:  # noqa: BLE001 - the context shut down under the spin (see close)
             pass
+
+    def close(self) -> None:
+        if self.executor is not None:
+            self.executor.shutdown(timeout_sec=2.0)
+            self.thread.join(timeout=5.0)
+            if self.thread.is_alive():
+                # A spin that missed the executor's shutdown (seen on a loaded machine): shutting the
+                # context down ends it; destroying the node under a live spin would block for ever.
+                self.rclpy.shutdown(context=self.context)
+                self.thread.join(timeout=10.0)
+        self.node.destroy_node()
+        if self.context.ok():
+            self.rclpy.shutdown(context=self.context)
+
+
+class Probe(SpunNode):
+    """An rclpy node in the test process, spun in a thread, that collects messages per topic."""
+
+    def __init__(self, domain_id: int, topics: dict):
+        from dp_control import ros
+
+        super().__init__(domain_id, "test_probe")
+        self.messages: dict[str, list] = {t: [] for t in topics}
+        self.lock = threading.Lock()
+        for topic, spec in topics.items():
+            # A type (transient-local, as the per-step topics), or (type, QoS).
+            msg_type, qos = spec if isinstance(spec, tuple) else (spec, ros.QOS_STEP)
+            self.node.create_subscription(msg_type, topic, self._collector(topic), qos)
+        self.spin()
 
     def _collector(self, topic):
         def callback(msg):
@@ -160,18 +191,6 @@ class Probe:
     def count(self, topic: str) -> int:
         with self.lock:
             return len(self.messages[topic])
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(timeout=5.0)
-        if self.thread.is_alive():
-            # A spin that missed the executor's shutdown (seen on a loaded machine): shutting the
-            # context down ends it; destroying the node under a live spin would block for ever.
-            self.rclpy.shutdown(context=self.context)
-            self.thread.join(timeout=10.0)
-        self.node.destroy_node()
-        if self.context.ok():
-            self.rclpy.shutdown(context=self.context)
 
 
 def run_cli(argv, domain_id: int, timeout: float = 60.0) -> subprocess.CompletedProcess:

@@ -93,9 +93,12 @@ class NetnsPair:
             if done.returncode != 0:
                 raise Unavailable(f"cannot create a veth pair between namespaces: {done.stderr.strip()}")
             for side in (pair.a, pair.b):
+                # IPv4 only, as the DDS inside (UDPv4): no IPv6 link-local address, DAD or MLD on the link.
+                _sysctl(side.netns, "net.ipv6.conf.all.disable_ipv6=1", "net.ipv6.conf.default.disable_ipv6=1")
                 _ip("-n", side.netns, "link", "set", "lo", "up")
                 _ip("-n", side.netns, "addr", "add", f"{side.address}/{PREFIX}", "dev", side.dev)
                 _ip("-n", side.netns, "link", "set", side.dev, "up")
+            pair.wait_carrier()
         except BaseException:
             for side in made:
                 _ip("netns", "delete", side.netns, check=False)
@@ -184,16 +187,39 @@ class NetnsPair:
     # ------------------------------------------------------------ faults
 
     def link(self, up: bool) -> None:
-        """Both veth ends up or down: a partition is ``link(False)`` ... ``link(True)``."""
+        """Both veth ends up or down: a partition is ``link(False)`` ... ``link(True)``.
+
+        Up returns once both ends have carrier (see :meth:`wait_carrier`).
+        """
         for side in (self.a, self.b):
             _ip("-n", side.netns, "link", "set", side.dev, "up" if up else "down")
+        if up:
+            self.wait_carrier()
+
+    def has_carrier(self, side: Side) -> bool:
+        done = _ip("-n", side.netns, "-o", "link", "show", "dev", side.dev, check=False)
+        flags = done.stdout.split("<", 1)[-1].split(">", 1)[0].split(",")
+        return "LOWER_UP" in flags and "NO-CARRIER" not in flags and " state UP " in done.stdout
+
+    def wait_carrier(self, timeout: float = 10.0) -> None:
+        """Until both veth ends have carrier (the kernel reports it late, up to a second after ``link set up``).
+
+        A Fast DDS participant created before then finds the veth not running and
+        announces itself on loopback only: measured, half of the split graphs started
+        at once after ``create`` never matched across the link; none did after a wait.
+        """
+        deadline = time.monotonic() + timeout
+        while not all(self.has_carrier(side) for side in (self.a, self.b)):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the veth between {self.a.netns} and {self.b.netns} has no carrier after {timeout} s")
+            time.sleep(0.01)  # polling the kernel's link state
 
     def partition(self, seconds: float) -> tuple[float, float]:
         """Set the link down for ``seconds``, then up; the wall-clock times (``time.time()``) of both.
 
         ``down`` is taken as soon as the first end is down (a veth whose peer is down has
         no carrier: nothing passes either way from then on), ``up`` once both ends are
-        up again (the link can carry traffic from then on).
+        up again and have carrier (the link can carry traffic from then on).
         """
         _ip("-n", self.a.netns, "link", "set", self.a.dev, "down")
         down = time.time()
@@ -229,6 +255,14 @@ class NetnsPair:
                                   capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=10)
             out[name] = int(done.stdout.strip() or 0)
         return out
+
+
+def _sysctl(netns: str, *settings: str) -> None:
+    """``sysctl -w`` inside ``netns`` (its own network sysctls: the host's are not touched)."""
+    done = subprocess.run(["ip", "netns", "exec", netns, "sysctl", "-qw", *settings], capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=10)
+    if done.returncode != 0:
+        raise RuntimeError(f"sysctl in {netns}: {done.stderr.strip() or done.returncode}")
 
 
 def _signal(pid: int, sig: int) -> None:

@@ -65,6 +65,9 @@ def test_drives_zero_thrust_when_commands_stop_and_resume(tmp_path, procs, domai
         assert any(abs(f) > 1.0 for m in probe.since("/dp/sim/thruster_force", probe.count("/dp/sim/thruster_force") - 5)
                    for f in m.force), "the vehicle is holding station against the current with thrust"
 
+        # Time-outs before the stop (one at the start, should the first command be late on a loaded host).
+        earlier = wait_until(lambda: timeout_statuses(probe, 0), 5, "the drives' command-timeout status")
+        timeouts_before = int(values(earlier[-1])["timeouts"])
         mark = probe.count("/dp/sim/thruster_force")
         stopped_at = time.time()
         os.kill(allocator, signal.SIGSTOP)
@@ -84,7 +87,7 @@ def test_drives_zero_thrust_when_commands_stop_and_resume(tmp_path, procs, domai
         diag_mark = probe.count("/diagnostics")
         error = wait_until(lambda: next((s for s in timeout_statuses(probe, diag_mark)
                                          if level(s) == 2), None), 5, "the command-timeout ERROR in diagnostics")
-        assert values(error)["timed_out"] == "true" and int(values(error)["timeouts"]) == 1
+        assert values(error)["timed_out"] == "true" and int(values(error)["timeouts"]) == timeouts_before + 1
         wait_until(lambda: probe.count("/dp/sim/thruster_force") > zero_mark + 10, 10, "steps while timed out")
         assert all(f == 0.0 for m in probe.since("/dp/sim/thruster_force", zero_mark) for f in m.force), \
             "a stale command was applied while timed out"
@@ -96,7 +99,7 @@ def test_drives_zero_thrust_when_commands_stop_and_resume(tmp_path, procs, domai
         diag_mark = probe.count("/diagnostics")
         back = wait_until(lambda: next((s for s in timeout_statuses(probe, diag_mark)
                                         if values(s)["timed_out"] == "false"), None), 5, "the timeout to clear")
-        assert int(values(back)["timeouts"]) == 1 and int(values(back)["timed_out_steps"]) >= 10
+        assert int(values(back)["timeouts"]) == timeouts_before + 1 and int(values(back)["timed_out_steps"]) >= 10
 
         _, stderr = run.communicate(timeout=120)
         assert run.returncode == 0, stderr
@@ -126,8 +129,9 @@ def _kill_and_wait_back(probe, run, module: str, back, what: str) -> float:
 
 
 def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
-    """--respawn: SIGKILL the allocator, the controller, the fault manager; each is back, nothing forgotten."""
+    """--respawn: SIGKILL the allocator, the controller, the fault manager, navigation; each is back, nothing forgotten."""
     from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
 
     from dp_interfaces.msg import AllocationStatus, ThrusterHealth
 
@@ -139,7 +143,8 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
     run = dp_run(procs, scenario, out, domain_id, "--realtime", "--respawn", "--viz-rate", "0")
     probe = Probe(domain_id, {"/dp/allocation": AllocationStatus, "/dp/thruster_cmd": ThrusterCommand,
                               "/dp/controller/setpoint": (PoseStamped, contract.QOS_LATCHED),
-                              "/dp/thruster_health": (ThrusterHealth, contract.QOS_LATCHED)})
+                              "/dp/thruster_health": (ThrusterHealth, contract.QOS_LATCHED),
+                              "/dp/nav/odom": (Odometry, contract.QOS_VIEW)})
     accommodated = [1.0, 1.0, 0.0, 1.0]
     try:
         wait_until(lambda: any(list(m.effectiveness) == accommodated for m in probe.since("/dp/allocation"))
@@ -180,11 +185,21 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
         assert all(list(h.effectiveness) == accommodated
                    for h in probe.since("/dp/thruster_health")[-1:]), "a restarted fault manager announced all healthy"
 
+        def navigation_back(marks):
+            # Fresh odometry again: stamped after the kill (a replacement forwards no history).
+            after = probe.since("/dp/nav/odom", marks["/dp/nav/odom"])
+            return any(stamp_s(m) > killed_wall for m in after) and probe.count("/dp/thruster_cmd") > marks["/dp/thruster_cmd"] + 5
+
+        killed_wall = time.time()
+        navigation_s = _kill_and_wait_back(probe, run, "dp_control.navigation", navigation_back,
+                                           "a restarted navigation forwarding fresh odometry")
+        procs.track_children(run)
+
         _, stderr = run.communicate(timeout=120)
         assert run.returncode == 0, stderr
         result = json.loads((out / "summary.json").read_text())
         restarts = result["restarts"]
-        assert [r["node"] for r in restarts] == ["allocator", "motion_controller", "fault_manager"]
+        assert [r["node"] for r in restarts] == ["allocator", "motion_controller", "fault_manager", "navigation"]
         assert all(r["exit_code"] == -signal.SIGKILL and r["recovery_s"] is not None for r in restarts)
         assert result["final_error"]["n"] < 0.1 and result["final_error"]["e"] < 0.1
         assert result["thrust_limit_violations"] == 0
@@ -193,7 +208,7 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
 
         messages, _ = read_messages(out / "bag", {"/diagnostics", "/dp/allocation"})
         events = [s for arr in messages["/diagnostics"] for s in arr.status if s.name == "dp_run: restarts"]
-        assert sum("restarted" in s.message for s in events) == 3 and sum(" back " in s.message for s in events) == 3
+        assert sum("restarted" in s.message for s in events) == 4 and sum(" back " in s.message for s in events) == 4
         # Each replacement was the node's warm spare, and the first one's spare was replaced in time for
         # the next kills of other nodes (each node is killed once here).
         assert all(r["warm"] for r in restarts), restarts
@@ -209,7 +224,7 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
         largest = max(b - a for a, b in zip(stamps, stamps[1:]))
         assert 2 * DT < largest <= gap + 0.001, (largest, gap)  # gap_s is rounded to 1 ms
         print(f"back after SIGKILL (probe): allocator {allocator_s:.2f} s, controller {controller_s:.2f} s, "
-              f"fault manager {fault_manager_s:.2f} s; dp-run: {[(r['node'], r['recovery_s']) for r in restarts]}")
+              f"fault manager {fault_manager_s:.2f} s, navigation {navigation_s:.2f} s; dp-run: {[(r['node'], r['recovery_s']) for r in restarts]}")
     finally:
         probe.close()
 

@@ -1,7 +1,12 @@
-"""``python topic_log.py OUT.jsonl``: log the drives' applied force, the state and the allocation, one JSON line each.
+"""``python topic_log.py OUT.jsonl [--no-allocation] [--commands]``: log the drives' side of a split run, one JSON line each.
 
 Run inside a network namespace beside ``vehicle_sim`` (test_netns.py): what the
 thrusters did during a partition is seen where they are, not across the link.
+Logs the applied force and the state (local to the simulator), and, unless
+``--no-allocation``, the allocation (from across the link when the allocator is
+on the other side). ``--commands`` also logs the thruster commands as the drives
+get them (subscribed as the simulator does, ``QOS_CONTROL_LIVE``): their age on
+arrival is the control path's latency over the link.
 Each line: ``{"topic", "t" (the message stamp, s), "recv" (time.time()), ...}``.
 Ends on SIGINT/SIGTERM.
 """
@@ -21,7 +26,7 @@ from dp_graph import contract
 from dp_interfaces.msg import AllocationStatus, ThrusterCommand
 
 
-def main(path: str) -> int:
+def main(path: str, allocation: bool = True, commands: bool = False) -> int:
     rclpy.init()
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     node = rclpy.create_node("topic_log")
@@ -41,8 +46,14 @@ def main(path: str) -> int:
         out.write(json.dumps({"topic": "allocation", "t": stamp(msg), "recv": time.time(),
                               "effectiveness": list(msg.effectiveness)}) + "\n")
 
+    def on_command(msg):
+        out.write(json.dumps({"topic": "command", "t": stamp(msg), "recv": time.time()}) + "\n")
+
     node.create_subscription(ThrusterCommand, contract.TOPIC_SIM_FORCE, on_force, contract.QOS_STEP)
-    node.create_subscription(AllocationStatus, contract.TOPIC_ALLOCATION, on_allocation, contract.QOS_STEP)
+    if allocation:
+        node.create_subscription(AllocationStatus, contract.TOPIC_ALLOCATION, on_allocation, contract.QOS_STEP)
+    if commands:
+        node.create_subscription(ThrusterCommand, contract.TOPIC_THRUSTER_CMD, on_command, contract.QOS_CONTROL_LIVE)
     node.create_subscription(Odometry, contract.TOPIC_SIM_ODOM, on_odom, contract.QOS_STEP)
     try:
         rclpy.spin(node)
@@ -53,4 +64,5 @@ def main(path: str) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1]))
+    args = sys.argv[1:]
+    sys.exit(main(args[0], allocation="--no-allocation" not in args, commands="--commands" in args))
