@@ -64,6 +64,7 @@ class Graph:
         self.recorder = None
         self.recorder_runs = 0
         self.nice: dict[str, int] = {}
+        self.cpus: dict[str, str] = {}  # name -> CPU list for taskset -c
         self.params = node_parameters(scenario, workdir / "bag-unused", realtime=False)
         # No end: the run goes on in as many segments as asked for.
         self.params["/**/vehicle_sim"]["ros__parameters"]["duration"] = 1.0e6
@@ -77,6 +78,8 @@ class Graph:
         loop = loop or self.loops.get(name, "module")
         ros_args = ["--ros-args", "--params-file", str(params_file)]
         nice = ["nice", "-n", str(self.nice[name])] if name in self.nice else []
+        if name in self.cpus:
+            nice = ["taskset", "-c", self.cpus[name], *nice]
         if loop == "module":
             return [*nice, sys.executable, "-m", module, *ros_args]
         return [*nice, sys.executable, str(HERE / "node_shim.py"), loop, module, *ros_args]
@@ -207,6 +210,8 @@ def main(argv=None) -> int:
     p.add_argument("--param", action="append", default=[],
                    help="node.name=VALUE (YAML value) over dp-run's parameters, e.g. fault_manager.use_sim_time=false")
     p.add_argument("--nice", default="", help="name=N,...: start these nodes under nice -n N")
+    p.add_argument("--cpus", default="",
+                   help="name=CPUS;...: start these nodes under taskset -c CPUS (e.g. 'recorder=1;allocator=0')")
     p.add_argument("--chunk", type=int, default=RUN_CHUNK_STEPS,
                    help="run_until in chunks of this many steps, paced to the recorder as dp-run does (0: one call per segment)")
     p.add_argument("--compare-loop", default="",
@@ -228,9 +233,11 @@ def main(argv=None) -> int:
         overrides.setdefault(node, {})[name] = yaml.safe_load(value)
     graph = Graph(scenario, args.workdir, args.domain_id, loops, args.timeout, overrides)
     graph.nice = {k: int(v) for k, v in (item.split("=", 1) for item in args.nice.split(",") if item)}
+    graph.cpus = {k: v for k, v in (item.split("=", 1) for item in args.cpus.split(";") if item)}
     topic_stepping = loops.get("vehicle_sim") == "events_topic_run_until"
     runner = None
-    result: dict = {"loops": loops, "steps_per_segment": args.steps, "param_overrides": overrides, "nice": args.nice}
+    result: dict = {"loops": loops, "steps_per_segment": args.steps, "param_overrides": overrides, "nice": args.nice,
+                    "cpus": args.cpus}
     try:
         t_start = time.monotonic()
         graph.start()

@@ -624,17 +624,23 @@ def bench_graph(res: dict, quick: bool, workdir: Path) -> None:
 
 def run_driver(workdir: Path, domain_id: int, steps: int, segments: int, recorder: str, loops: str = "",
                scenario: Path = SCENARIO, params: tuple[str, ...] = (), executor: str | None = None,
-               compare_loop: str = "") -> dict:
-    """``bench/graph_driver.py``; ``executor`` sets ``DP_EXECUTOR`` for the nodes started as modules."""
+               compare_loop: str = "", cpus: str = "", driver_cpus: str = "") -> dict:
+    """``bench/graph_driver.py``; ``executor`` sets ``DP_EXECUTOR`` for the nodes started as modules.
+
+    ``cpus``: the driver's ``--cpus`` (nodes pinned with taskset); ``driver_cpus``: the driver's own.
+    """
     out = workdir / "driver.json"
     workdir.mkdir(parents=True, exist_ok=True)
-    argv = [PY, str(HERE / "graph_driver.py"), "--scenario", str(scenario), "--workdir", str(workdir),
+    pin = ["taskset", "-c", driver_cpus] if driver_cpus else []
+    argv = [*pin, PY, str(HERE / "graph_driver.py"), "--scenario", str(scenario), "--workdir", str(workdir),
             "--domain-id", str(domain_id), "--steps", str(steps), "--segments", str(segments), "--recorder", recorder,
             "--out", str(out)]
     if loops:
         argv += ["--loops", loops]
     if compare_loop:
         argv += ["--compare-loop", compare_loop]
+    if cpus:
+        argv += ["--cpus", cpus]
     for item in params:
         argv += ["--param", item]
     extra = {"DP_EXECUTOR": executor} if executor else {}
@@ -692,6 +698,33 @@ def bench_overhead(res: dict, quick: bool, workdir: Path) -> None:
     res["recorder_overhead_lost"] = sum(d.get("recorder_lost", []) or [0])
     res["recorder_cpu_per_step_us"] = res.get(f"recorder_cpu_per_step_us_{chosen}")
     res["node_cpu_per_step_us_no_recorder"] = res.get(f"node_cpu_per_step_us_no_recorder_{chosen}")
+    _overhead_own_core(res, quick, workdir, chosen)
+
+
+def _overhead_own_core(res: dict, quick: bool, workdir: Path, executor: str) -> None:
+    """What the recorder costs when it has a core of its own: the graph on CPU 0, the recorder on CPU 1.
+
+    A machine with more cores than the graph keeps busy gives the recorder one; this
+    2-core machine can show it only with the graph on one core (both sides of the
+    comparison alike). What is left is the publishers' extra work for one more reader.
+    """
+    if (os.cpu_count() or 1) < 2:
+        res["recorder_overhead_frac_own_core"] = None
+        res["recorder_overhead_own_core_note"] = "needs 2 CPUs"
+        return
+    graph = ";".join(f"{n}=0" for n in ("vehicle_sim", "navigation", "motion_controller", "allocator", "fault_manager"))
+    log("overhead: the graph on CPU 0, the recorder on CPU 1 (a core of its own)")
+    d = run_driver(workdir / "overhead-own-core", DOMAINS[f"overhead_{executor}"], steps=300 if quick else 1000,
+                   segments=2 if quick else 6, recorder="alternate", executor=executor,
+                   cpus=f"{graph};recorder=1", driver_cpus="0")
+    res["overhead_driver_own_core"] = d
+    if d.get("ok") and d.get("median_none") and d.get("median_with"):
+        res["graph_one_core_steps_per_s"] = d["median_none"]
+        res["graph_one_core_with_recorder_own_core_steps_per_s"] = d["median_with"]
+        res["recorder_overhead_frac_own_core"] = 1.0 - d["median_with"] / d["median_none"]
+    else:
+        res["recorder_overhead_frac_own_core"] = None
+        res["overhead_error_own_core"] = d.get("error")
 
 
 # ====================================================================== what-if
