@@ -60,6 +60,14 @@ SHALLOW_BURST = "3kb"
 #: The rate limit starts this many seconds into the run (the graph matched and holding station: a
 #: link that degrades under a running vessel; discovery through a congested link is another matter).
 CONGESTION_FROM_S = 4.0
+#: The rate-limited runs: (key suffix, domain id, extra environment, tbf bucket, what differs).
+LIMITED_RUNS = (
+    ("", 70, None, CONGESTION_BURST, "best-effort control readers"),
+    # The control path's readers reliable, as before issue 11: what best effort buys.
+    ("_reliable", 71, {CONTROL_QOS_ENV: "reliable"}, CONGESTION_BURST, "reliable control readers"),
+    # A shallow buffer: what the queue's depth, not the QoS, costs.
+    ("_shallow", 72, None, SHALLOW_BURST, "best-effort control readers"),
+)
 #: dp-run's --timeout in a rate-limited run: the graph is matched before the limit; what may not
 #: come in time is the recorder's share of the link (the run's end then fails with exit 4, reported).
 LIMITED_TIMEOUT_S = 30.0
@@ -311,31 +319,23 @@ def _congestion(res: dict, quick: bool, workdir: Path) -> None:
         raise RuntimeError(f"congestion: the free run's steady traffic was not measured: {free}")
     rate_bit = int(busier * 8 * CONGESTION_SHARE)
     log(f"congestion: free run {free}; now at {rate_bit} bit/s")
-    limited = _split_run(workdir / "netns-congestion-tbf", 70, "vehicle_sim", CONTROL, CONGESTION_S, at_setpoint, None, 0.0,
-                         rate=f"{rate_bit}bit", logger_args=logger, rate_at=CONGESTION_FROM_S, timeout=LIMITED_TIMEOUT_S)
-    log(f"congestion: tbf {rate_bit} bit/s, best-effort control readers: {limited}")
-    # The same limit with the control path's readers reliable (as before issue 11): what best effort buys.
-    reliable = _split_run(workdir / "netns-congestion-tbf-reliable", 71, "vehicle_sim", CONTROL, CONGESTION_S, at_setpoint,
-                          None, 0.0, rate=f"{rate_bit}bit", logger_args=logger, rate_at=CONGESTION_FROM_S,
-                          env={CONTROL_QOS_ENV: "reliable"}, timeout=LIMITED_TIMEOUT_S)
-    log(f"congestion: tbf {rate_bit} bit/s, reliable control readers: {reliable}")
-    # The same rate on a link with a shallow buffer: what the queue's depth, not the QoS, costs.
-    shallow = _split_run(workdir / "netns-congestion-tbf-shallow", 72, "vehicle_sim", CONTROL, CONGESTION_S, at_setpoint,
-                         None, 0.0, rate=f"{rate_bit}bit", logger_args=logger, rate_at=CONGESTION_FROM_S,
-                         timeout=LIMITED_TIMEOUT_S, burst=SHALLOW_BURST)
-    log(f"congestion: tbf {rate_bit} bit/s, burst {SHALLOW_BURST}, best-effort control readers: {shallow}")
     keys = ("steps_per_s", "iae_m_s", "max_error_m", "zero_thrust_steps", "drive_timeouts", "command_age_median_s",
             "command_age_p95_s", "command_delivered_frac", "steady_a_tx_bytes_per_s", "steady_a_rx_bytes_per_s")
     res["congestion_tbf_bit_per_s"] = rate_bit
     res["congestion_tbf_burst"] = CONGESTION_BURST
     res["congestion_from_s"] = CONGESTION_FROM_S
-    res["congestion_free"] = {k: free.get(k) for k in keys}
     res["congestion_shallow_burst"] = SHALLOW_BURST
-    for name, run in (("limited", limited), ("limited_reliable", reliable), ("limited_shallow", shallow)):
-        res[f"congestion_{name}"] = {k: run.get(k) for k in (*keys, "exit_codes", "interrupted", "error")}
+    res["congestion_free"] = {k: free.get(k) for k in keys}
+    runs = {}
+    for suffix, domain_id, env, burst, what in LIMITED_RUNS:
+        run = runs[suffix] = _split_run(
+            workdir / f"netns-congestion-tbf{suffix.replace('_', '-')}", domain_id, "vehicle_sim", CONTROL, CONGESTION_S,
+            at_setpoint, None, 0.0, rate=f"{rate_bit}bit", logger_args=logger, rate_at=CONGESTION_FROM_S,
+            timeout=LIMITED_TIMEOUT_S, env=env, burst=burst)
+        log(f"congestion: tbf {rate_bit} bit/s, burst {burst}, {what}: {run}")
+        res[f"congestion_limited{suffix}"] = {k: run.get(k) for k in (*keys, "exit_codes", "interrupted", "error")}
+        res[f"congestion_error_ratio{suffix}"] = run["iae_m_s"] / free["iae_m_s"] if free["iae_m_s"] > 0 else None
+    limited = runs[""]
     res["congestion_zero_thrust_steps"] = limited["zero_thrust_steps"]
-    res["congestion_error_ratio"] = limited["iae_m_s"] / free["iae_m_s"] if free["iae_m_s"] > 0 else None
-    res["congestion_error_ratio_reliable"] = reliable["iae_m_s"] / free["iae_m_s"] if free["iae_m_s"] > 0 else None
-    res["congestion_error_ratio_shallow"] = shallow["iae_m_s"] / free["iae_m_s"] if free["iae_m_s"] > 0 else None
     res["congestion_command_age_p95_s"] = limited.get("command_age_p95_s")
     res["congestion_command_delivered_frac"] = limited.get("command_delivered_frac")
