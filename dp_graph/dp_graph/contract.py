@@ -229,7 +229,7 @@ QOS_STEP_LIVE = reliable_qos(QOS_STEP.depth, transient_local=False)
 
 #: The control path's per-step inputs in real time: the simulator's odometry at
 #: navigation, the navigated odometry and tau_d at the controller, tau_uc at the
-#: allocator, the thruster commands at the drives. Best effort, keep-last 10,
+#: allocator, the thruster commands at the drives. Best effort, keep-last 100,
 #: volatile: a lost sample is not worth re-sending, the next one is fresher. A reliable reader
 #: delivers in order, so one sample lost on a congested link holds every later
 #: one until its retransmission arrives (head-of-line blocking), and the
@@ -239,11 +239,13 @@ QOS_STEP_LIVE = reliable_qos(QOS_STEP.depth, transient_local=False)
 #: staleness checks (allocator watchdog, drive command timeout) decide what is
 #: too old. The writers stay reliable: the recorder's readers still get every
 #: sample the link can carry, and a reliable writer matches best-effort readers.
-#: Depth 10, not 1: samples that arrive together (a burst, or a late executor)
+#: Depth 100, not 1: samples that arrive together (a burst, or a late executor)
 #: are each judged by the node, so every rejected one is counted, and the node's
-#: own freshness checks, not the middleware, decide which are too old.
+#: own freshness checks, not the middleware, decide which are too old. 10 was
+#: too few: a 40-message burst at 200 Hz (the fuzz test) overran it once on a
+#: loaded host, and one bad sample went uncounted. 100 is 5 s at 20 Hz.
 QOS_CONTROL_LIVE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
 
