@@ -30,7 +30,6 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 import yaml  # noqa: E402
 from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
@@ -158,8 +157,8 @@ def main(argv=None) -> int:
         # ---------------------------------------------------------- vehicle_sim
         sim = VehicleSimNode()
         names = sim.names
-        sim._published = True      # the state of t_0 is out ...
-        sim._limit = 10**12        # ... and the clock runs free: each command steps and publishes
+        sim._published = True  # the state of t_0 is out ...
+        sim._limit = 10**12  # ... and the clock runs free: each command steps and publishes
         cmds = []
         for k in range(M):
             m = ThrusterCommand()
@@ -169,16 +168,22 @@ def main(argv=None) -> int:
             m.force = rng.uniform(-150.0, 150.0, len(names)).tolist()
             cmds.append((m,))
         samples = timed(sim.on_command, cmds)
-        result["callback_us"]["vehicle_sim.on_command"], result["callback_mean_us"]["vehicle_sim.on_command"] = stats(samples, W)
+        result["callback_us"]["vehicle_sim.on_command"], result["callback_mean_us"]["vehicle_sim.on_command"] = stats(
+            samples, W
+        )
         u = tuple(cmds[0][0].force)
-        result["part_us"]["vehicle_sim.plant_step_rk4x%d" % sim.substeps] = batch_us(lambda: sim.plant.step(u, sim.dt, sim.substeps), 500)
+        result["part_us"]["vehicle_sim.plant_step_rk4x%d" % sim.substeps] = batch_us(
+            lambda: sim.plant.step(u, sim.dt, sim.substeps), 500
+        )
         result["part_us"]["vehicle_sim.publish_state"] = batch_us(sim._publish_state, 500)
 
         # ---------------------------------------------------------- navigation
         nav = NavigationNode()
         odom_bytes = serialize_message(ros.odometry((1.0, 2.0, 0.3), (0.1, 0.05, 0.01), ros.step_stamp(5, rate)))
         samples = timed(nav.on_odom, [(odom_bytes,)] * M)
-        result["callback_us"]["navigation.on_odom"], result["callback_mean_us"]["navigation.on_odom"] = stats(samples, W)
+        result["callback_us"]["navigation.on_odom"], result["callback_mean_us"]["navigation.on_odom"] = stats(
+            samples, W
+        )
 
         # ---------------------------------------------------------- motion_controller
         ctrl = MotionControllerNode()
@@ -205,10 +210,17 @@ def main(argv=None) -> int:
             t_odom.append((t2 - t1) * 1e6)
         if ctrl._steps != M + 1:
             raise RuntimeError(f"the controller computed {ctrl._steps} steps, not {M + 1}")
-        result["callback_us"]["motion_controller.on_tau_d"], result["callback_mean_us"]["motion_controller.on_tau_d"] = stats(t_tau, W)
-        result["callback_us"]["motion_controller.on_odom"], result["callback_mean_us"]["motion_controller.on_odom"] = stats(t_odom, W)
+        (
+            result["callback_us"]["motion_controller.on_tau_d"],
+            result["callback_mean_us"]["motion_controller.on_tau_d"],
+        ) = stats(t_tau, W)
+        result["callback_us"]["motion_controller.on_odom"], result["callback_mean_us"]["motion_controller.on_odom"] = (
+            stats(t_odom, W)
+        )
         eta_ref = ctrl.eta_ref
-        result["part_us"]["motion_controller.demand"] = batch_us(lambda: ctrl.controller.demand(eta_ref, (1.0, 2.0, 0.3), (0.1, 0.05, 0.01)), 2000)
+        result["part_us"]["motion_controller.demand"] = batch_us(
+            lambda: ctrl.controller.demand(eta_ref, (1.0, 2.0, 0.3), (0.1, 0.05, 0.01)), 2000
+        )
         result["part_us"]["motion_controller.state_of"] = batch_us(lambda: ros.state_of(odoms[1]), 2000)
 
         # ---------------------------------------------------------- allocator
@@ -221,7 +233,9 @@ def main(argv=None) -> int:
             w.wrench = ros.wrench(rng.normal(0.0, [300.0, 300.0, 60.0]).tolist())
             tau_msgs.append((w,))
         samples = timed(alloc.on_tau_uc, tau_msgs)
-        result["callback_us"]["allocator.on_tau_uc"], result["callback_mean_us"]["allocator.on_tau_uc"] = stats(samples, W)
+        result["callback_us"]["allocator.on_tau_uc"], result["callback_mean_us"]["allocator.on_tau_uc"] = stats(
+            samples, W
+        )
         tau = (100.0, -50.0, 10.0)
         result["part_us"]["allocator.allocate"] = batch_us(lambda: alloc.allocator.allocate(tau, True), 5000)
         a = alloc.allocator.allocate(tau, True)

@@ -35,8 +35,14 @@ def batch_rate(K: int = 1000, steps: int = 200, repeats: int = 3) -> float:
     ang, sp = rng.uniform(0, 2 * np.pi, K), rng.uniform(0, 1.5, K)
     rates = []
     for _ in range(repeats):
-        loop = BatchLoop(vehicle, gains, 20.0, 10, current_ned=np.c_[sp * np.cos(ang), sp * np.sin(ang)],
-                         eta0=np.c_[rng.uniform(-2, 2, (K, 2)), rng.uniform(-1, 1, K)])
+        loop = BatchLoop(
+            vehicle,
+            gains,
+            20.0,
+            10,
+            current_ned=np.c_[sp * np.cos(ang), sp * np.sin(ang)],
+            eta0=np.c_[rng.uniform(-2, 2, (K, 2)), rng.uniform(-1, 1, K)],
+        )
         loop.step()
         t0 = time.perf_counter()
         loop.run(steps)
@@ -51,7 +57,7 @@ def static_seconds(repeats: int = 5) -> float:
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        vehicle = load_vehicle()    # the allocator's configurations are part of the cost
+        vehicle = load_vehicle()  # the allocator's configurations are part of the cost
         cap.static_capability(vehicle, ["scaled", "clipped", "qp", "direct"], "current", 10.0)
         times.append(time.perf_counter() - t0)
     return float(np.median(times))
@@ -60,9 +66,26 @@ def static_seconds(repeats: int = 5) -> float:
 def dynamic_seconds() -> tuple[float, int]:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.monotonic()
-        res = subprocess.run([sys.executable, "-m", "dp_sim.capability", "--level", "dynamic", "--methods", "scaled,direct",
-                              "--step-deg", "10", "--json", str(Path(tmp) / "c.json"), "--no-progress"],
-                             capture_output=True, text=True, cwd=ROOT, timeout=3600)
+        res = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "dp_sim.capability",
+                "--level",
+                "dynamic",
+                "--methods",
+                "scaled,direct",
+                "--step-deg",
+                "10",
+                "--json",
+                str(Path(tmp) / "c.json"),
+                "--no-progress",
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=3600,
+        )
         return time.monotonic() - t0, res.returncode
 
 
@@ -76,9 +99,15 @@ def identify_errors() -> dict:
     vehicle_file = CONFIG_DIR / "vehicle.yaml"
     vehicle = load_vehicle(vehicle_file)
     manoeuvre = design_manoeuvre(vehicle)
-    data = {"name": "identify", "duration": manoeuvre.duration, "control_rate": 20.0, "sim_substeps": 10,
-            "open_loop": [{"t": s.t, "X": s.tau[0], "Y": s.tau[1], "N": s.tau[2]} for s in manoeuvre.schedule.steps],
-            "vehicle": str(vehicle_file), "controller": str(CONFIG_DIR / "controller_auto.yaml")}
+    data = {
+        "name": "identify",
+        "duration": manoeuvre.duration,
+        "control_rate": 20.0,
+        "sim_substeps": 10,
+        "open_loop": [{"t": s.t, "X": s.tau[0], "Y": s.tau[1], "N": s.tau[2]} for s in manoeuvre.schedule.steps],
+        "vehicle": str(vehicle_file),
+        "controller": str(CONFIG_DIR / "controller_auto.yaml"),
+    }
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "identify.yaml"
         path.write_text(yaml.safe_dump(data))
@@ -88,15 +117,20 @@ def identify_errors() -> dict:
     for label, seed in (("noise_free", None), ("noisy", 1)):
         eta, nu = run.eta, run.nu
         if seed is not None:
-            noise = MeasurementNoise(position_std=NAV_NOISE["position_std"],
-                                     heading_std=np.radians(NAV_NOISE["heading_std_deg"]),
-                                     velocity_std=NAV_NOISE["velocity_std"],
-                                     yaw_rate_std=np.radians(NAV_NOISE["yaw_rate_std_deg_s"]), seed=seed)
+            noise = MeasurementNoise(
+                position_std=NAV_NOISE["position_std"],
+                heading_std=np.radians(NAV_NOISE["heading_std_deg"]),
+                velocity_std=NAV_NOISE["velocity_std"],
+                yaw_rate_std=np.radians(NAV_NOISE["yaw_rate_std_deg_s"]),
+                seed=seed,
+            )
             measured = [noise.apply(e, v) for e, v in zip(eta, nu)]
             eta, nu = np.array([m[0] for m in measured]), np.array([m[1] for m in measured])
         ident = identify(nu, tau, run.dt, eta[:, 2])
-        err = max(np.max(np.abs(np.asarray(ident.T_v) / vehicle.model.T_v - 1)),
-                  np.max(np.abs(np.asarray(ident.K_v) / vehicle.model.K_v - 1)))
+        err = max(
+            np.max(np.abs(np.asarray(ident.T_v) / vehicle.model.T_v - 1)),
+            np.max(np.abs(np.asarray(ident.K_v) / vehicle.model.K_v - 1)),
+        )
         out[label] = 100.0 * float(err)
     return out
 

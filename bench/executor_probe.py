@@ -43,13 +43,13 @@ def make_executor(loop: str):
     return EventsExecutor()
 
 
-
 def _spin(executor, loop: str) -> None:
     """Spin until the report thread ends the process; events_once is spin_once in a loop."""
     if loop == "events_once":
         while True:
             executor.spin_once(timeout_sec=0.5)
     executor.spin()
+
 
 def idle(loop: str, seconds: float) -> int:
     rclpy.init()
@@ -160,10 +160,16 @@ def async_client(seconds: float) -> int:
     pub.publish(Empty())
     executor.spin_until_future_complete(future, timeout_sec=2.0)
     reply = future.result() if future.done() else None
-    print(json.dumps({
-        "service_found": ok, "replied_before_kick": early,
-        "replied": reply is not None and bool(reply.success) and reply.current_step == 5,
-    }), flush=True)
+    print(
+        json.dumps(
+            {
+                "service_found": ok,
+                "replied_before_kick": early,
+                "replied": reply is not None and bool(reply.success) and reply.current_step == 5,
+            }
+        ),
+        flush=True,
+    )
     return 0
 
 

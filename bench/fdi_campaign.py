@@ -17,7 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-SIGMA = 2.0           # N, feedback noise of the campaign (the value)
+SIGMA = 2.0  # N, feedback noise of the campaign (the value)
 KINDS = ("failed", "stuck", "degraded")
 
 
@@ -37,8 +37,16 @@ def _scenario(rng, duration, fault=None, present=True, sp_every=(8.0, 12.0), fir
     setpoints = [Setpoint(0.0, (0.0, 0.0, 0.0))]
     t = rng.uniform(*first_sp)
     while t < duration:
-        setpoints.append(Setpoint(float(t), (float(rng.uniform(-20, 20)), float(rng.uniform(-20, 20)),
-                                             as_transmitted(float(rng.uniform(-math.pi, math.pi))))))
+        setpoints.append(
+            Setpoint(
+                float(t),
+                (
+                    float(rng.uniform(-20, 20)),
+                    float(rng.uniform(-20, 20)),
+                    as_transmitted(float(rng.uniform(-math.pi, math.pi))),
+                ),
+            )
+        )
         t += rng.uniform(*sp_every)
     current = Current(float(rng.uniform(0.0, 0.5)), float(rng.uniform(-math.pi, math.pi)))
     faults = ()
@@ -47,8 +55,13 @@ def _scenario(rng, duration, fault=None, present=True, sp_every=(8.0, 12.0), fir
         names = base.vehicle.thrusters.names
         faults = (Fault(t_f, names[index], index, False, True, kind, extra.get("force"), extra.get("efficiency", 0.0)),)
     return dataclasses.replace(
-        base, duration=duration, setpoints=tuple(setpoints), current=current, faults=faults,
-        feedback=Feedback(present, SIGMA, int(rng.integers(0, 2 ** 31 - 1))), fault_detection=True,
+        base,
+        duration=duration,
+        setpoints=tuple(setpoints),
+        current=current,
+        faults=faults,
+        feedback=Feedback(present, SIGMA, int(rng.integers(0, 2**31 - 1))),
+        fault_detection=True,
     )
 
 
@@ -96,7 +109,11 @@ def fault_case(args):
     return {
         "observable_after_s": (k_obs - k_f) * sc.dt if k_obs is not None else None,
         "latency_observable": (first.step - k_obs) * sc.dt if first is not None and k_obs is not None else None,
-        "kind": kind, "index": index, "t_fault": t_f, "present": present, **extra,
+        "kind": kind,
+        "index": index,
+        "t_fault": t_f,
+        "present": present,
+        **extra,
         "detected": first is not None,
         "before_fault": bool(first is not None and first.step < k_f),
         "right": bool(first is not None and first.index == index and first.kind == kind and first.step >= k_f),
@@ -116,20 +133,25 @@ def free_case(args):
     rng = np.random.default_rng(seed)
     sc = _scenario(rng, duration, None, True, sp_every=(6.0, 20.0), first_sp=(2.0, 6.0))
     loop = _run(sc)
-    return {"seconds": sc.duration, "false": [(d.step, d.index, d.kind, d.channel) for d in loop.detector.detections],
-            "rejected": loop.detector.rejected}
+    return {
+        "seconds": sc.duration,
+        "false": [(d.step, d.index, d.kind, d.channel) for d in loop.detector.detections],
+        "rejected": loop.detector.rejected,
+    }
 
 
 def run(quick: bool = False, workers: int | None = None) -> dict:
     workers = workers or max(1, os.cpu_count() or 1)
-    per_kind = 8 if quick else 104            # x 3 kinds = 312 random faults, 78 per thruster
+    per_kind = 8 if quick else 104  # x 3 kinds = 312 random faults, 78 per thruster
     motion = 8 if quick else 60
     sweep = (0.95, 0.9, 0.85, 0.8, 0.7)
     per_sweep = 4 if quick else 20
-    free_runs, free_len = (4, 300.0) if quick else (60, 600.0)   # 60 x 10 min = 10 h
+    free_runs, free_len = (4, 300.0) if quick else (60, 600.0)  # 60 x 10 min = 10 h
     cases = [(1000 + 10 * j + i, kind, j % 4, True, None) for i, kind in enumerate(KINDS) for j in range(per_kind)]
     motion_cases = [(50000 + j, "failed", j % 4, False, None) for j in range(motion)]
-    sweep_cases = [(90000 + 100 * int(e * 100) + j, "degraded", j % 4, True, e) for e in sweep for j in range(per_sweep)]
+    sweep_cases = [
+        (90000 + 100 * int(e * 100) + j, "degraded", j % 4, True, e) for e in sweep for j in range(per_sweep)
+    ]
     with ProcessPoolExecutor(workers) as pool:
         faults = list(pool.map(fault_case, cases, chunksize=4))
         motions = list(pool.map(fault_case, motion_cases, chunksize=4))
@@ -172,7 +194,8 @@ def summarise(faults, motions, sweeps, free, sweep) -> dict:
     res["fdi_isolation_accuracy"] = (sum(c["right"] for c in detected) / len(detected)) if detected else None
     res["fdi_isolation_wrong"] = [
         {k: c[k] for k in ("kind", "index", "found_kind", "efficiency", "force", "latency", "before_fault") if k in c}
-        for c in detected if not c["right"]
+        for c in detected
+        if not c["right"]
     ]
     res["fdi_missed"] = {k: sum(not c["detected"] for c in by_kind[k]) for k in KINDS}
     res["fdi_missed_failed_stuck"] = res["fdi_missed"]["failed"] + res["fdi_missed"]["stuck"]
@@ -187,8 +210,9 @@ def summarise(faults, motions, sweeps, free, sweep) -> dict:
     res["fdi_latency_motion_only_p95_s"] = float(np.percentile(mlat, 95)) if mlat else None
     res["fdi_motion_only_cases"] = len(motions)
     res["fdi_motion_only_missed"] = sum(not c["detected"] for c in motions)
-    res["fdi_motion_only_isolation_accuracy"] = (sum(c["right"] for c in motions if c["detected"])
-                                                 / max(1, sum(c["detected"] for c in motions)))
+    res["fdi_motion_only_isolation_accuracy"] = sum(c["right"] for c in motions if c["detected"]) / max(
+        1, sum(c["detected"] for c in motions)
+    )
     rows = {}
     for e in sweep:
         cs = [c for c in sweeps if abs(c["efficiency"] - e) < 1e-9]
@@ -201,7 +225,7 @@ def summarise(faults, motions, sweeps, free, sweep) -> dict:
     res["fdi_sweep"] = rows
     # The smallest loss L such that every swept loss >= L was found (right thruster and kind) in >= 95 % of cases.
     smallest = None
-    for e in sorted(sweep):                       # largest loss first
+    for e in sorted(sweep):  # largest loss first
         if rows[str(e)]["detected_right"] < 0.95 * rows[str(e)]["cases"]:
             break
         smallest = round(1.0 - e, 3)

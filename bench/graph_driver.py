@@ -39,21 +39,28 @@ from pathlib import Path
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import yaml  # noqa: E402
+from procfs import cpu_seconds, thread_cpu_seconds, vm_hwm_mb  # noqa: E402
 
 from dp_core.config import load_scenario  # noqa: E402
+from dp_graph.contract import CONNECTIONS  # noqa: E402
 from dp_sim.bag import PER_STEP_TOPICS  # noqa: E402
 from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
-from dp_graph.contract import CONNECTIONS  # noqa: E402
 from dp_sim.run import NODES, RECORDER_MAX_LAG, RUN_CHUNK_STEPS, node_parameters  # noqa: E402
-from procfs import cpu_seconds, thread_cpu_seconds, vm_hwm_mb  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 GRAPH_NODES = [n for n in NODES if n != "recorder"]
 
 
 class Graph:
-    def __init__(self, scenario, workdir: Path, domain_id: int, loops: dict[str, str], timeout: float,
-                 overrides: dict[str, dict] | None = None):
+    def __init__(
+        self,
+        scenario,
+        workdir: Path,
+        domain_id: int,
+        loops: dict[str, str],
+        timeout: float,
+        overrides: dict[str, dict] | None = None,
+    ):
         self.scenario = scenario
         self.workdir = workdir
         self.domain_id = domain_id
@@ -95,7 +102,9 @@ class Graph:
         params["/**/recorder"]["ros__parameters"]["output"] = str(bag)
         pfile = self.workdir / f"params-recorder-{self.recorder_runs}.yaml"
         pfile.write_text(yaml.safe_dump(params, sort_keys=False))
-        self.recorder = self.group.start(f"recorder-{self.recorder_runs}", self.argv("recorder", NODES["recorder"], pfile, loop))
+        self.recorder = self.group.start(
+            f"recorder-{self.recorder_runs}", self.argv("recorder", NODES["recorder"], pfile, loop)
+        )
         return bag
 
     def stop_recorder(self) -> None:
@@ -204,19 +213,35 @@ def main(argv=None) -> int:
     p.add_argument("--domain-id", type=int, required=True)
     p.add_argument("--steps", type=int, default=1000, help="control steps per timed segment")
     p.add_argument("--segments", type=int, default=4, help="timed segments (alternate: pairs x 2)")
-    p.add_argument("--warmup", type=int, default=400, help="untimed steps first (the paper's step set-point comes at 400)")
+    p.add_argument(
+        "--warmup", type=int, default=400, help="untimed steps first (the paper's step set-point comes at 400)"
+    )
     p.add_argument("--recorder", choices=["none", "alternate"], default="none")
     p.add_argument("--loops", default="", help="name=LOOP,... (LOOP: module, single, events, events_once)")
-    p.add_argument("--param", action="append", default=[],
-                   help="node.name=VALUE (YAML value) over dp-run's parameters, e.g. fault_manager.use_sim_time=false")
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        help="node.name=VALUE (YAML value) over dp-run's parameters, e.g. fault_manager.use_sim_time=false",
+    )
     p.add_argument("--nice", default="", help="name=N,...: start these nodes under nice -n N")
-    p.add_argument("--cpus", default="",
-                   help="name=CPUS;...: start these nodes under taskset -c CPUS (e.g. 'recorder=1;allocator=0')")
-    p.add_argument("--chunk", type=int, default=RUN_CHUNK_STEPS,
-                   help="run_until in chunks of this many steps, paced to the recorder as dp-run does (0: one call per segment)")
-    p.add_argument("--compare-loop", default="",
-                   help="with --recorder alternate: also segments with the recorder under this node_shim.py loop "
-                        "(e.g. recorder_before), in the order none, with, before, before, with, none, ...")
+    p.add_argument(
+        "--cpus",
+        default="",
+        help="name=CPUS;...: start these nodes under taskset -c CPUS (e.g. 'recorder=1;allocator=0')",
+    )
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=RUN_CHUNK_STEPS,
+        help="run_until in chunks of this many steps, paced to the recorder as dp-run does (0: one call per segment)",
+    )
+    p.add_argument(
+        "--compare-loop",
+        default="",
+        help="with --recorder alternate: also segments with the recorder under this node_shim.py loop "
+        "(e.g. recorder_before), in the order none, with, before, before, with, none, ...",
+    )
     p.add_argument("--timeout", type=float, default=60.0)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
@@ -236,8 +261,13 @@ def main(argv=None) -> int:
     graph.cpus = {k: v for k, v in (item.split("=", 1) for item in args.cpus.split(";") if item)}
     topic_stepping = loops.get("vehicle_sim") == "events_topic_run_until"
     runner = None
-    result: dict = {"loops": loops, "steps_per_segment": args.steps, "param_overrides": overrides, "nice": args.nice,
-                    "cpus": args.cpus}
+    result: dict = {
+        "loops": loops,
+        "steps_per_segment": args.steps,
+        "param_overrides": overrides,
+        "nice": args.nice,
+        "cpus": args.cpus,
+    }
     try:
         t_start = time.monotonic()
         graph.start()
@@ -265,7 +295,7 @@ def main(argv=None) -> int:
         if args.recorder == "alternate" and args.compare_loop:
             # none, with, before, before, with, none, ...: a linear drift falls on all three alike.
             block = ["none", "with", "before", "before", "with", "none"]
-            order = (block * (args.segments // 6 + 1))[:max(args.segments, 3)]
+            order = (block * (args.segments // 6 + 1))[: max(args.segments, 3)]
         elif args.recorder == "alternate":
             order = []
             for i in range(args.segments // 2):
@@ -309,8 +339,10 @@ def main(argv=None) -> int:
                 while at < k + args.steps:
                     if mode in recording:
                         floor = {t: base[t] + (at - k) - RECORDER_MAX_LAG for t in PER_STEP_TOPICS}
-                        graph.wait_for(lambda: all(runner.counts.get(t, 0) >= n for t, n in floor.items()),
-                                       f"the recorder to catch up with step {at}")
+                        graph.wait_for(
+                            lambda: all(runner.counts.get(t, 0) >= n for t, n in floor.items()),
+                            f"the recorder to catch up with step {at}",
+                        )
                     target = min(k + args.steps, at + args.chunk)
                     run_until(graph, runner, target, stepper)
                     at = target
@@ -336,8 +368,11 @@ def main(argv=None) -> int:
                 t0 = time.perf_counter()
                 want = {t: base[t] + args.steps for t in PER_STEP_TOPICS}
                 try:
-                    graph.wait_for(lambda: all(runner.counts.get(t, 0) >= n for t, n in want.items()),
-                                   "the recorder to hold the segment", timeout=15.0)
+                    graph.wait_for(
+                        lambda: all(runner.counts.get(t, 0) >= n for t, n in want.items()),
+                        "the recorder to hold the segment",
+                        timeout=15.0,
+                    )
                 except RuntimeError:
                     pass
                 drain[mode].append(time.perf_counter() - t0)
@@ -348,7 +383,8 @@ def main(argv=None) -> int:
         result["rss_mb"] = {name: vm_hwm_mb(proc.popen.pid) for name, proc in graph.procs.items()}
         result["cpu_per_step_us"] = {
             name: (cpu1[name] - cpu0[name]) * 1e6 / (len(order) * args.steps)
-            for name in graph.procs if cpu0[name] is not None and cpu1[name] is not None
+            for name in graph.procs
+            if cpu0[name] is not None and cpu1[name] is not None
         }
         result["steps_per_s_none"] = rates["none"]
         result["steps_per_s_with"] = rates["with"]
@@ -367,17 +403,20 @@ def main(argv=None) -> int:
             result["median_before_drained"] = statistics.median(drained["before"]) if drained["before"] else None
             result["recorder_before_drain_s"] = drain["before"]
             result["recorder_before_lost"] = lost["before"]
-            result["recorder_before_cpu_per_step_us"] = (statistics.median(recorder_cpu["before"])
-                                                         if recorder_cpu["before"] else None)
+            result["recorder_before_cpu_per_step_us"] = (
+                statistics.median(recorder_cpu["before"]) if recorder_cpu["before"] else None
+            )
         # Each node's CPU per step in the segments without and with the recorder: what
         # the recorder's extra readers cost the publishers.
         result["cpu_per_step_us_by_mode"] = {
             mode: {name: statistics.median(v) for name, v in per.items()} for mode, per in seg_cpu.items() if per
         }
         result["thread_cpu_per_step_us_by_mode"] = {
-            mode: {name: {kind: round(statistics.median(v), 1) for kind, v in kinds.items()}
-                   for name, kinds in per.items()}
-            for mode, per in seg_threads.items() if per
+            mode: {
+                name: {kind: round(statistics.median(v), 1) for kind, v in kinds.items()} for name, kinds in per.items()
+            }
+            for mode, per in seg_threads.items()
+            if per
         }
         result["ok"] = True
     except RuntimeError as exc:

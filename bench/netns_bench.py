@@ -85,9 +85,18 @@ def log(msg: str) -> None:
 
 
 def _scenario(path: Path, duration: float, initial: dict) -> Path:
-    data = {"name": path.stem, "duration": duration, "control_rate": 20.0, "sim_substeps": 10, "anti_windup": True,
-            "current": {"speed": 0.3, "direction_deg": 30.0}, "initial": initial, "setpoints": [SETPOINT],
-            "vehicle": str(ROOT / "config" / "vehicle.yaml"), "controller": str(ROOT / "config" / "controller.yaml")}
+    data = {
+        "name": path.stem,
+        "duration": duration,
+        "control_rate": 20.0,
+        "sim_substeps": 10,
+        "anti_windup": True,
+        "current": {"speed": 0.3, "direction_deg": 30.0},
+        "initial": initial,
+        "setpoints": [SETPOINT],
+        "vehicle": str(ROOT / "config" / "vehicle.yaml"),
+        "controller": str(ROOT / "config" / "controller.yaml"),
+    }
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
 
@@ -133,10 +142,22 @@ def _clean_run(res: dict, what: str, *args) -> dict:
     return d
 
 
-def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: float, initial: dict,
-               partition_at: float | None, partition_s: float, rate: str | None = None, timeout: float = 120.0,
-               logger_args: tuple = (), rate_at: float = 0.0, env: dict | None = None,
-               burst: str = CONGESTION_BURST) -> dict:
+def _split_run(
+    work: Path,
+    domain_id: int,
+    local: str,
+    remote: str,
+    duration: float,
+    initial: dict,
+    partition_at: float | None,
+    partition_s: float,
+    rate: str | None = None,
+    timeout: float = 120.0,
+    logger_args: tuple = (),
+    rate_at: float = 0.0,
+    env: dict | None = None,
+    burst: str = CONGESTION_BURST,
+) -> dict:
     """One run: ``local`` nodes (with vehicle_sim, --no-timeline) on side a, ``remote`` (timeline) on side b.
 
     ``rate``: a tbf limit on both veth ends (congestion), from ``rate_at`` s of
@@ -159,9 +180,15 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
         common = ["--realtime", "--domain-id", domain_id, "--no-progress", "--force", "--timeout", timeout]
         base = dict(os.environ, **(env or {}))
         pair.start(pair.a, [sys.executable, LOGGER, logfile, *logger_args], domain_id, env=base)
-        a = pair.start(pair.a, [BIN / "dp-run", scenario, *common, "--out", work / "a", "--nodes", local, "--no-timeline"],
-                       domain_id, env=base)
-        b = pair.start(pair.b, [BIN / "dp-run", scenario, *common, "--out", work / "b", "--nodes", remote], domain_id, env=base)
+        a = pair.start(
+            pair.a,
+            [BIN / "dp-run", scenario, *common, "--out", work / "a", "--nodes", local, "--no-timeline"],
+            domain_id,
+            env=base,
+        )
+        b = pair.start(
+            pair.b, [BIN / "dp-run", scenario, *common, "--out", work / "b", "--nodes", remote], domain_id, env=base
+        )
         down = up = limited_from = None
         if partition_at is not None:
             _wait_states(logfile, partition_at * 20, a, b)
@@ -188,28 +215,37 @@ def _split_run(work: Path, domain_id: int, local: str, remote: str, duration: fl
     forces = [m for m in messages if m["topic"] == "force"]
     t = [m["t"] for m in states]
     if len(t) < 2:
-        raise RuntimeError(f"split run never started ({len(t)} states at the drives): exits {a.returncode}, {b.returncode}; "
-                           f"{(err_b.strip().splitlines() or [''])[-1][:800]}")
-    iae = sum(abs(m["n"] - SETPOINT["n"]) + abs(m["e"] - SETPOINT["e"]) for m in states if m["t"] >= t[0] + IAE_FROM_S) / 20.0
+        raise RuntimeError(
+            f"split run never started ({len(t)} states at the drives): exits {a.returncode}, {b.returncode}; "
+            f"{(err_b.strip().splitlines() or [''])[-1][:800]}"
+        )
+    iae = (
+        sum(abs(m["n"] - SETPOINT["n"]) + abs(m["e"] - SETPOINT["e"]) for m in states if m["t"] >= t[0] + IAE_FROM_S)
+        / 20.0
+    )
     span = t[-1] - t[0]
     started = next((m["t"] for m in forces if any(f != 0.0 for f in m["force"])), t[0])
-    out = {"iae_m_s": iae, "steps_per_s": (len(t) - 1) / span, "states": len(states),
-           # bytes/s through side a's veth end over the run's span (discovery and start-up included)
-           "a_tx_bytes_per_s": (counters1["tx_bytes"] - counters0["tx_bytes"]) / span,
-           "a_rx_bytes_per_s": (counters1["rx_bytes"] - counters0["rx_bytes"]) / span,
-           **_steady(samples, t[0] + STEADY_FROM_S, t[-1] - 1.0),
-           # steps at 0 N on every drive after thrust first flowed (the drives' command timeout)
-           "zero_thrust_steps": sum(1 for m in forces if m["t"] > started and all(f == 0.0 for f in m["force"])),
-           "max_error_m": max(_error(m) for m in states if m["t"] >= t[0] + IAE_FROM_S),
-           # drive time-outs before the partition (or in a run without one): a start-up on a loaded
-           # machine that left the drives at 0 N makes the run's IAE incomparable
-           "early_drive_timeouts": _drive_timeouts(work / "a" / "logs" / "vehicle_sim.log", down),
-           "drive_timeouts": _drive_timeouts(work / "a" / "logs" / "vehicle_sim.log", None),
-           "exit_codes": [a.returncode, b.returncode],
-           "interrupted": len(unfinished) > 0,
-           "limited_from_s": None if limited_from is None else limited_from - t[0],
-           # under congestion a dp-run may fail (e.g. its recorder never got the states): why, in its last line
-           "error": (err_b.strip().splitlines() or [""])[-1] if failed else ""}
+    out = {
+        "iae_m_s": iae,
+        "steps_per_s": (len(t) - 1) / span,
+        "states": len(states),
+        # bytes/s through side a's veth end over the run's span (discovery and start-up included)
+        "a_tx_bytes_per_s": (counters1["tx_bytes"] - counters0["tx_bytes"]) / span,
+        "a_rx_bytes_per_s": (counters1["rx_bytes"] - counters0["rx_bytes"]) / span,
+        **_steady(samples, t[0] + STEADY_FROM_S, t[-1] - 1.0),
+        # steps at 0 N on every drive after thrust first flowed (the drives' command timeout)
+        "zero_thrust_steps": sum(1 for m in forces if m["t"] > started and all(f == 0.0 for f in m["force"])),
+        "max_error_m": max(_error(m) for m in states if m["t"] >= t[0] + IAE_FROM_S),
+        # drive time-outs before the partition (or in a run without one): a start-up on a loaded
+        # machine that left the drives at 0 N makes the run's IAE incomparable
+        "early_drive_timeouts": _drive_timeouts(work / "a" / "logs" / "vehicle_sim.log", down),
+        "drive_timeouts": _drive_timeouts(work / "a" / "logs" / "vehicle_sim.log", None),
+        "exit_codes": [a.returncode, b.returncode],
+        "interrupted": len(unfinished) > 0,
+        "limited_from_s": None if limited_from is None else limited_from - t[0],
+        # under congestion a dp-run may fail (e.g. its recorder never got the states): why, in its last line
+        "error": (err_b.strip().splitlines() or [""])[-1] if failed else "",
+    }
     commands = [m for m in messages if m["topic"] == "command" and t[0] + IAE_FROM_S <= m["t"] <= t[-1]]
     if commands:
         ages = sorted(m["recv"] - m["t"] for m in commands)
@@ -244,8 +280,10 @@ def _steady(samples: list, t0: float, t1: float) -> dict:
     if len(inside) < 2:
         return {"steady_a_tx_bytes_per_s": None, "steady_a_rx_bytes_per_s": None}
     (ta, ca), (tb, cb) = inside[0], inside[-1]
-    return {"steady_a_tx_bytes_per_s": (cb["tx_bytes"] - ca["tx_bytes"]) / (tb - ta),
-            "steady_a_rx_bytes_per_s": (cb["rx_bytes"] - ca["rx_bytes"]) / (tb - ta)}
+    return {
+        "steady_a_tx_bytes_per_s": (cb["tx_bytes"] - ca["tx_bytes"]) / (tb - ta),
+        "steady_a_rx_bytes_per_s": (cb["rx_bytes"] - ca["rx_bytes"]) / (tb - ta),
+    }
 
 
 def run(res: dict, quick: bool, workdir: Path) -> None:
@@ -259,7 +297,12 @@ def run(res: dict, quick: bool, workdir: Path) -> None:
     for part in (_drive, _shore, _congestion):
         try:
             part(res, quick, workdir)
-        except (RuntimeError, OSError, ValueError, subprocess.SubprocessError) as exc:  # one failed run must not lose the other figures
+        except (
+            RuntimeError,
+            OSError,
+            ValueError,
+            subprocess.SubprocessError,
+        ) as exc:  # one failed run must not lose the other figures
             res["netns_errors"].append(f"{part.__name__[1:]}: {exc}"[:2000])
             log(f"{part.__name__[1:]} failed: {exc}")
 
@@ -286,12 +329,32 @@ def _shore(res: dict, quick: bool, workdir: Path) -> None:
     res["partition_shore_discarded_runs"] = 0
     plain = []
     for i in range(3):
-        d = _clean_run(res, f"vessel/shore run {i}", workdir / f"netns-shore-{i}", 64 + i, VESSEL, SHORE, duration,
-                       at_setpoint, None, 0.0)
+        d = _clean_run(
+            res,
+            f"vessel/shore run {i}",
+            workdir / f"netns-shore-{i}",
+            64 + i,
+            VESSEL,
+            SHORE,
+            duration,
+            at_setpoint,
+            None,
+            0.0,
+        )
         log(f"vessel/shore run {i} without partition: {d}")
         plain.append(d)
-    cut = _clean_run(res, "vessel/shore partition run", workdir / "netns-shore-cut", 68, VESSEL, SHORE, duration,
-                     at_setpoint, 8.0, 10.0)
+    cut = _clean_run(
+        res,
+        "vessel/shore partition run",
+        workdir / "netns-shore-cut",
+        68,
+        VESSEL,
+        SHORE,
+        duration,
+        at_setpoint,
+        8.0,
+        10.0,
+    )
     log(f"vessel/shore run with a 10 s partition: {cut}")
     iaes = [d["iae_m_s"] for d in plain]
     rates = [d["steps_per_s"] for d in plain]
@@ -312,15 +375,34 @@ def _congestion(res: dict, quick: bool, workdir: Path) -> None:
     """
     at_setpoint = AT_SETPOINT
     logger = ("--commands", "--no-allocation")
-    free = _split_run(workdir / "netns-congestion-free", 69, "vehicle_sim", CONTROL, CONGESTION_S, at_setpoint, None, 0.0,
-                      logger_args=logger)
+    free = _split_run(
+        workdir / "netns-congestion-free",
+        69,
+        "vehicle_sim",
+        CONTROL,
+        CONGESTION_S,
+        at_setpoint,
+        None,
+        0.0,
+        logger_args=logger,
+    )
     busier = max(free["steady_a_tx_bytes_per_s"] or 0.0, free["steady_a_rx_bytes_per_s"] or 0.0)
     if busier <= 0.0:
         raise RuntimeError(f"congestion: the free run's steady traffic was not measured: {free}")
     rate_bit = int(busier * 8 * CONGESTION_SHARE)
     log(f"congestion: free run {free}; now at {rate_bit} bit/s")
-    keys = ("steps_per_s", "iae_m_s", "max_error_m", "zero_thrust_steps", "drive_timeouts", "command_age_median_s",
-            "command_age_p95_s", "command_delivered_frac", "steady_a_tx_bytes_per_s", "steady_a_rx_bytes_per_s")
+    keys = (
+        "steps_per_s",
+        "iae_m_s",
+        "max_error_m",
+        "zero_thrust_steps",
+        "drive_timeouts",
+        "command_age_median_s",
+        "command_age_p95_s",
+        "command_delivered_frac",
+        "steady_a_tx_bytes_per_s",
+        "steady_a_rx_bytes_per_s",
+    )
     res["congestion_tbf_bit_per_s"] = rate_bit
     res["congestion_tbf_burst"] = CONGESTION_BURST
     res["congestion_from_s"] = CONGESTION_FROM_S
@@ -329,9 +411,21 @@ def _congestion(res: dict, quick: bool, workdir: Path) -> None:
     runs = {}
     for suffix, domain_id, env, burst, what in LIMITED_RUNS:
         run = runs[suffix] = _split_run(
-            workdir / f"netns-congestion-tbf{suffix.replace('_', '-')}", domain_id, "vehicle_sim", CONTROL, CONGESTION_S,
-            at_setpoint, None, 0.0, rate=f"{rate_bit}bit", logger_args=logger, rate_at=CONGESTION_FROM_S,
-            timeout=LIMITED_TIMEOUT_S, env=env, burst=burst)
+            workdir / f"netns-congestion-tbf{suffix.replace('_', '-')}",
+            domain_id,
+            "vehicle_sim",
+            CONTROL,
+            CONGESTION_S,
+            at_setpoint,
+            None,
+            0.0,
+            rate=f"{rate_bit}bit",
+            logger_args=logger,
+            rate_at=CONGESTION_FROM_S,
+            timeout=LIMITED_TIMEOUT_S,
+            env=env,
+            burst=burst,
+        )
         log(f"congestion: tbf {rate_bit} bit/s, burst {burst}, {what}: {run}")
         res[f"congestion_limited{suffix}"] = {k: run.get(k) for k in (*keys, "exit_codes", "interrupted", "error")}
         res[f"congestion_error_ratio{suffix}"] = run["iae_m_s"] / free["iae_m_s"] if free["iae_m_s"] > 0 else None

@@ -62,7 +62,7 @@ class Echo(Node):
             return
         out = WrenchStamped()
         out.wrench.force.x = float(t - _ns(msg))  # the ping's one-way latency, ns
-        out.wrench.force.z = msg.wrench.force.z   # sequence number
+        out.wrench.force.z = msg.wrench.force.z  # sequence number
         _stamp(out, time.monotonic_ns())
         self.pub.publish(out)
 

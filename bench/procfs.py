@@ -52,7 +52,7 @@ def thread_cpu_seconds(pid: int) -> dict[str, float]:
                 text = f.read()
         except OSError:
             continue
-        comm = text[text.index("(") + 1:text.rindex(")")]
+        comm = text[text.index("(") + 1 : text.rindex(")")]
         fields = text.rsplit(")", 1)[1].split()
         name = comm.rstrip("0123456789").rstrip(".")
         out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick

@@ -56,7 +56,9 @@ BLAST_TOPICS = ["/clock", "/dp/sim/odom", "/dp/tau_uc", "/dp/thruster_cmd", "/dp
 class Blaster:
     def __init__(self, domain_id: int):
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        rclpy.init(
+            context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO
+        )
         self.node = Node("bench_blaster", context=self.context)
         names = ["bow_port", "bow_starboard", "stern_port", "stern_starboard"]
         samples = sample_messages(names, 20.0)
@@ -121,7 +123,9 @@ def main(argv=None) -> int:
     p.add_argument("--domain-id", type=int, required=True)
     p.add_argument("--rates", default="1000,2000,3000,4000,5000,6000,8000,10000")
     p.add_argument("--seconds", type=float, default=2.0)
-    p.add_argument("--max-lag", type=float, default=0.3, help="s after the last publish by which the recorder must hold everything")
+    p.add_argument(
+        "--max-lag", type=float, default=0.3, help="s after the last publish by which the recorder must hold everything"
+    )
     p.add_argument("--loop", default="", help="start the recorder through bench/node_shim.py with this loop")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
@@ -165,10 +169,16 @@ def main(argv=None) -> int:
             lost = sum(max(0, want[t] - counts.get(t, 0)) for t in want)
             achieved = n / elapsed
             sustained = lost == 0 and caught_up is not None and caught_up <= args.max_lag and achieved >= 0.97 * rate
-            result["levels"].append({
-                "rate": rate, "published_per_s": achieved, "sent": n, "lost": lost,
-                "catch_up_s": caught_up, "sustained": sustained,
-            })
+            result["levels"].append(
+                {
+                    "rate": rate,
+                    "published_per_s": achieved,
+                    "sent": n,
+                    "lost": lost,
+                    "catch_up_s": caught_up,
+                    "sustained": sustained,
+                }
+            )
             if sustained:
                 best = max(best, achieved)
             else:

@@ -33,8 +33,12 @@ import yaml
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-KILLED = {"allocator": "dp_control.allocator", "motion_controller": "dp_control.motion_controller",
-          "fault_manager": "dp_control.fault_manager", "navigation": "dp_control.navigation"}
+KILLED = {
+    "allocator": "dp_control.allocator",
+    "motion_controller": "dp_control.motion_controller",
+    "fault_manager": "dp_control.fault_manager",
+    "navigation": "dp_control.navigation",
+}
 
 
 def log(msg: str) -> None:
@@ -43,11 +47,17 @@ def log(msg: str) -> None:
 
 def scenario(path: Path, duration: float) -> Path:
     data = {
-        "name": "respawn-bench", "duration": duration, "control_rate": 20.0, "sim_substeps": 10, "anti_windup": True,
-        "current": {"speed": 0.3, "direction_deg": 30.0}, "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
+        "name": "respawn-bench",
+        "duration": duration,
+        "control_rate": 20.0,
+        "sim_substeps": 10,
+        "anti_windup": True,
+        "current": {"speed": 0.3, "direction_deg": 30.0},
+        "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
         "setpoints": [{"t": 0.0, "n": 2.0, "e": -1.5, "psi_deg": 15.0}],
         "faults": [{"t": 1.0, "thruster": "stern_port", "accommodate": True}],
-        "vehicle": str(ROOT / "config" / "vehicle.yaml"), "controller": str(ROOT / "config" / "controller.yaml"),
+        "vehicle": str(ROOT / "config" / "vehicle.yaml"),
+        "controller": str(ROOT / "config" / "controller.yaml"),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(data, sort_keys=False))
@@ -86,11 +96,33 @@ def spare_ready(log_path: Path) -> bool:
 
 class DpRun:
     def __init__(self, scenario_path: Path, out: Path, domain_id: int, env: dict, *extra: str):
-        argv = [sys.executable, "-m", "dp_sim.run", str(scenario_path), "--out", str(out), "--force", "--domain-id",
-                str(domain_id), "--realtime", "--respawn", "--viz-rate", "0", "--no-progress", *extra]
+        argv = [
+            sys.executable,
+            "-m",
+            "dp_sim.run",
+            str(scenario_path),
+            "--out",
+            str(out),
+            "--force",
+            "--domain-id",
+            str(domain_id),
+            "--realtime",
+            "--respawn",
+            "--viz-rate",
+            "0",
+            "--no-progress",
+            *extra,
+        ]
         self.out = out
-        self.proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                     text=True, start_new_session=True)
+        self.proc = subprocess.Popen(
+            argv,
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
         self.lines: list[tuple[float, str]] = []
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
@@ -154,8 +186,13 @@ def kill_rounds(run: DpRun, rounds: int) -> dict[str, list]:
 def one_run(workdir: Path, domain_id: int, env: dict, rounds: int, duration: float, cold: bool) -> dict:
     name = "cold" if cold else "warm"
     out = workdir / f"respawn-{name}"
-    run = DpRun(scenario(workdir / f"respawn-{name}.yaml", duration), out, domain_id, env,
-                *(("--cold-respawn",) if cold else ()))
+    run = DpRun(
+        scenario(workdir / f"respawn-{name}.yaml", duration),
+        out,
+        domain_id,
+        env,
+        *(("--cold-respawn",) if cold else ()),
+    )
     result: dict = {}
     try:
         if run.wait_line("stern_port failed and accommodated", 0.0, 120.0) is None:

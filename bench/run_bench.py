@@ -85,7 +85,6 @@ from pathlib import Path
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import numpy as np  # noqa: E402
-
 from procfs import cpu_seconds, status_kb  # noqa: E402  (bench/ is on sys.path: this script's own directory)
 from strategies import bench_strategies  # noqa: E402
 
@@ -93,15 +92,48 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 PY = sys.executable
 SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
-SECTIONS = ["alloc", "strategies", "batch", "refsim", "probes", "hop", "callbacks", "graph", "overhead", "whatif", "recorder", "fdi",
-            "capability", "soak", "respawn", "fuzz", "netns"]
+SECTIONS = [
+    "alloc",
+    "strategies",
+    "batch",
+    "refsim",
+    "probes",
+    "hop",
+    "callbacks",
+    "graph",
+    "overhead",
+    "whatif",
+    "recorder",
+    "fdi",
+    "capability",
+    "soak",
+    "respawn",
+    "fuzz",
+    "netns",
+]
 
 #: ROS domain ids this benchmark may use, one per measurement.
 DOMAINS = {
-    "probe_async_single": 41, "probe_async_events": 42, "hop_single": 43, "hop_events": 44,
-    "callbacks": 45, "graph_single": 46, "graph_events": 47, "graph_events_once": 48,
-    "overhead_single": 49, "overhead_events": 57, "recorder_graph": 50, "recorder_blast_single": 51, "recorder_blast_events": 52,
-    "probe_idle": 53, "probe_deliver": 54, "whatif_b": 55, "whatif_c": 56, "soak": 58, "respawn": 59, "fuzz": 60,
+    "probe_async_single": 41,
+    "probe_async_events": 42,
+    "hop_single": 43,
+    "hop_events": 44,
+    "callbacks": 45,
+    "graph_single": 46,
+    "graph_events": 47,
+    "graph_events_once": 48,
+    "overhead_single": 49,
+    "overhead_events": 57,
+    "recorder_graph": 50,
+    "recorder_blast_single": 51,
+    "recorder_blast_events": 52,
+    "probe_idle": 53,
+    "probe_deliver": 54,
+    "whatif_b": 55,
+    "whatif_c": 56,
+    "soak": 58,
+    "respawn": 59,
+    "fuzz": 60,
 }
 
 #: (results key, target, comparison, unit, label) of every target.
@@ -131,17 +163,30 @@ TARGETS = [
     ("capability_dynamic_s", 120.0, "<=", "s", "dynamic capability, 10 deg x 5 masks x scaled, direct"),
     ("identify_error_pct_noise_free", 1.0, "<=", "%", "identification, noise free, max |error| of T_v, K_v"),
     ("identify_error_pct_noisy", 5.0, "<=", "%", "identification, --nav-noise, max |error| of T_v, K_v"),
-    ("soak_rss_growth_mb", 10.0, "<=", "MB", "soak (2 h simulated, lock-step): largest node RSS growth, first -> last quarter"),
+    (
+        "soak_rss_growth_mb",
+        10.0,
+        "<=",
+        "MB",
+        "soak (2 h simulated, lock-step): largest node RSS growth, first -> last quarter",
+    ),
     ("soak_steps_lost_or_repeated", 0, "<=", "", "soak: steps lost or repeated on any per-step topic of the bag"),
     ("respawn_recovery_s_max", 2.0, "<=", "s", "respawn: SIGKILL -> back, slowest node's median"),
     ("fuzz_node_deaths", 0, "<=", "", "fuzzing: node processes dead (dp-run counts as one)"),
     ("fuzz_limit_violations", 0, "<=", "", "fuzzing: forces outside the limits, failed thrusters off 0 N"),
     ("fuzz_rejection_deficit", 0, "<=", "", "fuzzing: required rejections not counted"),
-    ("partition_drive_zero_thrust_s", 0.55, "<=", "s", "drive-cabinet partition: link down -> 0 N (timeout 0.5 s + 1 step)"),
+    (
+        "partition_drive_zero_thrust_s",
+        0.55,
+        "<=",
+        "s",
+        "drive-cabinet partition: link down -> 0 N (timeout 0.5 s + 1 step)",
+    ),
 ]
 
 
 # ====================================================================== helpers
+
 
 def log(msg: str) -> None:
     print(f"[bench {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
@@ -165,8 +210,9 @@ def child_env(domain_id: int, **extra) -> dict:
 
 def run_child(argv: list[str], env: dict, timeout: float, cwd: Path = ROOT) -> subprocess.CompletedProcess:
     """Run a child in its own session; on a time-out end its process group (ours, by id)."""
-    proc = subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        argv, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -196,6 +242,7 @@ def last_line(text: str) -> str:
 
 
 # ====================================================================== allocation
+
 
 def random_taus(n: int, seed: int = 20240611) -> np.ndarray:
     """τ ~ N(0, diag(300 N, 300 N, 60 N m)²): a mix of feasible and saturating demands."""
@@ -242,8 +289,9 @@ def bench_alloc(res: dict, quick: bool) -> None:
     res["alloc_qp_formulation"] = "min 1/2 u'Wu + 1/2 rho |Bu - tau|^2 s.t. L <= u <= U; W = diag(weights), rho = 1e6"
     res["alloc_qp_rho"] = rho
     solve_qp = qpsolvers.solve_qp
-    import daqp
     from ctypes import c_int
+
+    import daqp
 
     A0 = np.zeros((0, len(L)))
     sense = np.zeros(len(L), dtype=c_int)
@@ -256,6 +304,7 @@ def bench_alloc(res: dict, quick: bool) -> None:
         def run(lo, hi):
             for q in qs[lo:hi]:
                 solve_qp(P, q, lb=L, ub=U, solver=solver)
+
         return run
 
     def run_direct(lo, hi):
@@ -341,6 +390,7 @@ def bench_fdi(res: dict, quick: bool) -> None:
 
 # ====================================================================== executor probes
 
+
 def bench_fuzz(res: dict, quick: bool, workdir: Path) -> None:
     """The fuzz campaign of test/graph/test_fuzz.py, ten times larger (100 examples per target, 10 rounds).
 
@@ -380,7 +430,9 @@ def bench_probes(res: dict, quick: bool) -> None:
     secs = 1.0 if quick else 2.0
     idle = {}
     for loop in ("single", "events", "events_once"):
-        cp = run_child([PY, str(HERE / "executor_probe.py"), "idle", loop, str(secs / 2)], child_env(DOMAINS["probe_idle"]), 30)
+        cp = run_child(
+            [PY, str(HERE / "executor_probe.py"), "idle", loop, str(secs / 2)], child_env(DOMAINS["probe_idle"]), 30
+        )
         try:
             idle[loop] = json.loads(last_line(cp.stdout))["idle_cpu_frac"]
         except (ValueError, KeyError):
@@ -389,8 +441,15 @@ def bench_probes(res: dict, quick: bool) -> None:
     delivered = {}
     for loop in ("single", "events", "events_once"):
         env = child_env(DOMAINS["probe_deliver"])
-        sub = subprocess.Popen([PY, str(HERE / "executor_probe.py"), "deliver-sub", loop, "4"], cwd=ROOT, env=env,
-                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True)
+        sub = subprocess.Popen(
+            [PY, str(HERE / "executor_probe.py"), "deliver-sub", loop, "4"],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            start_new_session=True,
+        )
         run_child([PY, str(HERE / "executor_probe.py"), "deliver-pub", "100", "3"], env, 30)
         try:
             s_out, _ = sub.communicate(timeout=15)
@@ -402,8 +461,15 @@ def bench_probes(res: dict, quick: bool) -> None:
     asyncs = {}
     for loop in ("single", "events"):
         env = child_env(DOMAINS[f"probe_async_{loop}"])
-        server = subprocess.Popen([PY, str(HERE / "executor_probe.py"), "async-server", loop, "8"], cwd=ROOT, env=env,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        server = subprocess.Popen(
+            [PY, str(HERE / "executor_probe.py"), "async-server", loop, "8"],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
         cp = run_child([PY, str(HERE / "executor_probe.py"), "async-client", "5"], env, 30)
         _end_group(server)
         s_out, s_err = server.communicate()
@@ -424,15 +490,27 @@ def bench_probes(res: dict, quick: bool) -> None:
 
 # ====================================================================== hop latency
 
+
 def bench_hop(res: dict, quick: bool) -> None:
     count = 500 if quick else 3000
     per = {}
     for ex in ("single", "events"):
         env = child_env(DOMAINS[f"hop_{ex}"], DP_EXECUTOR=ex)
         out = Path(tempfile.mkstemp(prefix="dp-bench-hop-", suffix=".json")[1])
-        echo = subprocess.Popen([PY, str(HERE / "pingpong.py"), "echo", "--timeout", "60"], cwd=ROOT, env=env,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
-        cp = run_child([PY, str(HERE / "pingpong.py"), "ping", "--count", str(count), "--out", str(out), "--timeout", "60"], env, 90)
+        echo = subprocess.Popen(
+            [PY, str(HERE / "pingpong.py"), "echo", "--timeout", "60"],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        cp = run_child(
+            [PY, str(HERE / "pingpong.py"), "ping", "--count", str(count), "--out", str(out), "--timeout", "60"],
+            env,
+            90,
+        )
         try:
             echo.wait(10)
         except subprocess.TimeoutExpired:
@@ -444,21 +522,40 @@ def bench_hop(res: dict, quick: bool) -> None:
         data = json.loads(out.read_text())
         out.unlink()
         s = np.array(data["samples_us"])
-        per[ex] = {"median_us": float(np.median(s)), "p99_us": float(np.percentile(s, 99)),
-                   "mean_us": float(s.mean()), "samples": int(s.size)}
+        per[ex] = {
+            "median_us": float(np.median(s)),
+            "p99_us": float(np.percentile(s, 99)),
+            "mean_us": float(s.mean()),
+            "samples": int(s.size),
+        }
     res["hop_latency"] = per
     base = per.get("single", {})
     res["hop_latency_us_median"] = base.get("median_us")
     res["hop_latency_us_p99"] = base.get("p99_us")
-    res["hop_latency_message"] = "geometry_msgs/WrenchStamped, QOS_STEP (reliable, transient-local, depth 100), publish() to callback entry"
+    res["hop_latency_message"] = (
+        "geometry_msgs/WrenchStamped, QOS_STEP (reliable, transient-local, depth 100), publish() to callback entry"
+    )
 
 
 # ====================================================================== callbacks
 
+
 def bench_callbacks(res: dict, quick: bool) -> None:
     out = Path(tempfile.mkstemp(prefix="dp-bench-cb-", suffix=".json")[1])
-    cp = run_child([PY, str(HERE / "callbacks.py"), "--scenario", str(SCENARIO), "--calls", "500" if quick else "3000",
-                    "--out", str(out)], child_env(DOMAINS["callbacks"]), 180)
+    cp = run_child(
+        [
+            PY,
+            str(HERE / "callbacks.py"),
+            "--scenario",
+            str(SCENARIO),
+            "--calls",
+            "500" if quick else "3000",
+            "--out",
+            str(out),
+        ],
+        child_env(DOMAINS["callbacks"]),
+        180,
+    )
     if cp.returncode != 0:
         res["callbacks_error"] = last_line(cp.stderr)
         return
@@ -500,8 +597,16 @@ def _proc_children(ppid: int) -> dict[int, str]:
     return found
 
 
-def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str | None, node_timeout: float, wall_timeout: float,
-               rss_series: dict | None = None, extra_args: tuple[str, ...] = ()) -> dict:
+def run_dp_run(
+    scenario: Path,
+    out: Path,
+    domain_id: int,
+    executor: str | None,
+    node_timeout: float,
+    wall_timeout: float,
+    rss_series: dict | None = None,
+    extra_args: tuple[str, ...] = (),
+) -> dict:
     """``dp-run`` with RSS and CPU of every child polled from /proc every 0.5 s.
 
     ``executor`` None leaves ``DP_EXECUTOR`` unset (each node's own loop, as a user runs it).
@@ -509,11 +614,24 @@ def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str | None, 
     result's ``progress_marks`` are ``(sim time, wall s)`` of each progress line (same clock).
     """
     env = child_env(domain_id, **({} if executor is None else {"DP_EXECUTOR": executor}))
-    argv = [PY, "-m", "dp_sim.run", str(scenario), "--out", str(out), "--force", "--domain-id", str(domain_id),
-            "--timeout", str(node_timeout), *extra_args]
+    argv = [
+        PY,
+        "-m",
+        "dp_sim.run",
+        str(scenario),
+        "--out",
+        str(out),
+        "--force",
+        "--domain-id",
+        str(domain_id),
+        "--timeout",
+        str(node_timeout),
+        *extra_args,
+    ]
     t_start = time.monotonic()
-    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     rss: dict[str, float] = {}
     names: dict[int, str] = {}
     marks: list[tuple[float, float, dict]] = []  # (sim time, wall, cpu per node) at each progress line
@@ -563,8 +681,14 @@ def run_dp_run(scenario: Path, out: Path, domain_id: int, executor: str | None, 
     proc.wait()
     reader.join(5)
     out_reader.join(5)
-    result = {"rc": proc.returncode, "timed_out": timed_out, "rss_mb": rss, "process_wall_s": time.monotonic() - t_start,
-              "stderr_tail": "".join(stderr_lines[-3:]).strip(), "progress_marks": [(m[0], m[1]) for m in marks]}
+    result = {
+        "rc": proc.returncode,
+        "timed_out": timed_out,
+        "rss_mb": rss,
+        "process_wall_s": time.monotonic() - t_start,
+        "stderr_tail": "".join(stderr_lines[-3:]).strip(),
+        "progress_marks": [(m[0], m[1]) for m in marks],
+    }
     summary = out / "summary.json"
     if proc.returncode == 0 and summary.is_file():
         s = json.loads(summary.read_text())
@@ -594,9 +718,12 @@ def bench_graph(res: dict, quick: bool, workdir: Path) -> None:
     for ex in ("single", "events"):
         log(f"graph: dp-run with DP_EXECUTOR={ex}")
         # Bounded: with rclpy 7.1.6 an EventsExecutor.spin() graph delivers nothing (see the probes).
-        runs[ex] = run_dp_run(scenario, workdir / f"graph-{ex}", DOMAINS[f"graph_{ex}"], ex,
-                              node_timeout=30.0, wall_timeout=180.0)
-    res["graph_runs"] = {ex: {k: v for k, v in r.items() if k not in ("summary", "progress_marks")} for ex, r in runs.items()}
+        runs[ex] = run_dp_run(
+            scenario, workdir / f"graph-{ex}", DOMAINS[f"graph_{ex}"], ex, node_timeout=30.0, wall_timeout=180.0
+        )
+    res["graph_runs"] = {
+        ex: {k: v for k, v in r.items() if k not in ("summary", "progress_marks")} for ex, r in runs.items()
+    }
     res["graph_steps_per_s_single"] = runs["single"].get("steps_per_s")
     res["graph_steps_per_s_events"] = runs["events"].get("steps_per_s")
     if runs["events"].get("steps_per_s") is None:
@@ -622,9 +749,20 @@ def bench_graph(res: dict, quick: bool, workdir: Path) -> None:
         res["node_rss_mb_max"] = max(res["node_rss_mb"].values())
 
 
-def run_driver(workdir: Path, domain_id: int, steps: int, segments: int, recorder: str, loops: str = "",
-               scenario: Path = SCENARIO, params: tuple[str, ...] = (), executor: str | None = None,
-               compare_loop: str = "", cpus: str = "", driver_cpus: str = "") -> dict:
+def run_driver(
+    workdir: Path,
+    domain_id: int,
+    steps: int,
+    segments: int,
+    recorder: str,
+    loops: str = "",
+    scenario: Path = SCENARIO,
+    params: tuple[str, ...] = (),
+    executor: str | None = None,
+    compare_loop: str = "",
+    cpus: str = "",
+    driver_cpus: str = "",
+) -> dict:
     """``bench/graph_driver.py``; ``executor`` sets ``DP_EXECUTOR`` for the nodes started as modules.
 
     ``cpus``: the driver's ``--cpus`` (nodes pinned with taskset); ``driver_cpus``: the driver's own.
@@ -632,9 +770,25 @@ def run_driver(workdir: Path, domain_id: int, steps: int, segments: int, recorde
     out = workdir / "driver.json"
     workdir.mkdir(parents=True, exist_ok=True)
     pin = ["taskset", "-c", driver_cpus] if driver_cpus else []
-    argv = [*pin, PY, str(HERE / "graph_driver.py"), "--scenario", str(scenario), "--workdir", str(workdir),
-            "--domain-id", str(domain_id), "--steps", str(steps), "--segments", str(segments), "--recorder", recorder,
-            "--out", str(out)]
+    argv = [
+        *pin,
+        PY,
+        str(HERE / "graph_driver.py"),
+        "--scenario",
+        str(scenario),
+        "--workdir",
+        str(workdir),
+        "--domain-id",
+        str(domain_id),
+        "--steps",
+        str(steps),
+        "--segments",
+        str(segments),
+        "--recorder",
+        recorder,
+        "--out",
+        str(out),
+    ]
     if loops:
         argv += ["--loops", loops]
     if compare_loop:
@@ -653,17 +807,26 @@ def run_driver(workdir: Path, domain_id: int, steps: int, segments: int, recorde
 
 # ====================================================================== recorder overhead
 
+
 def bench_overhead(res: dict, quick: bool, workdir: Path) -> None:
     """The recorder's cost on the step rate, under each executor; the headline is the chosen one's."""
     for ex in ("single", "events"):
         # Under events (the recorder's own loop) also the recorder as it was before issue 11
         # (node_shim.py recorder_before), in the same run: a before/after the machine's drift cannot fake.
         compare = "recorder_before" if ex == "events" else ""
-        log(f"overhead: five nodes (DP_EXECUTOR={ex}), timed segments alternately without and with the recorder"
-            + (" (and the recorder before issue 11)" if compare else ""))
-        d = run_driver(workdir / f"overhead-{ex}", DOMAINS[f"overhead_{ex}"], steps=300 if quick else 1000,
-                       segments=(6 if quick else 12) if compare else (2 if quick else 6), recorder="alternate",
-                       executor=ex, compare_loop=compare)
+        log(
+            f"overhead: five nodes (DP_EXECUTOR={ex}), timed segments alternately without and with the recorder"
+            + (" (and the recorder before issue 11)" if compare else "")
+        )
+        d = run_driver(
+            workdir / f"overhead-{ex}",
+            DOMAINS[f"overhead_{ex}"],
+            steps=300 if quick else 1000,
+            segments=(6 if quick else 12) if compare else (2 if quick else 6),
+            recorder="alternate",
+            executor=ex,
+            compare_loop=compare,
+        )
         res[f"overhead_driver_{ex}"] = d
         if d.get("ok") and d.get("median_none") and d.get("median_with"):
             res[f"graph_nodes_only_steps_per_s_{ex}"] = d["median_none"]
@@ -677,13 +840,15 @@ def bench_overhead(res: dict, quick: bool, workdir: Path) -> None:
             res[f"node_cpu_per_step_us_with_recorder_{ex}"] = by_mode.get("with")
             if by_mode.get("none") and by_mode.get("with"):
                 res[f"recorder_extra_publisher_cpu_per_step_us_{ex}"] = sum(
-                    by_mode["with"][n] - by_mode["none"][n] for n in by_mode["none"] if n in by_mode["with"])
+                    by_mode["with"][n] - by_mode["none"][n] for n in by_mode["none"] if n in by_mode["with"]
+                )
             if d.get("median_before"):
                 res[f"recorder_before_overhead_frac_{ex}"] = 1.0 - d["median_before"] / d["median_none"]
                 res[f"recorder_before_cpu_per_step_us_{ex}"] = d.get("recorder_before_cpu_per_step_us")
                 if by_mode.get("none") and by_mode.get("before"):
                     res[f"recorder_before_extra_publisher_cpu_per_step_us_{ex}"] = sum(
-                        by_mode["before"][n] - by_mode["none"][n] for n in by_mode["none"] if n in by_mode["before"])
+                        by_mode["before"][n] - by_mode["none"][n] for n in by_mode["none"] if n in by_mode["before"]
+                    )
         else:
             res[f"recorder_overhead_frac_{ex}"] = None
             res[f"overhead_error_{ex}"] = d.get("error")
@@ -714,9 +879,16 @@ def _overhead_own_core(res: dict, quick: bool, workdir: Path, executor: str) -> 
         return
     graph = ";".join(f"{n}=0" for n in ("vehicle_sim", "navigation", "motion_controller", "allocator", "fault_manager"))
     log("overhead: the graph on CPU 0, the recorder on CPU 1 (a core of its own)")
-    d = run_driver(workdir / "overhead-own-core", DOMAINS[f"overhead_{executor}"], steps=300 if quick else 1000,
-                   segments=2 if quick else 6, recorder="alternate", executor=executor,
-                   cpus=f"{graph};recorder=1", driver_cpus="0")
+    d = run_driver(
+        workdir / "overhead-own-core",
+        DOMAINS[f"overhead_{executor}"],
+        steps=300 if quick else 1000,
+        segments=2 if quick else 6,
+        recorder="alternate",
+        executor=executor,
+        cpus=f"{graph};recorder=1",
+        driver_cpus="0",
+    )
     res["overhead_driver_own_core"] = d
     if d.get("ok") and d.get("median_none") and d.get("median_with"):
         res["graph_one_core_steps_per_s"] = d["median_none"]
@@ -728,6 +900,7 @@ def _overhead_own_core(res: dict, quick: bool, workdir: Path, executor: str) -> 
 
 
 # ====================================================================== what-if
+
 
 def bench_whatif(res: dict, quick: bool, workdir: Path) -> None:
     """The driver of ``overhead`` with a change a node could make, measured before anyone makes it.
@@ -742,8 +915,15 @@ def bench_whatif(res: dict, quick: bool, workdir: Path) -> None:
     """
     steps = 300 if quick else 1000
     log("what-if: the simulator on EventsExecutor too (topic-driven run_until); without/with the recorder")
-    d = run_driver(workdir / "whatif-sim-events", DOMAINS["whatif_b"], steps=steps, segments=2 if quick else 6,
-                   recorder="alternate", loops="vehicle_sim=events_topic_run_until", executor="events")
+    d = run_driver(
+        workdir / "whatif-sim-events",
+        DOMAINS["whatif_b"],
+        steps=steps,
+        segments=2 if quick else 6,
+        recorder="alternate",
+        loops="vehicle_sim=events_topic_run_until",
+        executor="events",
+    )
     res["whatif_sim_events"] = d
     res["whatif_sim_events_steps_per_s"] = d.get("median_none")
     res["whatif_sim_events_with_recorder_steps_per_s"] = d.get("median_with")
@@ -753,6 +933,7 @@ def bench_whatif(res: dict, quick: bool, workdir: Path) -> None:
 
 
 # ====================================================================== recorder throughput
+
 
 def scaled_scenario(path: Path, control_rate: float, duration: float) -> Path:
     """A copy of paper-1 at another rate and length; set-point times scaled; config paths absolute."""
@@ -793,8 +974,12 @@ def quarter_growth_mb(series: list[tuple[float, int]], start: float, end: float)
         return None
     first = sum(inside[:q]) / q / 1024.0
     last = sum(inside[-q:]) / q / 1024.0
-    return {"first_quarter_mb": round(first, 2), "last_quarter_mb": round(last, 2), "growth_mb": round(last - first, 2),
-            "samples": len(inside)}
+    return {
+        "first_quarter_mb": round(first, 2),
+        "last_quarter_mb": round(last, 2),
+        "growth_mb": round(last - first, 2),
+        "samples": len(inside),
+    }
 
 
 def bench_soak(res: dict, quick: bool, workdir: Path) -> None:
@@ -812,8 +997,15 @@ def bench_soak(res: dict, quick: bool, workdir: Path) -> None:
     N = round(duration * rate)
     log(f"soak: dp-run, {N} lock-step steps ({duration:g} s simulated)")
     series: dict[str, list] = {}
-    run = run_dp_run(scenario, workdir / "soak", DOMAINS["soak"], None, node_timeout=60.0,
-                     wall_timeout=600.0 + duration, rss_series=series)
+    run = run_dp_run(
+        scenario,
+        workdir / "soak",
+        DOMAINS["soak"],
+        None,
+        node_timeout=60.0,
+        wall_timeout=600.0 + duration,
+        rss_series=series,
+    )
     res["soak_steps"] = N
     res["soak_rc"] = run["rc"]
     if run["rc"] != 0 or "summary" not in run:
@@ -840,8 +1032,12 @@ def bench_soak(res: dict, quick: bool, workdir: Path) -> None:
         n = N + 1 if topic in {contract.resolve(t, "") for t in contract.PER_STATE_TOPICS} else N
         if seen != list(range(n)):
             distinct = set(seen)
-            bad[topic] = {"messages": len(seen), "lost": len(set(range(n)) - distinct),
-                          "repeated": len(seen) - len(distinct), "in_order": seen == sorted(seen)}
+            bad[topic] = {
+                "messages": len(seen),
+                "lost": len(set(range(n)) - distinct),
+                "repeated": len(seen) - len(distinct),
+                "in_order": seen == sorted(seen),
+            }
     res["soak_bag_read_s"] = round(time.monotonic() - t0, 1)
     res["soak_bag_messages"] = {t: len(v) for t, v in sorted(steps.items())}
     res["soak_bag_defects"] = bad
@@ -883,30 +1079,57 @@ def bench_recorder(res: dict, quick: bool, workdir: Path) -> None:
         log(f"recorder: alone (python -m dp_sim.recorder, DP_EXECUTOR={ex}), fed by a synthetic publisher")
         out = workdir / f"blast-{ex}.json"
         dom = DOMAINS[f"recorder_blast_{ex}"]
-        argv = [PY, str(HERE / "recorder_blast.py"), "--workdir", str(workdir / f"blast-{ex}"), "--domain-id", str(dom),
-                "--rates", rates, "--seconds", "1.5" if quick else "2.0", "--out", str(out)]
+        argv = [
+            PY,
+            str(HERE / "recorder_blast.py"),
+            "--workdir",
+            str(workdir / f"blast-{ex}"),
+            "--domain-id",
+            str(dom),
+            "--rates",
+            rates,
+            "--seconds",
+            "1.5" if quick else "2.0",
+            "--out",
+            str(out),
+        ]
         cp = run_child(argv, child_env(dom, DP_EXECUTOR=ex), 240)
         alone[ex] = json.loads(out.read_text()) if out.is_file() else {"ok": False, "error": last_line(cp.stderr)}
         # The bag read back must hold everything the recorder counted: what the bag
         # lacks against what was sent is at most what the levels found lost.
         levels_lost = sum(level["lost"] for level in alone[ex].get("levels", []))
-        consistent = alone[ex].get("ok") and alone[ex].get("bag_lost") is not None and alone[ex]["bag_lost"] <= levels_lost
+        consistent = (
+            alone[ex].get("ok") and alone[ex].get("bag_lost") is not None and alone[ex]["bag_lost"] <= levels_lost
+        )
         alone[ex]["bag_consistent"] = bool(consistent)
         res[f"recorder_alone_msgs_per_s_{ex}"] = alone[ex].get("max_sustained_msgs_per_s") if consistent else None
         first_bad = next((lv for lv in alone[ex].get("levels", []) if not lv["sustained"]), None)
         res[f"recorder_alone_first_unsustained_{ex}"] = (
-            {"rate": first_bad["rate"], "lost": first_bad["lost"], "catch_up_s": first_bad["catch_up_s"]} if first_bad else None)
+            {"rate": first_bad["rate"], "lost": first_bad["lost"], "catch_up_s": first_bad["catch_up_s"]}
+            if first_bad
+            else None
+        )
     res["recorder_alone"] = alone
     best_alone = res.get(f"recorder_alone_msgs_per_s_{executor}")
     res["recorder_alone_msgs_per_s"] = best_alone
     options = []
     if graph_rate is not None and res.get("recorder_graph_zero_loss"):
-        options.append((graph_rate, f"dp-run at {rate:g} Hz, DP_EXECUTOR={executor}, over the real topics "
-                                    "(messages in the bag / wall_time)"))
+        options.append(
+            (
+                graph_rate,
+                f"dp-run at {rate:g} Hz, DP_EXECUTOR={executor}, over the real topics "
+                "(messages in the bag / wall_time)",
+            )
+        )
     if best_alone:
-        options.append((best_alone, f"recorder alone (python -m dp_sim.recorder, DP_EXECUTOR={executor}), synthetic raw "
-                                    f"publisher on {len(alone[executor]['topics'])} real topics, highest rate with zero "
-                                    "loss and caught up within 0.3 s"))
+        options.append(
+            (
+                best_alone,
+                f"recorder alone (python -m dp_sim.recorder, DP_EXECUTOR={executor}), synthetic raw "
+                f"publisher on {len(alone[executor]['topics'])} real topics, highest rate with zero "
+                "loss and caught up within 0.3 s",
+            )
+        )
     if options:
         best = max(options)
         res["recorder_msgs_per_s"] = best[0]
@@ -969,8 +1192,11 @@ def breakdown(res: dict) -> None:
                 if cpu.get(node) is None:
                     continue
                 useful = sum(cb[name] for name, _ in work) + sum(de[t] for _, t in work if t)
-                over[node] = {"cpu_per_step_us": cpu[node], "callbacks_and_deserialize_us": useful,
-                              "rest_us": cpu[node] - useful}
+                over[node] = {
+                    "cpu_per_step_us": cpu[node],
+                    "callbacks_and_deserialize_us": useful,
+                    "rest_us": cpu[node] - useful,
+                }
             res[f"node_cpu_breakdown_us_{ex}"] = over
     best = res.get("graph_executor_best")
     if best and f"step_breakdown_us_{best}" in res:
@@ -978,6 +1204,7 @@ def breakdown(res: dict) -> None:
 
 
 # ====================================================================== report
+
 
 def targets(res: dict) -> dict:
     met = {}
@@ -1004,12 +1231,20 @@ def fmt(v, unit=""):
 
 
 def table(res: dict) -> str:
-    rows = [("measure", "value", "target", "met"),
-            ("executor with the higher graph rate [graph_executor_best]", str(res.get("graph_executor_best")), "", "")]
+    rows = [
+        ("measure", "value", "target", "met"),
+        ("executor with the higher graph rate [graph_executor_best]", str(res.get("graph_executor_best")), "", ""),
+    ]
     met = res.get("targets_met", {})
     for key, target, op, unit, label in TARGETS:
-        rows.append((f"{label} [{key}]", f"{fmt(res.get(key), unit)} {unit}".strip(), f"{op} {fmt(float(target), unit)} {unit}".strip(),
-                     {True: "yes", False: "NO", None: "n/a"}[met.get(key)]))
+        rows.append(
+            (
+                f"{label} [{key}]",
+                f"{fmt(res.get(key), unit)} {unit}".strip(),
+                f"{op} {fmt(float(target), unit)} {unit}".strip(),
+                {True: "yes", False: "NO", None: "n/a"}[met.get(key)],
+            )
+        )
     extra = [
         ("daqp per call [alloc_daqp_us]", res.get("alloc_daqp_us"), "µs"),
         ("quadprog per call [alloc_quadprog_us]", res.get("alloc_quadprog_us"), "µs"),
@@ -1018,35 +1253,88 @@ def table(res: dict) -> str:
         ("QP vs α on feasible τ [alloc_daqp_agreement_max_abs_n]", res.get("alloc_daqp_agreement_max_abs_n"), "N"),
         ("graph, DP_EXECUTOR=single [graph_steps_per_s_single]", res.get("graph_steps_per_s_single"), "steps/s"),
         ("graph, DP_EXECUTOR=events [graph_steps_per_s_events]", res.get("graph_steps_per_s_events"), "steps/s"),
-        ("five nodes, no recorder, single [graph_nodes_only_steps_per_s_single]", res.get("graph_nodes_only_steps_per_s_single"), "steps/s"),
-        ("five nodes + recorder, single [graph_nodes_with_recorder_steps_per_s_single]", res.get("graph_nodes_with_recorder_steps_per_s_single"), "steps/s"),
+        (
+            "five nodes, no recorder, single [graph_nodes_only_steps_per_s_single]",
+            res.get("graph_nodes_only_steps_per_s_single"),
+            "steps/s",
+        ),
+        (
+            "five nodes + recorder, single [graph_nodes_with_recorder_steps_per_s_single]",
+            res.get("graph_nodes_with_recorder_steps_per_s_single"),
+            "steps/s",
+        ),
         ("recorder overhead, single [recorder_overhead_frac_single]", res.get("recorder_overhead_frac_single"), ""),
-        ("five nodes, no recorder, events [graph_nodes_only_steps_per_s_events]", res.get("graph_nodes_only_steps_per_s_events"), "steps/s"),
-        ("five nodes + recorder, events [graph_nodes_with_recorder_steps_per_s_events]", res.get("graph_nodes_with_recorder_steps_per_s_events"), "steps/s"),
+        (
+            "five nodes, no recorder, events [graph_nodes_only_steps_per_s_events]",
+            res.get("graph_nodes_only_steps_per_s_events"),
+            "steps/s",
+        ),
+        (
+            "five nodes + recorder, events [graph_nodes_with_recorder_steps_per_s_events]",
+            res.get("graph_nodes_with_recorder_steps_per_s_events"),
+            "steps/s",
+        ),
         ("recorder overhead, events [recorder_overhead_frac_events]", res.get("recorder_overhead_frac_events"), ""),
-        ("recorder overhead, events, until the bag holds it [recorder_overhead_frac_drained_events]",
-         res.get("recorder_overhead_frac_drained_events"), ""),
-        ("the recorder before issue 11, same run [recorder_before_overhead_frac_events]",
-         res.get("recorder_before_overhead_frac_events"), ""),
-        ("recorder before issue 11, CPU per step [recorder_before_cpu_per_step_us_events]",
-         res.get("recorder_before_cpu_per_step_us_events"), "µs"),
-        ("publishers' extra CPU per step, recorder now / before [recorder_(before_)extra_publisher_cpu_per_step_us_events]",
-         f"{fmt(res.get('recorder_extra_publisher_cpu_per_step_us_events'), 'µs')} / "
-         f"{fmt(res.get('recorder_before_extra_publisher_cpu_per_step_us_events'), 'µs')}", "µs"),
-        ("recorder CPU per step, single [recorder_cpu_per_step_us_single]", res.get("recorder_cpu_per_step_us_single"), "µs"),
-        ("recorder CPU per step, events [recorder_cpu_per_step_us_events]", res.get("recorder_cpu_per_step_us_events"), "µs"),
-        ("what-if: simulator on events too, no recorder [whatif_sim_events_steps_per_s]",
-         res.get("whatif_sim_events_steps_per_s"), "steps/s"),
-        ("what-if: simulator on events too, + recorder [whatif_sim_events_with_recorder_steps_per_s]",
-         res.get("whatif_sim_events_with_recorder_steps_per_s"), "steps/s"),
-        ("what-if: recorder overhead [whatif_sim_events_recorder_overhead_frac]",
-         res.get("whatif_sim_events_recorder_overhead_frac"), ""),
+        (
+            "recorder overhead, events, until the bag holds it [recorder_overhead_frac_drained_events]",
+            res.get("recorder_overhead_frac_drained_events"),
+            "",
+        ),
+        (
+            "the recorder before issue 11, same run [recorder_before_overhead_frac_events]",
+            res.get("recorder_before_overhead_frac_events"),
+            "",
+        ),
+        (
+            "recorder before issue 11, CPU per step [recorder_before_cpu_per_step_us_events]",
+            res.get("recorder_before_cpu_per_step_us_events"),
+            "µs",
+        ),
+        (
+            "publishers' extra CPU per step, recorder now / before [recorder_(before_)extra_publisher_cpu_per_step_us_events]",
+            f"{fmt(res.get('recorder_extra_publisher_cpu_per_step_us_events'), 'µs')} / "
+            f"{fmt(res.get('recorder_before_extra_publisher_cpu_per_step_us_events'), 'µs')}",
+            "µs",
+        ),
+        (
+            "recorder CPU per step, single [recorder_cpu_per_step_us_single]",
+            res.get("recorder_cpu_per_step_us_single"),
+            "µs",
+        ),
+        (
+            "recorder CPU per step, events [recorder_cpu_per_step_us_events]",
+            res.get("recorder_cpu_per_step_us_events"),
+            "µs",
+        ),
+        (
+            "what-if: simulator on events too, no recorder [whatif_sim_events_steps_per_s]",
+            res.get("whatif_sim_events_steps_per_s"),
+            "steps/s",
+        ),
+        (
+            "what-if: simulator on events too, + recorder [whatif_sim_events_with_recorder_steps_per_s]",
+            res.get("whatif_sim_events_with_recorder_steps_per_s"),
+            "steps/s",
+        ),
+        (
+            "what-if: recorder overhead [whatif_sim_events_recorder_overhead_frac]",
+            res.get("whatif_sim_events_recorder_overhead_frac"),
+            "",
+        ),
         ("hop latency median [hop_latency_us_median]", res.get("hop_latency_us_median"), "µs"),
         ("hop latency p99 [hop_latency_us_p99]", res.get("hop_latency_us_p99"), "µs"),
         ("recorder in dp-run at 200 Hz [recorder_graph_msgs_per_s]", res.get("recorder_graph_msgs_per_s"), "msg/s"),
         ("recorder in dp-run at 200 Hz, zero loss [recorder_graph_zero_loss]", res.get("recorder_graph_zero_loss"), ""),
-        ("recorder alone, single [recorder_alone_msgs_per_s_single]", res.get("recorder_alone_msgs_per_s_single"), "msg/s"),
-        ("recorder alone, events [recorder_alone_msgs_per_s_events]", res.get("recorder_alone_msgs_per_s_events"), "msg/s"),
+        (
+            "recorder alone, single [recorder_alone_msgs_per_s_single]",
+            res.get("recorder_alone_msgs_per_s_single"),
+            "msg/s",
+        ),
+        (
+            "recorder alone, events [recorder_alone_msgs_per_s_events]",
+            res.get("recorder_alone_msgs_per_s_events"),
+            "msg/s",
+        ),
     ]
     for label, v, unit in extra:
         rows.append((label, f"{fmt(v, unit)} {unit}".strip(), "", ""))
@@ -1060,13 +1348,26 @@ def table(res: dict) -> str:
         rows.append((f"CPU per step in dp-run: {name}", f"{v:.0f} µs", "", ""))
     for name, v in (res.get("respawn_recovery_s") or {}).items():
         cold = (res.get("respawn_recovery_s_cold") or {}).get(name)
-        rows.append((f"respawn: SIGKILL -> back, {name}, median (cold) [respawn_recovery_s]",
-                     f"{fmt(v, 's')} s ({fmt(cold, 's')} s)", "<= 2 s", "" if v is None else "yes" if v <= 2.0 else "NO"))
+        rows.append(
+            (
+                f"respawn: SIGKILL -> back, {name}, median (cold) [respawn_recovery_s]",
+                f"{fmt(v, 's')} s ({fmt(cold, 's')} s)",
+                "<= 2 s",
+                "" if v is None else "yes" if v <= 2.0 else "NO",
+            )
+        )
     if res.get("soak_steps_per_s") is not None:
         rows.append(("soak: lock-step steps/s [soak_steps_per_s]", f"{fmt(res['soak_steps_per_s'])} steps/s", "", ""))
         rows.append(("soak: bag complete [soak_bag_complete]", fmt(res.get("soak_bag_complete")), "yes", ""))
     for name, g in sorted((res.get("soak_rss_mb") or {}).items()):
-        rows.append((f"soak: RSS growth {name} [soak_rss_mb]", f"{g['growth_mb']:+.2f} MB", "<= 10 MB", "yes" if g["growth_mb"] <= 10 else "NO"))
+        rows.append(
+            (
+                f"soak: RSS growth {name} [soak_rss_mb]",
+                f"{g['growth_mb']:+.2f} MB",
+                "<= 10 MB",
+                "yes" if g["growth_mb"] <= 10 else "NO",
+            )
+        )
     w = [max(len(r[i]) for r in rows) for i in range(4)]
     lines = ["  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * x for x in w))
@@ -1077,7 +1378,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", help=f"comma-separated sections to run: {','.join(SECTIONS)}")
     parser.add_argument("--quick", action="store_true", help="a fast smoke run with small sizes")
-    parser.add_argument("--out", type=Path, help="results file (default bench/results.json; --quick: bench/results-quick.json)")
+    parser.add_argument(
+        "--out", type=Path, help="results file (default bench/results.json; --quick: bench/results-quick.json)"
+    )
     parser.add_argument("--keep", action="store_true", help="keep the working directory (bags, logs)")
     args = parser.parse_args(argv)
     sections = SECTIONS if not args.only else [s.strip() for s in args.only.split(",") if s.strip()]
@@ -1095,11 +1398,17 @@ def main(argv=None) -> int:
     workdir = Path(tempfile.mkdtemp(prefix="dp-bench-"))
     started = time.monotonic()
     res.setdefault("section_runs", {})
-    res["machine"] = {"nproc": os.cpu_count(), "python": sys.version.split()[0],
-                      "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"), "numpy": np.__version__}
+    res["machine"] = {
+        "nproc": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+        "numpy": np.__version__,
+    }
     res["loadavg_start"] = os.getloadavg()[0]
     if res["loadavg_start"] > 1.0:
-        log(f"warning: load average {res['loadavg_start']:.2f} before start: other work on this machine skews the figures")
+        log(
+            f"warning: load average {res['loadavg_start']:.2f} before start: other work on this machine skews the figures"
+        )
     fns = {
         "alloc": lambda: bench_alloc(res, args.quick),
         "strategies": lambda: bench_strategies(res, args.quick),
@@ -1125,8 +1434,10 @@ def main(argv=None) -> int:
             t0 = time.monotonic()
             fns[name]()
             res["section_runs"][name] = {
-                "at": _dt.datetime.now().isoformat(timespec="seconds"), "quick": args.quick,
-                "seconds": round(time.monotonic() - t0, 1), "loadavg": round(os.getloadavg()[0], 2),
+                "at": _dt.datetime.now().isoformat(timespec="seconds"),
+                "quick": args.quick,
+                "seconds": round(time.monotonic() - t0, 1),
+                "loadavg": round(os.getloadavg()[0], 2),
             }
     finally:
         if not args.keep:

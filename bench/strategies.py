@@ -172,8 +172,9 @@ def time_methods(vehicle, healthy, taus, chunk: int, passes: int, with_lp: bool 
                 for tau in rows:
                     direct.allocate(tau)
                 best[label] = min(best[label], (time.perf_counter() - t0) * 1e6 / len(rows))
-    out["direct_us_by_case"] = {label: {"count": len(groups[label]), "us_min_of_5": best[label] if groups[label] else None}
-                                for label in labels}
+    out["direct_us_by_case"] = {
+        label: {"count": len(groups[label]), "us_min_of_5": best[label] if groups[label] else None} for label in labels
+    }
     out["outside_ams_frac"] = float(np.mean(case == 2))
     out["outside_scaled_set_frac"] = float(np.mean(case != 0))
     # The batch form: rate, and agreement with the per-call form.
@@ -233,8 +234,10 @@ def bench_strategies(res: dict, quick: bool) -> None:
     nominal = vehicle.allocator(method="direct")
     taus, s = random_taus(nominal, n)
     res["alloc_strategies_n_tau"] = n
-    res["alloc_strategies_tau"] = (f"tau = s * a * z, z ~ N(0, I3), a = nominal authority {np.round(nominal.authority, 3).tolist()} "
-                                   f"(N, N, N m), s = {s:.4f} = 1 / median AMS gauge: half outside the nominal AMS")
+    res["alloc_strategies_tau"] = (
+        f"tau = s * a * z, z ~ N(0, I3), a = nominal authority {np.round(nominal.authority, 3).tolist()} "
+        f"(N, N, N m), s = {s:.4f} = 1 / median AMS gauge: half outside the nominal AMS"
+    )
     names = vehicle.thrusters.names
     masks = {"": tuple(True for _ in names), f"_{FAILURE}": tuple(name != FAILURE for name in names)}
     for suffix, healthy in masks.items():
@@ -246,9 +249,19 @@ def bench_strategies(res: dict, quick: bool) -> None:
     six_alloc = six.allocator(method="direct")
     six_taus, _ = random_taus(six_alloc, n)
     out = time_methods(six, tuple(True for _ in six.thrusters.names), six_taus, chunk, 1)
-    for key in ("direct_us", "clipped_us", "qp_us", "lp_us", "direct_lp_ratio", "direct_lp_alpha_max_abs_diff",
-                "direct_box_violation_max_n", "direct_residual_max", "direct_us_by_case", "outside_ams_frac",
-                "direct_batch_per_s"):
+    for key in (
+        "direct_us",
+        "clipped_us",
+        "qp_us",
+        "lp_us",
+        "direct_lp_ratio",
+        "direct_lp_alpha_max_abs_diff",
+        "direct_box_violation_max_n",
+        "direct_residual_max",
+        "direct_us_by_case",
+        "outside_ams_frac",
+        "direct_batch_per_s",
+    ):
         res[f"alloc_six_{key}"] = out.get(key)
     geometry(res, vehicle, "")
     infinite = geometry(res, six, "six_")
@@ -256,4 +269,5 @@ def bench_strategies(res: dict, quick: bool) -> None:
         "null = infinite: with one-way jets (L = 0) the scaled set {tau : L <= B† tau <= U} has the origin on its "
         "boundary, so along some directions scaled gives alpha = 0 where direct gives a finite force; with both "
         "antiparallel jets in use it is flat (volume ratio 0), since B† tau gives them forces of opposite signs. "
-        f"Infinite for: {', '.join(infinite) or 'none'}")
+        f"Infinite for: {', '.join(infinite) or 'none'}"
+    )

@@ -16,13 +16,15 @@ setup(
     maintainer_email="dev@dp-control.example.org",
     description="Motion controller, allocator with alpha scaling, navigation and fault manager nodes.",
     license="Apache-2.0",
-    entry_points={"console_scripts": [
-        "navigation = dp_control.navigation:main",
-        "motion_controller = dp_control.motion_controller:main",
-        "allocator = dp_control.allocator:main",
-        "fault_manager = dp_control.fault_manager:main",
-        "fault_detector = dp_control.fault_detector:main",
-        "dp-fault = dp_control.cli:fault_main",
-        "dp-setpoint = dp_control.cli:setpoint_main",
-    ]},
+    entry_points={
+        "console_scripts": [
+            "navigation = dp_control.navigation:main",
+            "motion_controller = dp_control.motion_controller:main",
+            "allocator = dp_control.allocator:main",
+            "fault_manager = dp_control.fault_manager:main",
+            "fault_detector = dp_control.fault_detector:main",
+            "dp-fault = dp_control.cli:fault_main",
+            "dp-setpoint = dp_control.cli:setpoint_main",
+        ]
+    },
 )

@@ -24,13 +24,23 @@ def _worker_domains(worker: str, workers: int) -> range:
     return range(_POOL.start + index * share, _POOL.start + (index + 1) * share)
 
 
-_DOMAINS = itertools.cycle(_worker_domains(os.environ.get("PYTEST_XDIST_WORKER", ""),
-                                           int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))))
+_DOMAINS = itertools.cycle(
+    _worker_domains(os.environ.get("PYTEST_XDIST_WORKER", ""), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+)
 
 # The slowest files start first, so that two workers finish together instead of
 # one of them ending the run alone on a long file it picked up last.
-_SLOW_FIRST = ("test_installed.py", "test_report.py", "test_netns.py", "test_capability_cli.py", "test_reliability.py",
-               "test_realtime.py", "test_cli.py", "test_fleet.py", "test_replay.py")
+_SLOW_FIRST = (
+    "test_installed.py",
+    "test_report.py",
+    "test_netns.py",
+    "test_capability_cli.py",
+    "test_reliability.py",
+    "test_realtime.py",
+    "test_cli.py",
+    "test_fleet.py",
+    "test_replay.py",
+)
 
 
 def pytest_collection_modifyitems(config, items):

@@ -20,8 +20,13 @@ FAST = ["--level", "dynamic", "--methods", "scaled", "--step-deg", "90", "--dura
 
 
 def cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "dp_sim.capability", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "dp_sim.capability", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )
 
 
 def _free_port() -> int:
@@ -45,14 +50,35 @@ def dask_cluster():
     port = _free_port()
     procs = []
     try:
-        procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                      start_new_session=True))
+        procs.append(
+            subprocess.Popen(
+                [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        )
         _wait_port(port, 60)
         for _ in range(2):
-            procs.append(subprocess.Popen([str(BIN / "dask"), "worker", f"tcp://127.0.0.1:{port}", "--nthreads", "1",
-                                           "--nworkers", "1", "--no-dashboard", "--host", "127.0.0.1"],
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        str(BIN / "dask"),
+                        "worker",
+                        f"tcp://127.0.0.1:{port}",
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                    ],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                    start_new_session=True,
+                )
+            )
         from distributed import Client
 
         with Client(f"tcp://127.0.0.1:{port}", timeout=60) as client:
@@ -88,28 +114,37 @@ def test_static_outputs(tmp_path):
     assert res.returncode == 0, res.stderr
     doc = json.loads((tmp_path / "six" / "capability.json").read_text())
     assert doc["load"] == "wind" and doc["level"] == "static" and len(doc["directions_deg"]) == 36
-    assert {r["method"] for r in doc["results"]} == {"clipped", "qp", "direct"}   # scaled refuses the jets
-    assert sorted(p.name for p in (tmp_path / "six").glob("*.png")) == ["capability_clipped.png", "capability_direct.png",
-                                                                         "capability_qp.png"]
+    assert {r["method"] for r in doc["results"]} == {"clipped", "qp", "direct"}  # scaled refuses the jets
+    assert sorted(p.name for p in (tmp_path / "six").glob("*.png")) == [
+        "capability_clipped.png",
+        "capability_direct.png",
+        "capability_qp.png",
+    ]
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--vehicle", "UNDERACTUATED"], "not fully actuated"),
-    (["--methods", "scaled,bogus"], "unknown allocation method"),
-    (["--vehicle", str(SIX), "--methods", "scaled"], "scaled"),
-    (["--load", "wind"], "no wind"),
-    (["--step-deg", "7"], "divide 360"),
-    (["--current-speed", "-1", "--vehicle", str(SIX)], "current-speed"),
-    (["--scheduler", "tcp://127.0.0.1:PORT"], "cannot reach the Dask scheduler"),
-    (FAST + ["--scheduler", "tcp://127.0.0.1:PORT"], "cannot reach the Dask scheduler"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--vehicle", "UNDERACTUATED"], "not fully actuated"),
+        (["--methods", "scaled,bogus"], "unknown allocation method"),
+        (["--vehicle", str(SIX), "--methods", "scaled"], "scaled"),
+        (["--load", "wind"], "no wind"),
+        (["--step-deg", "7"], "divide 360"),
+        (["--current-speed", "-1", "--vehicle", str(SIX)], "current-speed"),
+        (["--scheduler", "tcp://127.0.0.1:PORT"], "cannot reach the Dask scheduler"),
+        (FAST + ["--scheduler", "tcp://127.0.0.1:PORT"], "cannot reach the Dask scheduler"),
+    ],
+)
 def test_bad_input_exit_2_and_no_output(tmp_path, args, message):
     bad = tmp_path / "two.yaml"
-    text = SIX.read_text().split("thrusters:")[0] + """thrusters:
+    text = (
+        SIX.read_text().split("thrusters:")[0]
+        + """thrusters:
   - {name: a, x: 0.0, y: 0.0, direction_deg: 0.0, lower: -100.0, upper: 100.0}
   - {name: b, x: 1.0, y: 0.0, direction_deg: 0.0, lower: -100.0, upper: 100.0}
   - {name: c, x: -1.0, y: 0.0, direction_deg: 0.0, lower: -100.0, upper: 100.0}
 """
+    )
     bad.write_text(text)
     args = [str(bad) if a == "UNDERACTUATED" else a.replace("PORT", str(_free_port())) for a in args]
     out, js = tmp_path / "out", tmp_path / "cap.json"

@@ -20,8 +20,10 @@ def test_names_are_relative_and_resolve_to_todays_without_a_namespace():
     assert contract.resolve(contract.TOPIC_DIAGNOSTICS, "/fleet/v1/") == "/fleet/v1/diagnostics"
 
 
-@pytest.mark.parametrize("given, expected", [("", ""), ("/", ""), ("vessel1", "/vessel1"), ("/vessel1/", "/vessel1"),
-                                             ("fleet/_v2", "/fleet/_v2"), (None, "")])
+@pytest.mark.parametrize(
+    "given, expected",
+    [("", ""), ("/", ""), ("vessel1", "/vessel1"), ("/vessel1/", "/vessel1"), ("fleet/_v2", "/fleet/_v2"), (None, "")],
+)
 def test_namespace_spellings(given, expected):
     assert contract.namespace_of(given) == expected
 

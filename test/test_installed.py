@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -31,8 +30,13 @@ DOMAIN_COLCON = 91
 def bare_scenario(path: Path) -> Path:
     """A short scenario that names no vehicle and no controller file."""
     data = {
-        "name": "anywhere", "duration": 2.0, "control_rate": 20.0, "sim_substeps": 10, "anti_windup": True,
-        "current": {"speed": 0.3, "direction_deg": 30.0}, "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
+        "name": "anywhere",
+        "duration": 2.0,
+        "control_rate": 20.0,
+        "sim_substeps": 10,
+        "anti_windup": True,
+        "current": {"speed": 0.3, "direction_deg": 30.0},
+        "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
         "setpoints": [{"t": 0.0, "n": 1.0, "e": 0.5, "psi_deg": 5.0}],
     }
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -59,9 +63,14 @@ def test_dp_run_from_any_directory(tmp_path):
     cwd = tmp_path / "elsewhere"
     scenario = bare_scenario(tmp_path / "scenarios" / "anywhere.yaml")
     cwd.mkdir()
-    result = subprocess.run([str(BIN / "dp-run"), str(scenario), "--out", "out", "--no-progress",
-                             "--domain-id", str(DOMAIN_INSTALLED)], cwd=cwd,
-                            env=env_for(DOMAIN_INSTALLED), capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [str(BIN / "dp-run"), str(scenario), "--out", "out", "--no-progress", "--domain-id", str(DOMAIN_INSTALLED)],
+        cwd=cwd,
+        env=env_for(DOMAIN_INSTALLED),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     from dp_core.config import CONFIG_DIR
 
@@ -77,21 +86,40 @@ def workspace(tmp_path_factory):
         pytest.fail("colcon is not installed in the venv: make setup installs the 'colcon' extra")
     ws = tmp_path_factory.mktemp("colcon_ws")
     venv = Path(sys.prefix)
-    env = dict(os.environ, AMENT_PREFIX_PATH=str(venv), CMAKE_PREFIX_PATH=str(venv),
-               PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", MAKEFLAGS="-j2")
+    env = dict(
+        os.environ,
+        AMENT_PREFIX_PATH=str(venv),
+        CMAKE_PREFIX_PATH=str(venv),
+        PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
+        MAKEFLAGS="-j2",
+    )
     env.pop("PYTHONPATH", None)
-    argv = [str(colcon), "--log-base", str(ws / "log"), "build",
-            "--base-paths", *(str(REPO / p) for p in PACKAGES),
-            "--build-base", str(ws / "build"), "--install-base", str(ws / "install"),
-            "--event-handlers", "console_direct-",
-            "--cmake-args", f"-DPython3_EXECUTABLE={sys.executable}", "-DBUILD_TESTING=OFF"]
+    argv = [
+        str(colcon),
+        "--log-base",
+        str(ws / "log"),
+        "build",
+        "--base-paths",
+        *(str(REPO / p) for p in PACKAGES),
+        "--build-base",
+        str(ws / "build"),
+        "--install-base",
+        str(ws / "install"),
+        "--event-handlers",
+        "console_direct-",
+        "--cmake-args",
+        f"-DPython3_EXECUTABLE={sys.executable}",
+        "-DBUILD_TESTING=OFF",
+    ]
     result = subprocess.run(argv, cwd=ws, env=env, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
     assert "5 packages finished" in result.stdout + result.stderr
     return ws
 
 
-def in_install_space(ws: Path, command: str, cwd: Path, domain_id: int, timeout: float = 120) -> subprocess.CompletedProcess:
+def in_install_space(
+    ws: Path, command: str, cwd: Path, domain_id: int, timeout: float = 120
+) -> subprocess.CompletedProcess:
     """``command`` in bash after sourcing the install space's setup.bash, as a ROS user would."""
     env = env_for(domain_id)
     env.pop("AMENT_PREFIX_PATH", None)
@@ -105,11 +133,16 @@ def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
     for package in ("dp_core", "dp_graph", "dp_control", "dp_sim", "dp_interfaces"):
         assert (install / package / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
     assert (install / "dp_core" / "share" / "dp_core" / "config" / "vehicle.yaml").is_file()
-    where = in_install_space(workspace, (
-        f"{sys.executable} -c \"import dp_core.config as c, dp_graph, dp_control, dp_sim, dp_interfaces, json; "
-        "from dp_sim.bag import typestore; typestore(); "
-        "print(json.dumps([m.__file__ for m in (c, dp_graph, dp_control, dp_sim, dp_interfaces)] + [str(c.CONFIG_DIR)]))\""),
-        tmp_path, DOMAIN_COLCON)
+    where = in_install_space(
+        workspace,
+        (
+            f'{sys.executable} -c "import dp_core.config as c, dp_graph, dp_control, dp_sim, dp_interfaces, json; '
+            "from dp_sim.bag import typestore; typestore(); "
+            'print(json.dumps([m.__file__ for m in (c, dp_graph, dp_control, dp_sim, dp_interfaces)] + [str(c.CONFIG_DIR)]))"'
+        ),
+        tmp_path,
+        DOMAIN_COLCON,
+    )
     assert where.returncode == 0, where.stderr
     files = json.loads(where.stdout)
     assert all(f.startswith(str(install)) for f in files), files
@@ -117,11 +150,20 @@ def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
 
     # The whole graph from the install space, its nodes started as installed modules.
     scenario = bare_scenario(tmp_path / "scenarios" / "anywhere.yaml")
-    run = in_install_space(workspace, f"{install / 'dp_sim' / 'lib' / 'dp_sim' / 'dp-run'} {scenario} --out out --no-progress --domain-id {DOMAIN_COLCON}",
-                           tmp_path, DOMAIN_COLCON)
+    run = in_install_space(
+        workspace,
+        f"{install / 'dp_sim' / 'lib' / 'dp_sim' / 'dp-run'} {scenario} --out out --no-progress --domain-id {DOMAIN_COLCON}",
+        tmp_path,
+        DOMAIN_COLCON,
+    )
     assert run.returncode == 0, run.stdout + run.stderr
     check_run(tmp_path / "out", install / "dp_core" / "share" / "dp_core" / "config")
     # And a node's own executable from lib/<package>, as `ros2 run` would start it: bad parameter -> exit 2.
-    node = in_install_space(workspace, f"{install / 'dp_control' / 'lib' / 'dp_control' / 'allocator'} "
-                                       "--ros-args -p watchdog_timeout:=100.0", tmp_path, DOMAIN_COLCON, timeout=60)
+    node = in_install_space(
+        workspace,
+        f"{install / 'dp_control' / 'lib' / 'dp_control' / 'allocator'} --ros-args -p watchdog_timeout:=100.0",
+        tmp_path,
+        DOMAIN_COLCON,
+        timeout=60,
+    )
     assert node.returncode == 2 and "watchdog_timeout" in node.stderr, node.stderr

@@ -26,10 +26,18 @@ from dp_interfaces.srv import RunUntil, SetAllocatorConfig, SetThrusterFault
 NAMES = ["bow_port", "bow_starboard", "stern_port", "stern_starboard"]
 # Row-major 4 x 3 B-dagger of eq. (26), values only need to be non-trivial.
 B_PINV = [
-    0.3536, -0.3536, 0.0,
-    0.3536, 0.3536, 1.7678,
-    -0.3536, -0.3536, -1.7678,
-    -0.3536, 0.3536, 0.0,
+    0.3536,
+    -0.3536,
+    0.0,
+    0.3536,
+    0.3536,
+    1.7678,
+    -0.3536,
+    -0.3536,
+    -1.7678,
+    -0.3536,
+    0.3536,
+    0.0,
 ]
 
 
@@ -64,13 +72,20 @@ def _samples():
             b_pinv=list(B_PINV),
         ),
         "ThrusterHealth": ThrusterHealth(
-            header=_header(sec=5, nanosec=999_999_999), names=list(NAMES),
-            healthy=[True, True, False, True], fully_actuated=True,
+            header=_header(sec=5, nanosec=999_999_999),
+            names=list(NAMES),
+            healthy=[True, True, False, True],
+            fully_actuated=True,
         ),
         "ControllerStatus": ControllerStatus(
-            header=_header(sec=20, nanosec=50_000_000), step=401,
-            eta_ref=[20.0, 20.0, math.pi / 2], e_p=[1.5, -0.25, 0.125], nu_ref=[0.4887, -0.07, 0.0985],
-            x=[-47.5, 12.25, -0.5], tau_uc=_wrench(812.0, -301.5, 5.25), rejected_inputs=2,
+            header=_header(sec=20, nanosec=50_000_000),
+            step=401,
+            eta_ref=[20.0, 20.0, math.pi / 2],
+            e_p=[1.5, -0.25, 0.125],
+            nu_ref=[0.4887, -0.07, 0.0985],
+            x=[-47.5, 12.25, -0.5],
+            tau_uc=_wrench(812.0, -301.5, 5.25),
+            rejected_inputs=2,
         ),
         "RunUntil.Request": RunUntil.Request(step=4000),
         "RunUntil.Response": RunUntil.Response(success=True, message="paused at step 400", current_step=400),
@@ -127,12 +142,26 @@ def test_field_types_match_spec() -> None:
         "force": "sequence<double>",
     }
     # The fields dp-fault sends keep their meaning; issue 8 added the fault kind and its timing.
-    assert {"thruster", "failed"} <= set(SetThrusterFault.Request.get_fields_and_field_types()) == {
-        "thruster", "failed", "kind", "efficiency", "stuck_force", "use_stuck_force", "effective_step", "source"}
+    assert (
+        {"thruster", "failed"}
+        <= set(SetThrusterFault.Request.get_fields_and_field_types())
+        == {"thruster", "failed", "kind", "efficiency", "stuck_force", "use_stuck_force", "effective_step", "source"}
+    )
     assert set(SetAllocatorConfig.Response.get_fields_and_field_types()) == {
-        "success", "message", "healthy", "effectiveness", "fully_actuated", "b_pinv", "condition_number",
+        "success",
+        "message",
+        "healthy",
+        "effectiveness",
+        "fully_actuated",
+        "b_pinv",
+        "condition_number",
     }
-    assert set(SetAllocatorConfig.Request.get_fields_and_field_types()) == {"healthy", "effectiveness", "known_force", "effective_step"}
+    assert set(SetAllocatorConfig.Request.get_fields_and_field_types()) == {
+        "healthy",
+        "effectiveness",
+        "known_force",
+        "effective_step",
+    }
 
 
 _CHILD = textwrap.dedent(
@@ -164,13 +193,23 @@ def test_installed_build_is_imported_from_fresh_process(tmp_path: Path) -> None:
     env = dict(os.environ)
     # No help from the caller's environment: not the source tree, not a
     # sourced ROS setup, not the wheels' re-exec bootstrap state.
-    for var in ("PYTHONPATH", "LD_LIBRARY_PATH", "AMENT_PREFIX_PATH",
-                "_ROS_WHEELS_BOOTSTRAP_COMPLETE", "PYTHONHOME", "PYTHONSAFEPATH"):
+    for var in (
+        "PYTHONPATH",
+        "LD_LIBRARY_PATH",
+        "AMENT_PREFIX_PATH",
+        "_ROS_WHEELS_BOOTSTRAP_COMPLETE",
+        "PYTHONHOME",
+        "PYTHONSAFEPATH",
+    ):
         env.pop(var, None)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     proc = subprocess.run(
         [sys.executable, "-c", _CHILD],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120,
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -179,9 +218,15 @@ def test_installed_build_is_imported_from_fresh_process(tmp_path: Path) -> None:
     for f in [out["package"], *out["modules"]]:
         assert Path(f).resolve().is_relative_to(prefix), f
     assert out["names"] == [
-        "AllocationStatus", "ControllerStatus", "ThrusterCommand", "ThrusterHealth",
-        "RunUntil_Request", "RunUntil_Response",
-        "SetAllocatorConfig_Request", "SetAllocatorConfig_Response",
-        "SetThrusterFault_Request", "SetThrusterFault_Response",
+        "AllocationStatus",
+        "ControllerStatus",
+        "ThrusterCommand",
+        "ThrusterHealth",
+        "RunUntil_Request",
+        "RunUntil_Response",
+        "SetAllocatorConfig_Request",
+        "SetAllocatorConfig_Response",
+        "SetThrusterFault_Request",
+        "SetThrusterFault_Response",
     ]
     assert out["round_trip"] is True

@@ -80,7 +80,18 @@ def reap(proc: subprocess.Popen, timeout: float = 20.0) -> None:
 
 
 def dp_run(scenario: Path, out: Path, domain_id: int, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    argv = [PY, "-m", "dp_sim.run", str(scenario), "--out", str(out), "--domain-id", str(domain_id), "--force", "--no-progress"]
+    argv = [
+        PY,
+        "-m",
+        "dp_sim.run",
+        str(scenario),
+        "--out",
+        str(out),
+        "--domain-id",
+        str(domain_id),
+        "--force",
+        "--no-progress",
+    ]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env_for(domain_id), text=True)
     try:
         out_text, err_text = proc.communicate(timeout=timeout)
@@ -90,23 +101,38 @@ def dp_run(scenario: Path, out: Path, domain_id: int, timeout: float = 120.0) ->
 
 
 def replay(*args, domain_id: int = DOMAIN_SHORT_RUN, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run([PY, "-m", "dp_sim.replay", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=env_for(domain_id))
+    return subprocess.run(
+        [PY, "-m", "dp_sim.replay", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env_for(domain_id),
+    )
 
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     """A 10 s lock-step run with a set-point step at 2 s and a fault at 5 s (accommodated)."""
     root = tmp_path_factory.mktemp("short")
-    scenario = scenario_file(root / "short.yaml", name="short-fault", duration=10.0,
-                             faults=[{"t": 5.0, "thruster": "stern_port", "accommodate": True}])
+    scenario = scenario_file(
+        root / "short.yaml",
+        name="short-fault",
+        duration=10.0,
+        faults=[{"t": 5.0, "thruster": "stern_port", "accommodate": True}],
+    )
     out = root / "run"
     result = dp_run(scenario, out, DOMAIN_SHORT_RUN)
     assert result.returncode == 0, result.stderr
-    return {"scenario": scenario, "out": out, "bag": out / "bag", "summary": json.loads((out / "summary.json").read_text())}
+    return {
+        "scenario": scenario,
+        "out": out,
+        "bag": out / "bag",
+        "summary": json.loads((out / "summary.json").read_text()),
+    }
 
 
 # ---------------------------------------------------------------- recording
+
 
 def test_recorder_completeness(short_run):
     s = short_run["summary"]
@@ -132,7 +158,7 @@ def test_recorder_completeness(short_run):
     assert meta["storage_identifier"] == "mcap"
 
 
-DECODE_WITHOUT_DP_INTERFACES = textwrap.dedent(r'''
+DECODE_WITHOUT_DP_INTERFACES = textwrap.dedent(r"""
     import importlib.abc, json, sys
     from pathlib import Path
 
@@ -191,14 +217,20 @@ DECODE_WITHOUT_DP_INTERFACES = textwrap.dedent(r'''
                 out["mcap_alpha"].append(float(msg.alpha))
     out["dp_modules"] = sorted(m for m in sys.modules if m.startswith("dp_"))
     print(json.dumps(out))
-''')
+""")
 
 
 def test_decoding_without_dp_interfaces(short_run):
     env = env_for(DOMAIN_SHORT_RUN)
     env.pop("PYTHONPATH", None)
-    result = subprocess.run([PY, "-I", "-c", DECODE_WITHOUT_DP_INTERFACES, str(short_run["bag"])],
-                            capture_output=True, text=True, timeout=60, env=env, cwd="/")
+    result = subprocess.run(
+        [PY, "-I", "-c", DECODE_WITHOUT_DP_INTERFACES, str(short_run["bag"])],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+        cwd="/",
+    )
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert out["dp_modules"] == []
@@ -210,6 +242,7 @@ def test_decoding_without_dp_interfaces(short_run):
 
 
 # ---------------------------------------------------------------- metrics
+
 
 def test_metrics_from_bag_agree_with_reference(short_run):
     """The graph run, read back from its bag, against the in-process reference simulation."""
@@ -244,8 +277,18 @@ def test_replay_json_recomputes_summary(short_run):
     assert len(lines) == 1
     out = json.loads(lines[0])
     recorded = short_run["summary"]
-    for key in ("steps", "sim_time", "iae", "final_error", "max_overshoot", "max_abs_thrust",
-                "thrust_limit_violations", "min_alpha", "saturated_fraction", "messages"):
+    for key in (
+        "steps",
+        "sim_time",
+        "iae",
+        "final_error",
+        "max_overshoot",
+        "max_abs_thrust",
+        "thrust_limit_violations",
+        "min_alpha",
+        "saturated_fraction",
+        "messages",
+    ):
         assert out[key] == recorded[key], key
     table = replay(short_run["bag"])
     assert table.returncode == 0, table.stderr
@@ -253,6 +296,7 @@ def test_replay_json_recomputes_summary(short_run):
 
 
 # ---------------------------------------------------------------- figures
+
 
 def _check_pngs(directory: Path, names) -> None:
     for name in names:
@@ -282,8 +326,8 @@ def test_events_from_the_bag(short_run):
     rec = open_bag(short_run["bag"])
     kinds = {(e.kind, round(e.t, 6)) for e in rec.events}
     assert ("setpoint", 2.0) in kinds
-    assert ("fault", 5.0) in kinds          # the simulator's thruster state
-    assert ("accommodate", 5.0) in kinds    # the allocator's health mask
+    assert ("fault", 5.0) in kinds  # the simulator's thruster state
+    assert ("accommodate", 5.0) in kinds  # the allocator's health mask
 
 
 def test_diagnostics_in_the_bag(short_run):
@@ -298,8 +342,13 @@ def test_diagnostics_in_the_bag(short_run):
             by_node.setdefault(st.name.split(":")[0], set()).add(st.name)
     assert {"vehicle_sim", "navigation", "motion_controller", "allocator", "fault_manager", "recorder"} <= set(by_node)
     # Lock-step nodes stamp with sim time, once per second: t = 0, 1, ..., 9 s for a 10 s run.
-    alloc_stamps = sorted({a.header.stamp.sec + a.header.stamp.nanosec * 1e-9 for a in arrays
-                           if any(st.name.startswith("allocator:") for st in a.status)})
+    alloc_stamps = sorted(
+        {
+            a.header.stamp.sec + a.header.stamp.nanosec * 1e-9
+            for a in arrays
+            if any(st.name.startswith("allocator:") for st in a.status)
+        }
+    )
     assert alloc_stamps == [float(k) for k in range(10)]
     # Key/value pairs with units in the keys.
     thruster = next(st for a in arrays for st in a.status if st.name == "allocator: thruster stern_port")
@@ -316,7 +365,8 @@ def test_diagnostics_in_the_bag(short_run):
     assert "ERROR  allocator: thruster stern_port" in listed.stdout and "t =     5.00" in listed.stdout
     as_json = json.loads(replay(short_run["bag"], "--diagnostics", "--json").stdout)
     assert {"t": 5.0, "level": "ERROR", "name": "allocator: thruster stern_port"}.items() <= next(
-        d for d in as_json["diagnostics"] if d["name"] == "allocator: thruster stern_port").items()
+        d for d in as_json["diagnostics"] if d["name"] == "allocator: thruster stern_port"
+    ).items()
 
 
 def test_animation(short_run, tmp_path):
@@ -333,7 +383,7 @@ def test_animation(short_run, tmp_path):
         im.seek(12)
         frame = np.asarray(im.convert("RGB"))
         # A drawn frame, not a blank one: the hull's fill and the red of the fault caption are there.
-        assert (np.abs(frame.astype(int) - (0xcf, 0xdc, 0xf0)).sum(axis=2) < 30).sum() > 200
+        assert (np.abs(frame.astype(int) - (0xCF, 0xDC, 0xF0)).sum(axis=2) < 30).sum() > 200
         im.seek(14)
         frame = np.asarray(im.convert("RGB"))
         red = (frame[:, :, 0] > 180) & (frame[:, :, 1] < 60) & (frame[:, :, 2] < 60)
@@ -350,8 +400,19 @@ def test_namespaced_run(short_run, tmp_path):
 
     scenario = short_run["scenario"]
     out = tmp_path / "ns"
-    argv = [PY, "-m", "dp_sim.run", str(scenario), "--out", str(out), "--domain-id", str(DOMAIN_NAMESPACED),
-            "--no-progress", "--namespace", "fleet/vessel2"]
+    argv = [
+        PY,
+        "-m",
+        "dp_sim.run",
+        str(scenario),
+        "--out",
+        str(out),
+        "--domain-id",
+        str(DOMAIN_NAMESPACED),
+        "--no-progress",
+        "--namespace",
+        "fleet/vessel2",
+    ]
     result = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env_for(DOMAIN_NAMESPACED))
     assert result.returncode == 0, result.stderr
     counts = message_counts(out / "bag")
@@ -360,7 +421,9 @@ def test_namespaced_run(short_run, tmp_path):
     for topic in plain:
         if topic in ("/diagnostics",):
             continue  # wall-clock timers in three nodes: counts vary with the run's wall time
-        assert counts[contract.resolve(topic.lstrip("/"), "fleet/vessel2") if topic != "/clock" else topic] == plain[topic], topic
+        assert (
+            counts[contract.resolve(topic.lstrip("/"), "fleet/vessel2") if topic != "/clock" else topic] == plain[topic]
+        ), topic
     assert counts["/fleet/vessel2/diagnostics"] > 0
     run, ref = load_run(out / "bag"), load_run(short_run["bag"])
     for field in ("t", "eta", "nu", "tau_uc", "tau_d", "alpha", "u_cmd", "u_applied"):
@@ -370,6 +433,7 @@ def test_namespaced_run(short_run, tmp_path):
 
 
 # ---------------------------------------------------------------- bad input
+
 
 def test_not_a_bag(tmp_path):
     missing = replay(tmp_path / "nothing")
@@ -381,7 +445,9 @@ def test_not_a_bag(tmp_path):
     assert "metadata.yaml" in result.stderr and "MCAP" in result.stderr
     (empty / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
     result = replay(empty, "--json")
-    assert result.returncode == 2 and "MCAP" in result.stderr and "metadata.yaml" not in result.stderr.split("missing")[-1]
+    assert (
+        result.returncode == 2 and "MCAP" in result.stderr and "metadata.yaml" not in result.stderr.split("missing")[-1]
+    )
 
 
 def test_missing_topics_draw_what_can_be_drawn(short_run, tmp_path):
@@ -424,6 +490,7 @@ def test_truncated_mcap_suggests_repair(short_run, tmp_path):
 
 
 # ---------------------------------------------------------------- crash safety
+
 
 def _children(parent: int) -> list[int]:
     out = []
@@ -515,6 +582,7 @@ def test_recorder_killed_mid_run_is_repaired(tmp_path):
 
 # ---------------------------------------------------------------- republish
 
+
 def test_republish_feeds_a_live_subscriber(short_run):
     import rclpy
     from rclpy.context import Context
@@ -539,19 +607,29 @@ def test_republish_feeds_a_live_subscriber(short_run):
         node = rclpy.create_node("test_republish_subscriber", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=10000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         for topic in topics:
+
             def callback(data, topic=topic):
                 received[topic].append(bytes(data))
                 if len(received[topic]) >= len(recorded[topic]):
                     done[topic].set()
+
             node.create_subscription(message_class(types[topic]), topic, callback, qos, raw=True)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
-        proc = subprocess.Popen([PY, "-m", "dp_sim.replay", str(short_run["bag"]), "--republish", "--rate", "0",
-                                 "--wait-subscribers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, env=env_for(DOMAIN_REPUBLISH))
+        proc = subprocess.Popen(
+            [PY, "-m", "dp_sim.replay", str(short_run["bag"]), "--republish", "--rate", "0", "--wait-subscribers", "1"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env_for(DOMAIN_REPUBLISH),
+        )
         try:
             for topic in topics:
                 assert done[topic].wait(60), f"{topic}: {len(received[topic])} of {len(recorded[topic])} received"

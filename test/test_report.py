@@ -35,6 +35,7 @@ END_TO_END_TIMEOUT = 900
 
 # ---------------------------------------------------------------- synthetic runs
 
+
 def synthetic(error_n, dt: float = 0.05, step_at: int = 20) -> RunData:
     """A run whose n error (after a 10 m step at ``step_at``) is ``error_n``; e and psi track perfectly."""
     err = np.asarray(error_n, dtype=float)
@@ -45,9 +46,24 @@ def synthetic(error_n, dt: float = 0.05, step_at: int = 20) -> RunData:
     eta[:N, 0] = eta_ref[:, 0] - np.where(np.arange(N) >= step_at, err, 0.0)
     eta[N, 0] = eta[N - 1, 0]
     z3, z4 = np.zeros((N, 3)), np.zeros((N, 4))
-    return RunData("synthetic", dt, ("a", "b", "c", "d"), np.full(4, -150.0), np.full(4, 150.0),
-                   np.arange(N + 1) * dt, eta, np.zeros((N + 1, 3)), eta_ref, z3, z3, z3, np.ones(N), z4, z4,
-                   np.ones((N, 4), dtype=bool))
+    return RunData(
+        "synthetic",
+        dt,
+        ("a", "b", "c", "d"),
+        np.full(4, -150.0),
+        np.full(4, 150.0),
+        np.arange(N + 1) * dt,
+        eta,
+        np.zeros((N + 1, 3)),
+        eta_ref,
+        z3,
+        z3,
+        z3,
+        np.ones(N),
+        z4,
+        z4,
+        np.ones((N, 4), dtype=bool),
+    )
 
 
 def test_stability_classes():
@@ -65,11 +81,20 @@ def test_stability_classes():
     assert report.stability(diverged).kind == "diverged"
 
 
-def _summary(iae=(100.0, 100.0, 1.0), final=(0.0, 0.0, 0.0), over=(0.0, 0.0, 0.0), violations=0, min_alpha=0.5, umax=150.0):
+def _summary(
+    iae=(100.0, 100.0, 1.0), final=(0.0, 0.0, 0.0), over=(0.0, 0.0, 0.0), violations=0, min_alpha=0.5, umax=150.0
+):
     axes = ("n", "e", "psi")
-    return {"iae": dict(zip(axes, iae)), "final_error": dict(zip(axes, final)), "max_overshoot": dict(zip(axes, over)),
-            "thrust_limit_violations": violations, "min_alpha": min_alpha, "saturated_fraction": 0.1,
-            "max_abs_thrust": {"a": umax}, "real_time_factor": 10.0}
+    return {
+        "iae": dict(zip(axes, iae)),
+        "final_error": dict(zip(axes, final)),
+        "max_overshoot": dict(zip(axes, over)),
+        "thrust_limit_violations": violations,
+        "min_alpha": min_alpha,
+        "saturated_fraction": 0.1,
+        "max_abs_thrust": {"a": umax},
+        "real_time_factor": 10.0,
+    }
 
 
 def _result(k, s, run):
@@ -80,8 +105,12 @@ def test_verdicts_follow_the_numbers():
     t = np.arange(3000) * 0.05
     good_run = synthetic(10.0 * np.exp(-t / 5.0))
     bad_run = synthetic(5.0 * np.cos(t))
-    ok = {1: _result(1, _summary(), good_run), 2: _result(2, _summary(iae=(300, 300, 3), violations=5, umax=9e4), good_run),
-          3: _result(3, _summary(iae=(120, 110, 1.2)), good_run), 4: _result(4, _summary(final=(5, 0, 0), violations=9), bad_run)}
+    ok = {
+        1: _result(1, _summary(), good_run),
+        2: _result(2, _summary(iae=(300, 300, 3), violations=5, umax=9e4), good_run),
+        3: _result(3, _summary(iae=(120, 110, 1.2)), good_run),
+        4: _result(4, _summary(final=(5, 0, 0), violations=9), bad_run),
+    }
     extended_unstable = report.stability(bad_run)
     verdicts = report.verdicts(ok, extended_unstable)
     assert [v.outcome for v in verdicts] == ["agrees", "agrees", "agrees", "agrees"]
@@ -102,33 +131,69 @@ def test_verdicts_follow_the_numbers():
 
 # ---------------------------------------------------------------- end to end, short
 
+
 def write_short_scenarios(directory: Path) -> None:
     directory.mkdir(parents=True, exist_ok=True)
-    for number, name, aw, fault in ((1, "paper-1-nominal-aw", True, False), (2, "paper-2-nominal-no-aw", False, False),
-                                    (3, "paper-3-fault-aw", True, True), (4, "paper-4-fault-no-aw", False, True)):
+    for number, name, aw, fault in (
+        (1, "paper-1-nominal-aw", True, False),
+        (2, "paper-2-nominal-no-aw", False, False),
+        (3, "paper-3-fault-aw", True, True),
+        (4, "paper-4-fault-no-aw", False, True),
+    ):
         data = {
-            "name": f"short-{number}", "duration": 12.0, "control_rate": 20.0, "sim_substeps": 10, "anti_windup": aw,
-            "current": {"speed": 0.5, "direction_deg": 20.0}, "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
-            "setpoints": [{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 3.0, "e": 2.0, "psi_deg": 30.0}],
+            "name": f"short-{number}",
+            "duration": 12.0,
+            "control_rate": 20.0,
+            "sim_substeps": 10,
+            "anti_windup": aw,
+            "current": {"speed": 0.5, "direction_deg": 20.0},
+            "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
+            "setpoints": [
+                {"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
+                {"t": 2.0, "n": 3.0, "e": 2.0, "psi_deg": 30.0},
+            ],
             "faults": [{"t": 0.0, "thruster": "stern_port", "accommodate": True}] if fault else [],
-            "vehicle": str(CONFIG / "vehicle.yaml"), "controller": str(CONFIG / "controller.yaml"),
+            "vehicle": str(CONFIG / "vehicle.yaml"),
+            "controller": str(CONFIG / "controller.yaml"),
         }
         (directory / f"{name}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
-    worst = dict(data, name="short-worst", faults=[], anti_windup=True,
-                 setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 10.0, "e": 10.0, "psi_deg": 45.0}])
+    worst = dict(
+        data,
+        name="short-worst",
+        faults=[],
+        anti_windup=True,
+        setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 10.0, "e": 10.0, "psi_deg": 45.0}],
+    )
     (directory / "methods-worst-direction.yaml").write_text(yaml.safe_dump(worst, sort_keys=False))
-    six = dict(worst, name="short-six", vehicle=str(CONFIG / "vehicle_six.yaml"), controller=str(CONFIG / "controller_auto.yaml"),
-               setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 20.0, "e": 20.0, "psi_deg": 90.0}])
+    six = dict(
+        worst,
+        name="short-six",
+        vehicle=str(CONFIG / "vehicle_six.yaml"),
+        controller=str(CONFIG / "controller_auto.yaml"),
+        setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 20.0, "e": 20.0, "psi_deg": 90.0}],
+    )
     (directory / "methods-six-thrusters.yaml").write_text(yaml.safe_dump(six, sort_keys=False))
     # Experiment 5, short: an unannounced stern_port failure 3 s into the step, without, with and without feedback.
     for key, detection, present in (("none", False, True), ("feedback", True, True), ("motion", True, False)):
         data = {
-            "name": f"short-5-{key}", "duration": 12.0, "control_rate": 20.0, "sim_substeps": 10, "anti_windup": True,
-            "current": {"speed": 0.5, "direction_deg": 20.0}, "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
-            "setpoints": [{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 2.0, "n": 3.0, "e": 2.0, "psi_deg": 30.0}],
+            "name": f"short-5-{key}",
+            "duration": 12.0,
+            "control_rate": 20.0,
+            "sim_substeps": 10,
+            "anti_windup": True,
+            "current": {"speed": 0.5, "direction_deg": 20.0},
+            "initial": {"n": 0.0, "e": 0.0, "psi_deg": 0.0},
+            "setpoints": [
+                {"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
+                {"t": 2.0, "n": 3.0, "e": 2.0, "psi_deg": 30.0},
+            ],
             "faults": [{"t": 5.0, "thruster": "stern_port", "kind": "failed"}],
-            "fault_detection": detection, "feedback_present": present, "feedback_noise": 2.0, "feedback_seed": 5,
-            "vehicle": str(CONFIG / "vehicle.yaml"), "controller": str(CONFIG / "controller.yaml"),
+            "fault_detection": detection,
+            "feedback_present": present,
+            "feedback_noise": 2.0,
+            "feedback_seed": 5,
+            "vehicle": str(CONFIG / "vehicle.yaml"),
+            "controller": str(CONFIG / "controller.yaml"),
         }
         (directory / f"exp-5-fdi-{key}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
 
@@ -136,8 +201,9 @@ def write_short_scenarios(directory: Path) -> None:
 def run_paper(*args, timeout: float = 480.0) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    proc = subprocess.Popen([PY, "-m", "dp_sim.paper", *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+    proc = subprocess.Popen(
+        [PY, "-m", "dp_sim.paper", *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
     try:
         out, err = proc.communicate(timeout=timeout)
     finally:
@@ -156,10 +222,18 @@ def paper_out(tmp_path_factory):
     root = tmp_path_factory.mktemp("paper")
     write_short_scenarios(root / "scenarios")
     out = root / "out"
-    result = run_paper("--out", out, "--scenario-dir", root / "scenarios", "--domain-ids", ",".join(map(str, DOMAINS)),
-                       "--methods", ",".join(COMPARED),
-                       # The capability section has its own tests (test/test_capability_cli.py, test/core/test_capability.py).
-                       "--no-capability")
+    result = run_paper(
+        "--out",
+        out,
+        "--scenario-dir",
+        root / "scenarios",
+        "--domain-ids",
+        ",".join(map(str, DOMAINS)),
+        "--methods",
+        ",".join(COMPARED),
+        # The capability section has its own tests (test/test_capability_cli.py, test/core/test_capability.py).
+        "--no-capability",
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     return {"out": out, "result": result, "root": root}
 
@@ -177,15 +251,25 @@ def test_report_names_all_four_runs(paper_out):
     # One table row per run, every figure linked relatively, one verdict per claim.
     assert len(re.findall(r"^\| [1-4] `short-[1-4]` \|", text, flags=re.M)) >= 4
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert len([x for x in links if not x.startswith("methods/")]) == 4 * len(FIGURES) + 1 + 3   # experiment 5: the comparison and one figure per run
+    assert (
+        len([x for x in links if not x.startswith("methods/")]) == 4 * len(FIGURES) + 1 + 3
+    )  # experiment 5: the comparison and one figure per run
     for link in links:
         assert not Path(link).is_absolute() and (out / link).is_file(), link
     verdicts = re.findall(r"Verdict: (agrees|does not agree|partly agrees|not evaluated)\.", text)
     assert len(verdicts) == 4
     assert "Current (from the scenario files): 0.5 m/s" in text and "n 3 m, e 2 m, ψ 30°" in text
     assert re.search(r"Total wall time .*\*\*\d+\.\d s\*\*", text)
-    for column in ("IAE n", "final error", "overshoot", "max commanded force", "limit violations", "min α",
-                   "saturated fraction", "real-time factor"):
+    for column in (
+        "IAE n",
+        "final error",
+        "overshoot",
+        "max commanded force",
+        "limit violations",
+        "min α",
+        "saturated fraction",
+        "real-time factor",
+    ):
         assert column in text
     stdout = paper_out["result"].stdout
     assert len(re.findall(r"^claim [1-4] ", stdout, flags=re.M)) == 4 and "total wall time" in stdout
@@ -238,7 +322,9 @@ def test_report_compares_the_methods(paper_out):
             run_dir = out / cells[m][-1].split("`")[1]
             assert json.loads((run_dir / "summary.json").read_text())["allocation"] == m
             ref = re.fullmatch(r"from step \d+, rel\. (\S+), max \\\|Δη\\\| (\S+)", cells[m][8])
-            assert cells[m][8] == "identical" or (float(ref.group(1)) < 1e-9 and float(ref.group(2)) < 1e-6), cells[m][8]
+            assert cells[m][8] == "identical" or (float(ref.group(1)) < 1e-9 and float(ref.group(2)) < 1e-6), cells[m][
+                8
+            ]
     # The six-thruster vehicle: scaled refuses it by name, the others run it and direct keeps the direction.
     part = _section(text, f"### {report_case_title('six')} (`short-six`)")
     assert re.search(r"^\| scaled \| \*\*not run\*\*: .*jet_port", part, flags=re.M), part
@@ -269,10 +355,15 @@ def test_experiment_5_section(paper_out):
     """Three runs through the graph: a table row each, detection times from the bags, text from the numbers."""
     out = paper_out["out"]
     text = (out / "report.md").read_text()
-    section = text[text.index("## Experiment 5"):]
-    rows = {key: re.search(rf"^\| {label} \|(.*)$", section, flags=re.M)
-            for key, label in (("none", "no detection"), ("feedback", "detection with feedback"),
-                               ("motion", "motion-only detection"))}
+    section = text[text.index("## Experiment 5") :]
+    rows = {
+        key: re.search(rf"^\| {label} \|(.*)$", section, flags=re.M)
+        for key, label in (
+            ("none", "no detection"),
+            ("feedback", "detection with feedback"),
+            ("motion", "motion-only detection"),
+        )
+    }
     assert all(rows.values()), section
     assert "no detector" in rows["none"].group(1)
     for key in ("feedback", "motion"):

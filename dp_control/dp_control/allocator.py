@@ -21,14 +21,14 @@ from __future__ import annotations
 import sys
 
 from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rcl_interfaces.msg import SetParametersResult
 
 from dp_control import ros
+from dp_control.allocator_diagnostics import AllocatorDiagnostics
 from dp_core import inputs
 from dp_core.accommodation import Accommodation
-from dp_control.allocator_diagnostics import AllocatorDiagnostics
 from dp_core.allocation import Allocation
 from dp_core.config import load_vehicle, with_method
 from dp_core.errors import InputError, UnderactuatedError
@@ -46,11 +46,18 @@ class AllocatorNode(Node):
             self, "anti_windup", True, "false: alpha forced to 1 (the paper's experiments 2 and 4)", read_only=False
         )
         self.watchdog_timeout = ros.declare(
-            self, "watchdog_timeout", 0.5, "real time: zero thrust when /dp/tau_uc is older than this (s)",
-            low=0.01, high=60.0,
+            self,
+            "watchdog_timeout",
+            0.5,
+            "real time: zero thrust when /dp/tau_uc is older than this (s)",
+            low=0.01,
+            high=60.0,
         )
         method = ros.declare(
-            self, "method", "", "allocation method: scaled, clipped, qp or direct; empty: the vehicle file's allocation.method",
+            self,
+            "method",
+            "",
+            "allocation method: scaled, clipped, qp or direct; empty: the vehicle file's allocation.method",
         )
         vehicle = load_vehicle(common["vehicle_file"])
         if method:
@@ -68,7 +75,7 @@ class AllocatorNode(Node):
         self._last_rx_ns: int | None = None
         self._watchdog_tripped = False
         self._step = 0
-        self._b_pinv_for = None   # the configuration _b_pinv was flattened from
+        self._b_pinv_for = None  # the configuration _b_pinv was flattened from
         self._b_pinv: list[float] = []
         self.diagnostics = AllocatorDiagnostics(self)
         self.history = ros.History(self, self.lockstep, 1.0 / self.rate, self.rate)
@@ -131,7 +138,8 @@ class AllocatorNode(Node):
         failed = [n for n, h in zip(self.names, configuration.healthy) if not h]
         self.get_logger().warning(
             f"started while {ros.TOPIC_HEALTH} announces {'without ' + ', '.join(failed) if failed else 'effectiveness'} "
-            f"{effectiveness}: adopted it (condition number {configuration.condition_number:.4g})")
+            f"{effectiveness}: adopted it (condition number {configuration.condition_number:.4g})"
+        )
 
     def on_set_config(self, request, response):
         """Adopt a new configuration (now, or from ``effective_step``), or refuse it and change nothing."""
@@ -195,7 +203,9 @@ class AllocatorNode(Node):
         age = (self.get_clock().now().nanoseconds - self._last_rx_ns) * 1e-9
         if age > self.watchdog_timeout:
             if not self._watchdog_tripped:
-                self.get_logger().error(f"/dp/tau_uc is {age:.2f} s old (> {self.watchdog_timeout} s): commanding zero thrust")
+                self.get_logger().error(
+                    f"/dp/tau_uc is {age:.2f} s old (> {self.watchdog_timeout} s): commanding zero thrust"
+                )
             self._watchdog_tripped = True
             zero = Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
             self._last = zero

@@ -15,9 +15,12 @@ class AllocatorDiagnostics:
     def __init__(self, node):
         self.node = node
         self.warn_after = ros.declare(
-            node, "saturation_warn_time", 2.0,
+            node,
+            "saturation_warn_time",
+            2.0,
             "diagnostics: saturation is WARN once alpha < 1 has lasted longer than this (s)",
-            low=0.0, high=3600.0,
+            low=0.0,
+            high=3600.0,
         )
         self.step_rate = diagnostics.StepRate()
         self._alpha = 1.0
@@ -61,6 +64,7 @@ class AllocatorDiagnostics:
                 status.summary(diagnostics.ERROR, "failed: out of the allocation (B and B-dagger without it)")
             else:
                 status.summary(diagnostics.OK, "in the allocation")
+
         return task
 
     def _saturation(self, status) -> None:
@@ -73,7 +77,9 @@ class AllocatorDiagnostics:
         status.add("anti_windup", bool(self.node.anti_windup))
         self._alpha_min = self._alpha
         if since is not None and lasted > self.warn_after:
-            status.summary(diagnostics.WARN, f"alpha < 1 for {lasted:.1f} s (> {self.warn_after:g} s): the demand is scaled down")
+            status.summary(
+                diagnostics.WARN, f"alpha < 1 for {lasted:.1f} s (> {self.warn_after:g} s): the demand is scaled down"
+            )
         elif since is not None:
             status.summary(diagnostics.OK, f"alpha = {self._alpha:.3f} for {lasted:.1f} s")
         else:
@@ -89,7 +95,9 @@ class AllocatorDiagnostics:
         if node._last_rx_ns is not None:
             status.add("tau_uc_age_s", (node.get_clock().now().nanoseconds - node._last_rx_ns) * 1e-9)
         if node._watchdog_tripped:
-            status.summary(diagnostics.ERROR, f"tripped: tau_uc older than {node.watchdog_timeout:g} s, commanding zero thrust")
+            status.summary(
+                diagnostics.ERROR, f"tripped: tau_uc older than {node.watchdog_timeout:g} s, commanding zero thrust"
+            )
         elif node._last_rx_ns is None:
             status.summary(diagnostics.OK, "armed, no tau_uc received yet")
         else:

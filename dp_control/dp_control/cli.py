@@ -22,14 +22,12 @@ import sys
 import threading
 import time
 
-from dp_control import ros  # sets the discovery range before rclpy loads
-
 import rclpy  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
+from dp_control import ros  # sets the discovery range before rclpy loads
 from dp_interfaces.srv import SetThrusterFault  # noqa: E402
-
 
 #: How long one attempt waits for its acknowledgement before sending again (s);
 #: doubled per attempt up to the maximum.
@@ -90,18 +88,24 @@ def format_matrix(values, names, columns=("X", "Y", "N")) -> str:
     width = max(len(n) for n in names)
     lines = [" " * width + "".join(f"{c:>11}" for c in columns)]
     for i, name in enumerate(names):
-        row = values[i * len(columns):(i + 1) * len(columns)]
+        row = values[i * len(columns) : (i + 1) * len(columns)]
         lines.append(f"{name:<{width}}" + "".join(f"{v:11.5f}" for v in row))
     return "\n".join(lines)
 
 
 def fault_main(argv: list[str] | None = None) -> int:
     """``dp-fault THRUSTER [--restore] [--namespace NS]``: fail (or restore) a thruster through the fault manager."""
-    parser = argparse.ArgumentParser(prog="dp-fault", description="Accommodate a thruster failure: swap B and B-dagger in the allocator.")
+    parser = argparse.ArgumentParser(
+        prog="dp-fault", description="Accommodate a thruster failure: swap B and B-dagger in the allocator."
+    )
     parser.add_argument("thruster", help="thruster name (e.g. stern_port) or decimal index")
     parser.add_argument("--restore", action="store_true", help="restore the thruster instead")
-    parser.add_argument("--namespace", default="", metavar="NS", help="namespace of the graph (as given to dp-run --namespace)")
-    parser.add_argument("--timeout", type=float, default=10.0, help="seconds to find the fault manager and get its answer (default 10)")
+    parser.add_argument(
+        "--namespace", default="", metavar="NS", help="namespace of the graph (as given to dp-run --namespace)"
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=10.0, help="seconds to find the fault manager and get its answer (default 10)"
+    )
     args = parser.parse_args(argv)
     _check_timeout(parser, args.timeout)
     namespace = _namespace(parser, args.namespace)
@@ -111,8 +115,11 @@ def fault_main(argv: list[str] | None = None) -> int:
         client = session.node.create_client(SetThrusterFault, ros.SRV_FAULT)
         manager = ros.NODE_FAULT_MANAGER
         if not session.wait(lambda: session.server_matched(client, ros.SRV_FAULT, manager), args.timeout):
-            print(f"dp-fault: no fault manager serving {session.node.resolve_service_name(ros.SRV_FAULT)} "
-                  f"on {session.where()} within {args.timeout:g} s", file=sys.stderr)
+            print(
+                f"dp-fault: no fault manager serving {session.node.resolve_service_name(ros.SRV_FAULT)} "
+                f"on {session.where()} within {args.timeout:g} s",
+                file=sys.stderr,
+            )
             return 3
         request = SetThrusterFault.Request(thruster=args.thruster, failed=not args.restore)
         reply, attempts = None, 0
@@ -126,7 +133,10 @@ def fault_main(argv: list[str] | None = None) -> int:
                 client.remove_pending_request(future)
                 wait = min(2 * wait, MAX_ATTEMPT_WAIT)
         if reply is None:
-            print(f"dp-fault: the fault manager did not answer within {args.timeout:g} s ({attempts} attempts)", file=sys.stderr)
+            print(
+                f"dp-fault: the fault manager did not answer within {args.timeout:g} s ({attempts} attempts)",
+                file=sys.stderr,
+            )
             return 3
     finally:
         session.close()
@@ -157,13 +167,21 @@ def _domain() -> str:
 
 def setpoint_main(argv: list[str] | None = None) -> int:
     """``dp-setpoint N E PSI_DEG [--namespace NS]``: send a set-point and wait for the controller to take it."""
-    parser = argparse.ArgumentParser(prog="dp-setpoint", description="Send a position set-point to the controller (dp/setpoint).")
+    parser = argparse.ArgumentParser(
+        prog="dp-setpoint", description="Send a position set-point to the controller (dp/setpoint)."
+    )
     parser.add_argument("n", type=float, help="north position (m)")
     parser.add_argument("e", type=float, help="east position (m)")
     parser.add_argument("psi_deg", type=float, help="heading (deg)")
-    parser.add_argument("--namespace", default="", metavar="NS", help="namespace of the graph (as given to dp-run --namespace)")
-    parser.add_argument("--timeout", type=float, default=10.0,
-                        help="seconds to find the controller and get its acknowledgement (default 10)")
+    parser.add_argument(
+        "--namespace", default="", metavar="NS", help="namespace of the graph (as given to dp-run --namespace)"
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=10.0,
+        help="seconds to find the controller and get its acknowledgement (default 10)",
+    )
     args = parser.parse_args(argv)
     if not all(math.isfinite(v) for v in (args.n, args.e, args.psi_deg)):
         parser.error("N, E and PSI_DEG must be finite numbers")
@@ -179,8 +197,11 @@ def setpoint_main(argv: list[str] | None = None) -> int:
         msg = ros.pose_stamped((args.n, args.e, math.radians(args.psi_deg)), session.node.get_clock().now().to_msg())
         controller = ros.NODE_CONTROLLER
         if not session.wait(lambda: session.subscriber_matched(pub, ros.TOPIC_SETPOINT, controller), args.timeout):
-            print(f"dp-setpoint: no {controller} subscribed to {session.node.resolve_topic_name(ros.TOPIC_SETPOINT)} "
-                  f"on {session.where()} within {args.timeout:g} s", file=sys.stderr)
+            print(
+                f"dp-setpoint: no {controller} subscribed to {session.node.resolve_topic_name(ros.TOPIC_SETPOINT)} "
+                f"on {session.where()} within {args.timeout:g} s",
+                file=sys.stderr,
+            )
             return 3
 
         def taken() -> bool:
@@ -196,11 +217,16 @@ def setpoint_main(argv: list[str] | None = None) -> int:
     finally:
         session.close()
     if not ok:
-        print(f"dp-setpoint: the controller did not acknowledge the set-point within {args.timeout:g} s "
-              f"({attempts} attempts; rejected? see its log)", file=sys.stderr)
+        print(
+            f"dp-setpoint: the controller did not acknowledge the set-point within {args.timeout:g} s "
+            f"({attempts} attempts; rejected? see its log)",
+            file=sys.stderr,
+        )
         return 1
-    print(f"set-point n={args.n} m e={args.e} m psi={args.psi_deg} deg acknowledged by the controller"
-          + (f" after {attempts} attempts" if attempts > 1 else ""))
+    print(
+        f"set-point n={args.n} m e={args.e} m psi={args.psi_deg} deg acknowledged by the controller"
+        + (f" after {attempts} attempts" if attempts > 1 else "")
+    )
     return 0
 
 

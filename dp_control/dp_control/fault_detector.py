@@ -25,10 +25,10 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from dp_control import ros
-from dp_graph import diagnostics
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError
 from dp_core.fdi import DetectorParams, FaultDetector
+from dp_graph import diagnostics
 from dp_interfaces.msg import FaultDetectorStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import SetThrusterFault
 
@@ -69,7 +69,9 @@ def declare_params(node) -> DetectorParams:
             values[name] = ros.declare(node, name, default, DESCRIPTIONS[name])
         else:
             low, high = rng
-            values[name] = ros.declare(node, name, default, f"{DESCRIPTIONS[name]}; range [{low}, {high}]", low=low, high=high)
+            values[name] = ros.declare(
+                node, name, default, f"{DESCRIPTIONS[name]}; range [{low}, {high}]", low=low, high=high
+            )
     if values["delay_steps"] < 2:
         raise ros.ParameterRangeError("parameter 'delay_steps' of node 'fault_detector' must be >= 2 in the graph")
     try:
@@ -84,9 +86,13 @@ class FaultDetectorNode(Node):
         common = ros.declare_common(self)
         self.rate = common["control_rate"]
         self.lockstep = common["lockstep"]
-        present = ros.declare(self, "feedback_present", "vehicle", "thruster feedback: true, false, or vehicle (the vehicle file's)")
+        present = ros.declare(
+            self, "feedback_present", "vehicle", "thruster feedback: true, false, or vehicle (the vehicle file's)"
+        )
         if present not in ("vehicle", "true", "false"):
-            raise ros.ParameterRangeError(f"parameter 'feedback_present' of node 'fault_detector' must be true, false or vehicle, got {present!r}")
+            raise ros.ParameterRangeError(
+                f"parameter 'feedback_present' of node 'fault_detector' must be true, false or vehicle, got {present!r}"
+            )
         params = declare_params(self)
         vehicle = load_vehicle(common["vehicle_file"])
         self.names = list(vehicle.thrusters.names)
@@ -103,9 +109,11 @@ class FaultDetectorNode(Node):
         self._refused = 0
         self._last_action = ""
         self._confirmed: set[int] = set()
-        self._effectiveness = [1.0] * self.n   # the accommodated effectiveness last announced
+        self._effectiveness = [1.0] * self.n  # the accommodated effectiveness last announced
         self.pub_status = self.create_publisher(FaultDetectorStatus, ros.TOPIC_FDI_STATUS, ros.QOS_STEP)
-        self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.step_input_qos(self.lockstep))
+        self.create_subscription(
+            ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.step_input_qos(self.lockstep)
+        )
         self.create_subscription(ThrusterCommand, ros.TOPIC_SIM_FORCE, self.on_force, ros.step_input_qos(self.lockstep))
         self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.step_input_qos(self.lockstep))
         self.create_subscription(ThrusterHealth, ros.TOPIC_HEALTH, self.on_health, ros.QOS_LATCHED)
@@ -135,6 +143,7 @@ class FaultDetectorNode(Node):
                 status.summary(diagnostics.WARN, "suspect: residual above its threshold")
             else:
                 status.summary(diagnostics.OK, "ok")
+
         return task
 
     # ------------------------------------------------------------ inputs
@@ -153,7 +162,9 @@ class FaultDetectorNode(Node):
     def on_force(self, msg: ThrusterCommand) -> None:
         k = ros.step_of(msg.header.stamp, self.rate)
         if k < self._next:
-            self.rejections.reject("thruster feedback", f"stale: step {k} arrived after step {self._next - 1} was processed")
+            self.rejections.reject(
+                "thruster feedback", f"stale: step {k} arrived after step {self._next - 1} was processed"
+            )
             return
         self._force[k] = tuple(msg.force) if self._names_ok(msg, "thruster feedback") else None
         self._drain()
@@ -206,7 +217,7 @@ class FaultDetectorNode(Node):
             state0 = self._odom.pop(k)
             state1 = self._odom.get(k + 1)
             if cmd is None:
-                cmd = (float("nan"),) * self.n   # counted by the core, no detection
+                cmd = (float("nan"),) * self.n  # counted by the core, no detection
             if state0 is None or state1 is None:
                 detections = self.core.step(cmd, force)
             else:
@@ -222,9 +233,14 @@ class FaultDetectorNode(Node):
         detection = detections.pop(0)
         self._confirmed.add(detection.index)
         request = SetThrusterFault.Request(
-            thruster=self.names[detection.index], failed=True, kind=detection.kind,
-            efficiency=float(detection.efficiency), stuck_force=float(detection.force), use_stuck_force=detection.kind == "stuck",
-            effective_step=detection.effective_step if self.lockstep else 0, source="fault_detector",
+            thruster=self.names[detection.index],
+            failed=True,
+            kind=detection.kind,
+            efficiency=float(detection.efficiency),
+            stuck_force=float(detection.force),
+            use_stuck_force=detection.kind == "stuck",
+            effective_step=detection.effective_step if self.lockstep else 0,
+            source="fault_detector",
         )
         self.get_logger().warning(
             f"confirmed on step {k} ({detection.channel}): {self.names[detection.index]} {detection.kind}"

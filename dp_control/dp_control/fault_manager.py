@@ -35,13 +35,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from dp_control import ros
-from dp_core.config import load_vehicle
 from dp_core.accommodation import Accommodation
+from dp_core.config import load_vehicle
 from dp_core.errors import InputError, UnderactuatedError
 from dp_graph import diagnostics
 from dp_interfaces.msg import AllocationStatus, ThrusterHealth
 from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
-
 
 #: Consecutive allocations with another effectiveness after which the configuration is sent again.
 RESYNC_AFTER = 3
@@ -56,8 +55,12 @@ class FaultManagerNode(Node):
         self.rate = common["control_rate"]
         self.lockstep = common["lockstep"]
         self.allocator_timeout = ros.declare(
-            self, "allocator_timeout", 5.0, "how long to wait for the allocator to adopt a configuration (s)",
-            low=0.1, high=120.0,
+            self,
+            "allocator_timeout",
+            5.0,
+            "how long to wait for the allocator to adopt a configuration (s)",
+            low=0.1,
+            high=120.0,
         )
         vehicle = load_vehicle(common["vehicle_file"])
         self.thrusters = vehicle.thrusters
@@ -77,12 +80,12 @@ class FaultManagerNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.client = self.create_client(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, callback_group=self.wait_group)
         self.create_service(SetThrusterFault, ros.SRV_FAULT, self.on_set_fault)
-        self._busy = False       # a request is being applied: the allocation may lag it
+        self._busy = False  # a request is being applied: the allocation may lag it
         self._learned = self.lockstep  # real time: the first allocation seen decides the state (a restart)
-        self._mismatch = 0       # consecutive allocations disagreeing with the accommodated state
-        self._resync = None      # future of a configuration being sent again
-        self._resync_ns = None   # steady ns of the last resend
-        self._last_step = None   # the allocator's last reported step (real time: counts from its start)
+        self._mismatch = 0  # consecutive allocations disagreeing with the accommodated state
+        self._resync = None  # future of a configuration being sent again
+        self._resync_ns = None  # steady ns of the last resend
+        self._last_step = None  # the allocator's last reported step (real time: counts from its start)
         self._restarted = False  # the allocator restarted: send the configuration even if the effectiveness agrees
         self.resyncs = 0
         if not self.lockstep:
@@ -111,6 +114,7 @@ class FaultManagerNode(Node):
                 status.summary(diagnostics.WARN, f"degraded: accommodated with effectiveness {e:.3g}")
             else:
                 status.summary(diagnostics.OK, "healthy")
+
         return task
 
     def _publish_health(self, effective_step: int, at_start: bool = False) -> None:
@@ -155,9 +159,15 @@ class FaultManagerNode(Node):
         name = self.thrusters.names[index]
         kind = request.kind or "failed"
         if request.failed and kind not in ("failed", "stuck", "degraded"):
-            return self._fill(response, False, f"refused, state unchanged: kind must be failed, stuck or degraded, got {kind!r}")
+            return self._fill(
+                response, False, f"refused, state unchanged: kind must be failed, stuck or degraded, got {kind!r}"
+            )
         if request.failed and kind == "degraded" and not 0.0 < request.efficiency < 1.0:
-            return self._fill(response, False, f"refused, state unchanged: a degraded efficiency must lie in (0, 1), got {request.efficiency}")
+            return self._fill(
+                response,
+                False,
+                f"refused, state unchanged: a degraded efficiency must lie in (0, 1), got {request.efficiency}",
+            )
         effectiveness = list(self.effectiveness)
         known = list(self.known_force)
         effectiveness[index] = 1.0 if not request.failed else request.efficiency if kind == "degraded" else 0.0
@@ -170,15 +180,28 @@ class FaultManagerNode(Node):
         except (UnderactuatedError, InputError) as exc:
             return self._fill(response, False, f"refused, state unchanged: {exc}")
         if not await self._within_timeout(self.client.service_is_ready):
-            return self._fill(response, False, f"refused, state unchanged: allocator service {ros.SRV_ALLOCATOR_CONFIG} is not available")
+            return self._fill(
+                response,
+                False,
+                f"refused, state unchanged: allocator service {ros.SRV_ALLOCATOR_CONFIG} is not available",
+            )
         # Real time acts at once (the allocator ignores the step too); a stamp of step 2**64 - 1 cannot be sent.
         step = int(request.effective_step) if self.lockstep else 0
-        future = self.client.call_async(SetAllocatorConfig.Request(
-            healthy=[e > 0.0 for e in effectiveness], effectiveness=effectiveness, known_force=known, effective_step=step,
-        ))
+        future = self.client.call_async(
+            SetAllocatorConfig.Request(
+                healthy=[e > 0.0 for e in effectiveness],
+                effectiveness=effectiveness,
+                known_force=known,
+                effective_step=step,
+            )
+        )
         if not await self._within_timeout(future.done):
             self.client.remove_pending_request(future)
-            return self._fill(response, False, f"refused, state unchanged: the allocator did not answer within {self.allocator_timeout} s")
+            return self._fill(
+                response,
+                False,
+                f"refused, state unchanged: the allocator did not answer within {self.allocator_timeout} s",
+            )
         reply = future.result()
         if reply is None or not reply.success:
             why = reply.message if reply is not None else "no reply"
@@ -189,12 +212,20 @@ class FaultManagerNode(Node):
         self.model.set_effectiveness(self.effectiveness)
         self._learned = True  # our own state from now on, whatever an allocation in flight says
         self._publish_health(step)
-        verb = "restored" if not request.failed else {"failed": "failed", "stuck": f"stuck at {request.stuck_force:.4g} N",
-                                                        "degraded": f"degraded to {request.efficiency:.3g}"}[kind]
+        verb = (
+            "restored"
+            if not request.failed
+            else {
+                "failed": "failed",
+                "stuck": f"stuck at {request.stuck_force:.4g} N",
+                "degraded": f"degraded to {request.efficiency:.3g}",
+            }[kind]
+        )
         by = f" (reported by {request.source})" if request.source else ""
         self.diagnostics.publish()  # at once, not at the next tick: a run may be shorter than a period
         return self._fill(
-            response, True,
+            response,
+            True,
             f"{name} {verb}{by}; allocator: {reply.message}",
         )
 
@@ -225,14 +256,17 @@ class FaultManagerNode(Node):
                 self._publish_health(0)
                 self.get_logger().warning(
                     f"started while the allocator runs without {self._failed_names() or 'no thruster'} "
-                    f"(effectiveness {reported}): taking that as the accommodated state")
+                    f"(effectiveness {reported}): taking that as the accommodated state"
+                )
                 self.diagnostics.publish()
             return
         if reported == self.effectiveness and not self._restarted:
             self._mismatch = 0
             return
         self._mismatch += 1
-        if (self._mismatch < RESYNC_AFTER and not self._restarted) or (self._resync is not None and not self._resync.done()):
+        if (self._mismatch < RESYNC_AFTER and not self._restarted) or (
+            self._resync is not None and not self._resync.done()
+        ):
             return
         if not self.client.service_is_ready():
             return
@@ -243,13 +277,20 @@ class FaultManagerNode(Node):
         self._mismatch = 0
         self._restarted = False
         self.resyncs += 1
-        why = ("the allocator restarted (its step count began again)" if reported == self.effectiveness else
-               f"the allocator reports effectiveness {reported}, not the accommodated {self.effectiveness} (restarted?)")
+        why = (
+            "the allocator restarted (its step count began again)"
+            if reported == self.effectiveness
+            else f"the allocator reports effectiveness {reported}, not the accommodated {self.effectiveness} (restarted?)"
+        )
         self.get_logger().warning(f"{why}: sending the configuration again ({self.resyncs} so far)")
-        self._resync = self.client.call_async(SetAllocatorConfig.Request(
-            healthy=list(self.healthy), effectiveness=list(self.effectiveness), known_force=list(self.known_force),
-            effective_step=0,
-        ))
+        self._resync = self.client.call_async(
+            SetAllocatorConfig.Request(
+                healthy=list(self.healthy),
+                effectiveness=list(self.effectiveness),
+                known_force=list(self.known_force),
+                effective_step=0,
+            )
+        )
 
     def _failed_names(self) -> str:
         return ", ".join(n for n, h in zip(self.thrusters.names, self.healthy) if not h)

@@ -27,9 +27,9 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from dp_control import ros
+from dp_core import inputs
 from dp_core.config import load_controller, load_vehicle
 from dp_core.controller import MotionController
-from dp_core import inputs
 from dp_core.errors import ConfigError, InputError
 from dp_core.open_loop import OpenLoopSchedule
 from dp_graph import diagnostics
@@ -42,9 +42,12 @@ class MotionControllerNode(Node):
         common = ros.declare_common(self)
         controller_file = ros.controller_file_parameter(self)
         self.stop_time = ros.declare(
-            self, "stop_time", 0.0,
+            self,
+            "stop_time",
+            0.0,
             "sim time (s) from which no demand is computed (the run's end in lock-step); 0: never",
-            low=0.0, high=1.0e9,
+            low=0.0,
+            high=1.0e9,
         )
         self.rate = common["control_rate"]
         self.lockstep = common["lockstep"]
@@ -55,12 +58,12 @@ class MotionControllerNode(Node):
         self.history = ros.History(self, self.lockstep, 1.0 / self.rate, self.rate)
 
         self.eta_ref: tuple[float, float, float] | None = None
-        self._odom: dict[int, tuple] = {}     # lock-step: step -> (eta, nu) or None (rejected), stamp
-        self._tau_d: dict[int, tuple] = {}    # lock-step: step -> tau_d
-        self._next: int | None = None         # lock-step: next step to compute
-        self._steps = 0                       # steps computed so far
+        self._odom: dict[int, tuple] = {}  # lock-step: step -> (eta, nu) or None (rejected), stamp
+        self._tau_d: dict[int, tuple] = {}  # lock-step: step -> tau_d
+        self._next: int | None = None  # lock-step: next step to compute
+        self._steps = 0  # steps computed so far
         self._last_tau_d = (0.0, 0.0, 0.0)
-        self._last_tau_uc = (0.0, 0.0, 0.0)   # the last safe command
+        self._last_tau_uc = (0.0, 0.0, 0.0)  # the last safe command
 
         self.pub_tau = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_UC, ros.QOS_STEP)
         self.pub_status = self.create_publisher(ControllerStatus, ros.TOPIC_CONTROLLER_STATUS, ros.QOS_STEP)
@@ -80,18 +83,23 @@ class MotionControllerNode(Node):
         )
 
     def _open_loop_parameters(self):
-        arrays = {axis: ros.declare_double_array(self, f"open_loop.{axis}", desc) for axis, desc in (
-            ("t", "open loop: times (s) from which each force applies; unset: closed loop"),
-            ("X", "open loop: surge force X (N) of each step"),
-            ("Y", "open loop: sway force Y (N) of each step"),
-            ("N", "open loop: yaw moment N (N m) of each step"),
-        )}
+        arrays = {
+            axis: ros.declare_double_array(self, f"open_loop.{axis}", desc)
+            for axis, desc in (
+                ("t", "open loop: times (s) from which each force applies; unset: closed loop"),
+                ("X", "open loop: surge force X (N) of each step"),
+                ("Y", "open loop: sway force Y (N) of each step"),
+                ("N", "open loop: yaw moment N (N m) of each step"),
+            )
+        }
         given = [axis for axis, value in arrays.items() if value is not None]
         if not given:
             return None
         if len(given) != 4:
-            raise ros.ParameterRangeError(f"parameters open_loop.t, .X, .Y, .N of node 'motion_controller' go together; "
-                                          f"only {', '.join(given)} given")
+            raise ros.ParameterRangeError(
+                f"parameters open_loop.t, .X, .Y, .N of node 'motion_controller' go together; "
+                f"only {', '.join(given)} given"
+            )
         try:
             schedule = OpenLoopSchedule.from_arrays(arrays["t"], arrays["X"], arrays["Y"], arrays["N"])
         except ConfigError as exc:
@@ -175,7 +183,9 @@ class MotionControllerNode(Node):
                 self.eta_ref = eta
                 self.get_logger().info("no set-point received: holding the first measured pose")
             if self.open_loop is not None:
-                tau_uc = self._last_tau_uc = self.open_loop.at(ros.step_of(stamp, self.rate) if self.lockstep else self._steps)
+                tau_uc = self._last_tau_uc = self.open_loop.at(
+                    ros.step_of(stamp, self.rate) if self.lockstep else self._steps
+                )
             else:
                 try:
                     tau_uc = self._last_tau_uc = self.controller.demand(self.eta_ref, eta, nu)

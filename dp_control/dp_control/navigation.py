@@ -39,7 +39,9 @@ class NavigationNode(Node):
         self.rejections = ros.Rejections(self)
         self.lockstep = ros.declare_common(self, vehicle=False, rate=False)["lockstep"]
         self.pub = self.create_publisher(Odometry, ros.TOPIC_NAV_ODOM, ros.QOS_STEP)
-        self.create_subscription(Odometry, ros.TOPIC_SIM_ODOM, self.on_odom, ros.control_input_qos(self.lockstep), raw=True)
+        self.create_subscription(
+            Odometry, ros.TOPIC_SIM_ODOM, self.on_odom, ros.control_input_qos(self.lockstep), raw=True
+        )
         self.forwarded = diagnostics.StepRate()
         # Lock-step: once per second of sim time, on the states' stamps, as the stepping nodes
         # do (a short run can end within a second of wall time, before a wall-clock timer fires).
@@ -51,7 +53,9 @@ class NavigationNode(Node):
         status.add("forward_rate_Hz", rate)
         status.add("forwarded", self.forwarded.steps)
         status.add("noise", self.noise is not None)
-        status.summary(diagnostics.OK, f"{rate:.1f} odometry messages/s forwarded" + (" with noise" if self.noise else ""))
+        status.summary(
+            diagnostics.OK, f"{rate:.1f} odometry messages/s forwarded" + (" with noise" if self.noise else "")
+        )
 
     def on_odom(self, data: bytes) -> None:
         self.forwarded.step()

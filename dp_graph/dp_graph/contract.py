@@ -102,7 +102,14 @@ def topics_for(fault_detection: bool) -> dict[str, str]:
 
 #: Topics with exactly one message per control step in a lock-step run
 #: (``/clock`` and the odometry carry one more: the final state).
-PER_STEP_TOPICS = (TOPIC_SIM_FORCE, TOPIC_CONTROLLER_STATUS, TOPIC_TAU_UC, TOPIC_TAU_D, TOPIC_THRUSTER_CMD, TOPIC_ALLOCATION)
+PER_STEP_TOPICS = (
+    TOPIC_SIM_FORCE,
+    TOPIC_CONTROLLER_STATUS,
+    TOPIC_TAU_UC,
+    TOPIC_TAU_D,
+    TOPIC_THRUSTER_CMD,
+    TOPIC_ALLOCATION,
+)
 PER_STATE_TOPICS = (CLOCK, TOPIC_SIM_ODOM, TOPIC_NAV_ODOM)
 #: Topics that outside tools may publish volatile (a user's set-point).
 VOLATILE_TOPICS = (TOPIC_SETPOINT,)
@@ -155,7 +162,12 @@ def namespace_of(value: str | None) -> str:
     if ns == "/":
         return ""
     for part in ns[1:].split("/"):
-        if not part or not part.isascii() or not (part[0].isalpha() or part[0] == "_") or not all(c.isalnum() or c == "_" for c in part):
+        if (
+            not part
+            or not part.isascii()
+            or not (part[0].isalpha() or part[0] == "_")
+            or not all(c.isalnum() or c == "_" for c in part)
+        ):
             raise ValueError(
                 f"namespace {value!r} is not a valid ROS namespace: tokens of letters, digits and '_', "
                 "not starting with a digit, separated by '/'"
@@ -174,7 +186,7 @@ def canonical(resolved: str, namespace: str) -> str:
     """A recorded (resolved) name back to its un-namespaced form: ``/vessel1/dp/tau_uc`` -> ``/dp/tau_uc``."""
     ns = namespace_of(namespace)
     if ns and resolved.startswith(ns + "/"):
-        return resolved[len(ns):]
+        return resolved[len(ns) :]
     return resolved
 
 
@@ -196,10 +208,13 @@ def namespace_of_topics(topics) -> str:
 
 # ---------------------------------------------------------------- QoS
 
+
 def reliable_qos(depth: int, transient_local: bool) -> QoSProfile:
     """A reliable keep-last profile; transient-local gives late joiners the last ``depth`` messages."""
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE,
     )
 
@@ -245,7 +260,9 @@ QOS_STEP_LIVE = reliable_qos(QOS_STEP.depth, transient_local=False)
 #: too few: a 40-message burst at 200 Hz (the fuzz test) overran it once on a
 #: loaded host, and one bad sample went uncounted. 100 is 5 s at 20 Hz.
 QOS_CONTROL_LIVE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
 
@@ -271,6 +288,7 @@ def control_input_qos(lockstep: bool) -> QoSProfile:
 
 
 # ---------------------------------------------------------------- time
+
 
 def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec

@@ -18,7 +18,7 @@ navigation, recorder) use a wall-clock timer in both modes.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -32,7 +32,9 @@ LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
 
 
 def level_name(level) -> str:
-    value = level if isinstance(level, int) else int.from_bytes(level, "little") if isinstance(level, bytes) else int(level)
+    value = (
+        level if isinstance(level, int) else int.from_bytes(level, "little") if isinstance(level, bytes) else int(level)
+    )
     return LEVEL_NAMES.get(bytes([value]), str(value))
 
 

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 # DDS must stay on loopback (shared/NOTES.md); our entry points default to it
 # before rclpy is imported, and a caller may still override it explicitly.
@@ -32,6 +32,7 @@ class ParameterRangeError(ValueError):
 
 # ---------------------------------------------------------------- parameters
 
+
 def declare(node, name: str, default, description: str, *, low=None, high=None, read_only: bool = True):
     """Declare a parameter with a descriptor (description, range, read-only) and return its value.
 
@@ -45,7 +46,9 @@ def declare(node, name: str, default, description: str, *, low=None, high=None, 
         if isinstance(default, int):
             descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
         else:
-            descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
+            ]
     try:
         value = node.declare_parameter(name, default, descriptor).value
     except (InvalidParameterValueException, ParameterException) as exc:
@@ -53,7 +56,9 @@ def declare(node, name: str, default, description: str, *, low=None, high=None, 
     if low is not None and not (low <= value <= high):
         # rclpy enforces ranges on set_parameters, and on overrides at declare time
         # in recent releases; this keeps the contract whatever the release does.
-        raise ParameterRangeError(f"parameter '{name}' of node '{node.get_name()}' = {value} is outside [{low}, {high}]")
+        raise ParameterRangeError(
+            f"parameter '{name}' of node '{node.get_name()}' = {value} is outside [{low}, {high}]"
+        )
     return value
 
 
@@ -73,11 +78,20 @@ def declare_common(node, *, vehicle: bool = True, rate: bool = True, lockstep: b
     """The parameters most nodes share: config files, control rate, lock-step mode."""
     out = {}
     if vehicle:
-        out["vehicle_file"] = declare(node, "vehicle_file", str(DEFAULT_VEHICLE), "vehicle YAML (model, thrusters, allocation weights)")
+        out["vehicle_file"] = declare(
+            node, "vehicle_file", str(DEFAULT_VEHICLE), "vehicle YAML (model, thrusters, allocation weights)"
+        )
     if rate:
-        out["control_rate"] = declare(node, "control_rate", 20.0, "control step rate (Hz); t_k = k / control_rate", low=0.1, high=1000.0)
+        out["control_rate"] = declare(
+            node, "control_rate", 20.0, "control step rate (Hz); t_k = k / control_rate", low=0.1, high=1000.0
+        )
     if lockstep:
-        out["lockstep"] = declare(node, "lockstep", True, "true: the simulator owns time and steps wait for each other; false: wall-clock timers")
+        out["lockstep"] = declare(
+            node,
+            "lockstep",
+            True,
+            "true: the simulator owns time and steps wait for each other; false: wall-clock timers",
+        )
     return out
 
 
@@ -86,6 +100,7 @@ def controller_file_parameter(node) -> str:
 
 
 # ---------------------------------------------------------------- bad input
+
 
 @dataclass
 class Rejections:
@@ -105,6 +120,7 @@ class Rejections:
 
 
 # ---------------------------------------------------------------- restarts
+
 
 class History:
     """Real time: tells a message replayed from before this node started from a fresh one.
@@ -181,8 +197,14 @@ def spin(executor, loop: str, batched: bool = False) -> None:
         executor.spin()
 
 
-def main(node_factory: Callable[[], object], argv: list[str] | None = None, *,
-         loop: str = "single", coroutines: bool = False, batched: bool = False) -> int:
+def main(
+    node_factory: Callable[[], object],
+    argv: list[str] | None = None,
+    *,
+    loop: str = "single",
+    coroutines: bool = False,
+    batched: bool = False,
+) -> int:
     """Run one node until Ctrl-C or SIGTERM; exit 2 on a bad parameter or config at start.
 
     ``loop`` is the node's executor loop; ``DP_EXECUTOR`` overrides it, except

@@ -84,7 +84,9 @@ def iter_messages(bag: Path, topics=None):
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for a damaged file
-        raise BagError(f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run dp-replay --repair {bag}") from None
+        raise BagError(
+            f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run dp-replay --repair {bag}"
+        ) from None
 
 
 def message_counts(bag: Path) -> dict[str, int]:
@@ -97,7 +99,9 @@ def message_counts(bag: Path) -> dict[str, int]:
                 counts[c.topic] += c.msgcount
             return dict(counts)
     except Exception as exc:  # noqa: BLE001
-        raise BagError(f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run dp-replay --repair {bag}") from None
+        raise BagError(
+            f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run dp-replay --repair {bag}"
+        ) from None
 
 
 def read_messages(bag: Path, topics=None) -> tuple[dict[str, list], dict[str, int]]:
@@ -146,7 +150,9 @@ def load_run(bag: Path | str, *, allow_missing: bool = False) -> RunData:
 
 
 def missing_message(bag: Path, missing) -> str:
-    return f"{bag}: missing topics needed for the analysis: " + ", ".join(f"{t} ({REQUIRED.get(t, 'needed')})" for t in missing)
+    return f"{bag}: missing topics needed for the analysis: " + ", ".join(
+        f"{t} ({REQUIRED.get(t, 'needed')})" for t in missing
+    )
 
 
 def _build_run(bag: Path, messages: dict, info: dict) -> RunData:
@@ -185,8 +191,12 @@ def _build_run(bag: Path, messages: dict, info: dict) -> RunData:
     if odom:
         odom = odom[: n_steps + 1]
         t = np.array([_stamp(m) for m in odom])
-        eta = np.array([(m.pose.pose.position.x, m.pose.pose.position.y, _yaw(m.pose.pose.orientation)) for m in odom]).reshape(-1, 3)
-        nu = np.array([(m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z) for m in odom]).reshape(-1, 3)
+        eta = np.array(
+            [(m.pose.pose.position.x, m.pose.pose.position.y, _yaw(m.pose.pose.orientation)) for m in odom]
+        ).reshape(-1, 3)
+        nu = np.array(
+            [(m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z) for m in odom]
+        ).reshape(-1, 3)
     else:
         t = np.arange(n_steps + 1) / rate
         eta = np.full((n_steps + 1, 3), math.nan)
@@ -306,7 +316,13 @@ def _events(run: RunData, info: dict, messages: dict, log_times: dict, missing) 
     if messages.get("/dp/controller/setpoint"):
         for m in messages["/dp/controller/setpoint"]:
             p = m.pose.position
-            events.append(Event(_stamp(m), "setpoint", f"set-point n={p.x:g} m, e={p.y:g} m, psi={_yaw(m.pose.orientation) * deg:g} deg"))
+            events.append(
+                Event(
+                    _stamp(m),
+                    "setpoint",
+                    f"set-point n={p.x:g} m, e={p.y:g} m, psi={_yaw(m.pose.orientation) * deg:g} deg",
+                )
+            )
     elif "/dp/controller/status" not in missing and run.steps:
         for k in range(run.steps):
             if k == 0 or np.any(run.eta_ref[k] != run.eta_ref[k - 1]):
@@ -322,7 +338,9 @@ def _events(run: RunData, info: dict, messages: dict, log_times: dict, missing) 
     for m in messages.get("/dp/sim/thruster_failure", []):
         for name, ok in _names_mask(m, run.names).items():
             if state.get(name, True) != ok:
-                events.append(Event(_stamp(m), "restore" if ok else "fault", f"{name} {'restored' if ok else 'failed'}"))
+                events.append(
+                    Event(_stamp(m), "restore" if ok else "fault", f"{name} {'restored' if ok else 'failed'}")
+                )
                 faults_seen = True
             state[name] = ok
     # Accommodation: the allocator's health mask per step is exact; else the fault manager's messages.
@@ -331,7 +349,9 @@ def _events(run: RunData, info: dict, messages: dict, log_times: dict, missing) 
         for k in range(run.steps):
             mask = run.healthy[k]
             for i in np.flatnonzero(mask != previous):
-                events.append(Event(k * run.dt, "accommodate", f"{run.names[i]} {'back in' if mask[i] else 'out of'} allocation"))
+                events.append(
+                    Event(k * run.dt, "accommodate", f"{run.names[i]} {'back in' if mask[i] else 'out of'} allocation")
+                )
             previous = mask
     elif messages.get("/dp/thruster_health"):
         clock_log = np.array(log_times.get("/clock", []), dtype=float)
@@ -350,7 +370,13 @@ def _events(run: RunData, info: dict, messages: dict, log_times: dict, missing) 
     if not faults_seen:
         for f in info.get("faults", []):
             failed = f.get("failed", True)
-            events.append(Event(float(f["t"]), "fault" if failed else "restore", f"{f['thruster']} {'failed' if failed else 'restored'}"))
+            events.append(
+                Event(
+                    float(f["t"]),
+                    "fault" if failed else "restore",
+                    f"{f['thruster']} {'failed' if failed else 'restored'}",
+                )
+            )
     return sorted(events, key=lambda e: (e.t, e.kind))
 
 
@@ -388,8 +414,9 @@ def diagnostic_events(bag: Path | str) -> list[DiagnosticEvent]:
     t0 = None
     clock_log, clock_t = [], []
     diags = []
-    for topic, log_time, msg in iter_messages(bag, {contract.resolve(contract.TOPIC_DIAGNOSTICS), contract.CLOCK,
-                                                    contract.resolve(contract.TOPIC_SIM_ODOM)}):
+    for topic, log_time, msg in iter_messages(
+        bag, {contract.resolve(contract.TOPIC_DIAGNOSTICS), contract.CLOCK, contract.resolve(contract.TOPIC_SIM_ODOM)}
+    ):
         if topic == contract.CLOCK:
             clock_log.append(log_time)
             clock_t.append(msg.clock.sec + msg.clock.nanosec * 1e-9)

@@ -64,7 +64,9 @@ def writer_for(path: Path, fps: float):
         if not animation.writers.is_available("ffmpeg"):
             raise BagError(f"--animate {path}: no .mp4 writer here (matplotlib finds no ffmpeg); write a .gif instead")
         return animation.FFMpegWriter(fps=fps, codec="h264", bitrate=2400)
-    raise BagError(f"--animate {path}: the file must end in .gif (or .mp4 where ffmpeg exists), got {suffix or 'no suffix'}")
+    raise BagError(
+        f"--animate {path}: the file must end in .gif (or .mp4 where ffmpeg exists), got {suffix or 'no suffix'}"
+    )
 
 
 def _geometry(info: dict, n: int):
@@ -80,8 +82,9 @@ def frame_count(duration: float, fps: float, speed: float) -> int:
     return int(math.floor(duration / speed * fps + 1e-9)) + 1
 
 
-def animate(recording, path: Path, *, fps: float = 10.0, speed: float | None = None, dpi: int = 100,
-            progress: bool = True) -> dict:
+def animate(
+    recording, path: Path, *, fps: float = 10.0, speed: float | None = None, dpi: int = 100, progress: bool = True
+) -> dict:
     """Write the animation of ``recording`` (:func:`dp_sim.analysis.open_bag`) to ``path``; returns what was written."""
     import matplotlib
 
@@ -108,8 +111,11 @@ def animate(recording, path: Path, *, fps: float = 10.0, speed: float | None = N
     eta, t = run.eta, run.t - run.t[0]
     healthy_alloc = run.healthy if len(run.healthy) else np.ones((0, n), dtype=bool)
     # Events in the run's time (a real-time bag stamps some with the wall clock).
-    faults = [e if e.t <= duration + 1.0 else type(e)(e.t - float(run.t[0]), e.kind, e.text)
-              for e in recording.events if e.kind in ("fault", "restore", "accommodate")]
+    faults = [
+        e if e.t <= duration + 1.0 else type(e)(e.t - float(run.t[0]), e.kind, e.text)
+        for e in recording.events
+        if e.kind in ("fault", "restore", "accommodate")
+    ]
     physically_failed_from = {}
     for e in faults:
         if e.kind in ("fault", "restore"):
@@ -141,27 +147,66 @@ def animate(recording, path: Path, *, fps: float = 10.0, speed: float | None = N
     ax.set_xlabel("east e (m)")
     ax.set_ylabel("north n (m)")
     ax.grid(True, color="#e4e4e4", linewidth=0.6)
-    fig.suptitle(f"{run.scenario}: top-down view; thrust arrows reach the grey bars' ends at the limits", fontsize=10, y=0.985)
-    trail, = ax.plot([], [], color="#777777", linewidth=1.0, label="trail")
-    hull_patch = Polygon(np.zeros((len(hull), 2)), closed=True, facecolor="#cfdcf0", edgecolor="#1f3f7a", linewidth=1.4, zorder=3)
+    fig.suptitle(
+        f"{run.scenario}: top-down view; thrust arrows reach the grey bars' ends at the limits", fontsize=10, y=0.985
+    )
+    (trail,) = ax.plot([], [], color="#777777", linewidth=1.0, label="trail")
+    hull_patch = Polygon(
+        np.zeros((len(hull), 2)), closed=True, facecolor="#cfdcf0", edgecolor="#1f3f7a", linewidth=1.4, zorder=3
+    )
     ax.add_patch(hull_patch)
     limit_bars = [ax.plot([], [], color="#c8c8c8", linewidth=1.2, solid_capstyle="butt", zorder=4)[0] for _ in range(n)]
-    failed_marks, = ax.plot([], [], marker="X", color=RED, markersize=9, linestyle="none", zorder=7, label="failed thruster")
-    arrows = [ax.annotate("", xy=(0, 0), xytext=(0, 0), zorder=5,
-                          arrowprops=dict(arrowstyle="-|>", color=GREEN, linewidth=2.0, mutation_scale=12)) for _ in range(n)]
-    sp_marker, = ax.plot([], [], marker="x", color="#8c26bf", markersize=10, markeredgewidth=2, linestyle="none", label="set-point", zorder=6)
-    sp_heading, = ax.plot([], [], color="#8c26bf", linewidth=1.5, zorder=6)
+    (failed_marks,) = ax.plot(
+        [], [], marker="X", color=RED, markersize=9, linestyle="none", zorder=7, label="failed thruster"
+    )
+    arrows = [
+        ax.annotate(
+            "",
+            xy=(0, 0),
+            xytext=(0, 0),
+            zorder=5,
+            arrowprops=dict(arrowstyle="-|>", color=GREEN, linewidth=2.0, mutation_scale=12),
+        )
+        for _ in range(n)
+    ]
+    (sp_marker,) = ax.plot(
+        [],
+        [],
+        marker="x",
+        color="#8c26bf",
+        markersize=10,
+        markeredgewidth=2,
+        linestyle="none",
+        label="set-point",
+        zorder=6,
+    )
+    (sp_heading,) = ax.plot([], [], color="#8c26bf", linewidth=1.5, zorder=6)
     cur = info.get("current") or {}
     if cur.get("speed"):
         d = math.radians(float(cur.get("direction_deg", 0.0)))
         base = (e_lo + 0.1 * (e_hi - e_lo), n_lo + 0.1 * (n_hi - n_lo))
         k = 0.08 * (e_hi - e_lo) / max(float(cur["speed"]), 1e-9) * float(cur["speed"])
-        ax.annotate("", xy=(base[0] + k * math.sin(d), base[1] + k * math.cos(d)), xytext=base,
-                    arrowprops=dict(arrowstyle="-|>", color="#0099cc", linewidth=2.0))
-        ax.text(base[0], base[1] - 0.04 * (n_hi - n_lo), f"current {float(cur['speed']):g} m/s", color="#0099cc", fontsize=8)
+        ax.annotate(
+            "",
+            xy=(base[0] + k * math.sin(d), base[1] + k * math.cos(d)),
+            xytext=base,
+            arrowprops=dict(arrowstyle="-|>", color="#0099cc", linewidth=2.0),
+        )
+        ax.text(
+            base[0], base[1] - 0.04 * (n_hi - n_lo), f"current {float(cur['speed']):g} m/s", color="#0099cc", fontsize=8
+        )
     status = fig.text(0.09, 0.875, "", va="bottom", ha="left", fontsize=10, family="monospace")
-    caption = ax.text(0.5, 0.02, "", transform=ax.transAxes, va="bottom", ha="center", fontsize=10, color=RED,
-                      bbox=dict(facecolor="white", edgecolor=RED, alpha=0.9))
+    caption = ax.text(
+        0.5,
+        0.02,
+        "",
+        transform=ax.transAxes,
+        va="bottom",
+        ha="center",
+        fontsize=10,
+        color=RED,
+        bbox=dict(facecolor="white", edgecolor=RED, alpha=0.9),
+    )
     ax.legend(loc="upper right", fontsize=8)
 
     def physically_failed(name: str, at: float) -> bool:
@@ -181,7 +226,7 @@ def animate(recording, path: Path, *, fps: float = 10.0, speed: float | None = N
             pose = eta[k]
             world = body_to_world(hull, pose)
             hull_patch.set_xy(world[:, ::-1])
-            tr = eta[max(0, k - trail_steps):k + 1]
+            tr = eta[max(0, k - trail_steps) : k + 1]
             trail.set_data(tr[:, 1], tr[:, 0])
             forces = run.u_applied[j] if j >= 0 else np.zeros(n)
             alpha = float(run.alpha[j]) if j >= 0 else 1.0
@@ -209,8 +254,10 @@ def animate(recording, path: Path, *, fps: float = 10.0, speed: float | None = N
                 sp_marker.set_data([ref[1]], [ref[0]])
                 h = 0.6 * hull_length
                 sp_heading.set_data([ref[1], ref[1] + h * math.sin(ref[2])], [ref[0], ref[0] + h * math.cos(ref[2])])
-            status.set_text(f"t = {t[k]:6.1f} s   alpha = {alpha:5.3f}   "
-                            f"n = {pose[0]:6.2f} m  e = {pose[1]:6.2f} m  psi = {math.degrees(pose[2]):6.1f} deg")
+            status.set_text(
+                f"t = {t[k]:6.1f} s   alpha = {alpha:5.3f}   "
+                f"n = {pose[0]:6.2f} m  e = {pose[1]:6.2f} m  psi = {math.degrees(pose[2]):6.1f} deg"
+            )
             recent = [e for e in faults if e.t <= t[k] < e.t + CAPTION_SECONDS]
             caption.set_text("\n".join(f"t = {e.t:.1f} s: {e.text}" for e in recent[-2:]))
             caption.set_visible(bool(recent))

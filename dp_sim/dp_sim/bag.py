@@ -80,8 +80,11 @@ def typestore():
                 types.update(get_types_from_msg(f.read_text(), f"dp_interfaces/msg/{f.stem}"))
             store.register(types)
             return store
-    raise BagError("no dp_interfaces .msg files found (looked in " + ", ".join(map(str, _interface_dirs()))
-                   + "); is dp_interfaces installed, or its install space sourced?")
+    raise BagError(
+        "no dp_interfaces .msg files found (looked in "
+        + ", ".join(map(str, _interface_dirs()))
+        + "); is dp_interfaces installed, or its install space sourced?"
+    )
 
 
 class BagWriter:
@@ -98,8 +101,13 @@ class BagWriter:
     ``fast=False`` writes through rosbags' own path.
     """
 
-    def __init__(self, path: Path, topics: dict[str, str] | None = None, custom_data: dict[str, str] | None = None,
-                 fast: bool = True):
+    def __init__(
+        self,
+        path: Path,
+        topics: dict[str, str] | None = None,
+        custom_data: dict[str, str] | None = None,
+        fast: bool = True,
+    ):
         self.path = Path(path)
         self.store = typestore()
         self.writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
@@ -180,6 +188,7 @@ def set_distro(path: Path) -> None:
 
 # ---------------------------------------------------------------- checks and repair
 
+
 def mcap_files(path: Path) -> list[Path]:
     return sorted(Path(path).glob("*.mcap"))
 
@@ -188,7 +197,9 @@ def check_bag(path: Path) -> None:
     """Raise BagError naming what is missing: the directory, ``metadata.yaml`` or an MCAP file."""
     path = Path(path)
     if not path.is_dir():
-        raise BagError(f"{path} is not a bag: not a directory (a rosbag2 bag is a directory with metadata.yaml and *.mcap)")
+        raise BagError(
+            f"{path} is not a bag: not a directory (a rosbag2 bag is a directory with metadata.yaml and *.mcap)"
+        )
     missing = []
     if not (path / "metadata.yaml").is_file():
         missing.append("metadata.yaml")
@@ -212,8 +223,8 @@ def repair(path: Path) -> RepairReport:
     Messages are read record by record up to the first incomplete one and
     written into a fresh bag, which then replaces the damaged one.
     """
+    from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
-    from mcap.records import Channel, Chunk, Message, Schema
 
     path = Path(path)
     files = mcap_files(path)

@@ -52,6 +52,7 @@ class CapabilityError(Exception):
 
 # ---------------------------------------------------------------- executors
 
+
 class _Local:
     """Local worker processes (the default executor)."""
 
@@ -75,13 +76,15 @@ class _Dask:
     def __enter__(self) -> Executor:
         try:
             from distributed import Client
-        except ImportError as exc:   # pinned in pyproject; only a broken install gets here
+        except ImportError as exc:  # pinned in pyproject; only a broken install gets here
             raise CapabilityError(f"--scheduler needs dask[distributed]: {exc}") from None
         try:
             self._client = Client(self.address, timeout=SCHEDULER_TIMEOUT, set_as_default=False)
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
-            raise CapabilityError(f"--scheduler {self.address}: cannot reach the Dask scheduler "
-                                  f"within {SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})") from None
+            raise CapabilityError(
+                f"--scheduler {self.address}: cannot reach the Dask scheduler "
+                f"within {SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}: {exc})"
+            ) from None
         return self._client.get_executor()
 
     def __exit__(self, *exc):
@@ -93,6 +96,7 @@ def executor_for(scheduler: str | None, workers: int):
 
 
 # ---------------------------------------------------------------- progress
+
 
 class Progress:
     """A one-line bar on stderr: jobs done of all, elapsed time."""
@@ -108,8 +112,13 @@ class Progress:
         width = 30
         fill = int(width * done / self.total)
         end = "\n" if done >= self.total else ""
-        print(f"\r{PROG}: [{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} {self.what} "
-              f"{time.monotonic() - self.start:6.1f} s", end=end, file=sys.stderr, flush=True)
+        print(
+            f"\r{PROG}: [{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} {self.what} "
+            f"{time.monotonic() - self.start:6.1f} s",
+            end=end,
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def run_jobs(jobs, executor_cm, progress: bool) -> list:
@@ -125,6 +134,7 @@ def run_jobs(jobs, executor_cm, progress: bool) -> list:
 
 
 # ---------------------------------------------------------------- outputs
+
 
 def polar_figure(result: cap.Capability, method: str, path: Path, title: str) -> None:
     """One method's curves, one per failure case, bow up and directions clockwise (the DNV convention)."""
@@ -143,9 +153,17 @@ def polar_figure(result: cap.Capability, method: str, path: Path, title: str) ->
         r = np.where(np.isfinite(case.speed), case.speed, np.nan)
         label = "intact" if case.failed is None else f"{case.failed} failed"
         # Symmetric failures give the same curve: distinct dashes keep every one visible.
-        style = {"linewidth": 2.2, "color": "black"} if case.failed is None else {"linewidth": 1.4, "linestyle": styles[(j - 1) % len(styles)]}
+        style = (
+            {"linewidth": 2.2, "color": "black"}
+            if case.failed is None
+            else {"linewidth": 1.4, "linestyle": styles[(j - 1) % len(styles)]}
+        )
         ax.plot(theta, np.append(r, r[0]), label=label + (" (not fully actuated)" if case.note else ""), **style)
-    what = "current speed (toward)" if result.load == "current" else f"wind speed (from), with {result.current_speed:g} m/s current"
+    what = (
+        "current speed (toward)"
+        if result.load == "current"
+        else f"wind speed (from), with {result.current_speed:g} m/s current"
+    )
     ax.set_title(f"{title}\n{method}, {result.level}: {what} [m/s]", fontsize=10)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2, fontsize=8, frameon=False)
     fig.tight_layout()
@@ -155,13 +173,18 @@ def polar_figure(result: cap.Capability, method: str, path: Path, title: str) ->
 
 def format_table(result: cap.Capability) -> str:
     unit = "m/s current" if result.load == "current" else "m/s wind"
-    lines = [f"{result.level} capability ({unit}); directions {result.directions_deg[0]:g}..{result.directions_deg[-1]:g} deg "
-             f"from the bow, clockwise", f"{'method':8s} {'failed':18s} {'min':>8s} {'at deg':>7s} {'max':>8s} {'mean':>8s}"]
+    lines = [
+        f"{result.level} capability ({unit}); directions {result.directions_deg[0]:g}..{result.directions_deg[-1]:g} deg "
+        f"from the bow, clockwise",
+        f"{'method':8s} {'failed':18s} {'min':>8s} {'at deg':>7s} {'max':>8s} {'mean':>8s}",
+    ]
     for c in result.cases:
         finite = np.where(np.isfinite(c.speed), c.speed, np.nan)
         i = int(np.nanargmin(finite)) if np.isfinite(finite).any() else 0
-        lines.append(f"{c.method:8s} {str(c.failed or 'none'):18s} {np.nanmin(finite):8.3f} {result.directions_deg[i]:7g} "
-                     f"{np.nanmax(finite):8.3f} {np.nanmean(finite):8.3f}" + (f"  ({c.note[:60]})" if c.note else ""))
+        lines.append(
+            f"{c.method:8s} {str(c.failed or 'none'):18s} {np.nanmin(finite):8.3f} {result.directions_deg[i]:7g} "
+            f"{np.nanmax(finite):8.3f} {np.nanmean(finite):8.3f}" + (f"  ({c.note[:60]})" if c.note else "")
+        )
     return "\n".join(lines)
 
 
@@ -176,6 +199,7 @@ def _check_out(out: Path | None) -> None:
 
 # ---------------------------------------------------------------- main
 
+
 def compute(args) -> tuple[cap.Capability, object]:
     """Load, validate and compute; raises CapabilityError for every bad input before any output."""
     try:
@@ -186,7 +210,9 @@ def compute(args) -> tuple[cap.Capability, object]:
     if load == "wind" and vehicle.wind is None:
         raise CapabilityError(f"--load wind: the vehicle file {args.vehicle} has no wind: section")
     try:
-        methods = [m.strip() for m in args.methods.split(",") if m.strip()] if args.methods else cap.accepted_methods(vehicle)
+        methods = (
+            [m.strip() for m in args.methods.split(",") if m.strip()] if args.methods else cap.accepted_methods(vehicle)
+        )
         methods = cap.check_methods(vehicle, methods)
         cap.directions(args.step_deg)
         if not (math.isfinite(args.current_speed) and args.current_speed >= 0.0):
@@ -198,14 +224,16 @@ def compute(args) -> tuple[cap.Capability, object]:
         return static, vehicle
     try:
         controller = load_controller(args.controller, vehicle)
-        settings = cap.DynamicSettings(duration=args.duration, position_tol=args.position_tol,
-                                       heading_tol=math.radians(args.heading_tol_deg))
+        settings = cap.DynamicSettings(
+            duration=args.duration, position_tol=args.position_tol, heading_tol=math.radians(args.heading_tol_deg)
+        )
     except (ConfigError, InputError, OSError) as exc:
         raise CapabilityError(f"{exc}") from None
     if args.workers < 1:
         raise CapabilityError(f"--workers must be >= 1, got {args.workers}")
-    jobs, assemble = cap.dynamic_jobs(vehicle, controller.gains, methods, load, args.step_deg, args.current_speed,
-                                      settings, static)
+    jobs, assemble = cap.dynamic_jobs(
+        vehicle, controller.gains, methods, load, args.step_deg, args.current_speed, settings, static
+    )
     results = run_jobs(jobs, executor_for(args.scheduler, min(args.workers, len(jobs))), not args.no_progress)
     return assemble(results), vehicle
 
@@ -219,7 +247,7 @@ def run(args) -> int:
     started = time.monotonic()
     if args.scheduler and args.level == "static":
         with _Dask(args.scheduler):
-            pass   # the static level runs no jobs, but a named cluster that cannot be reached is still an error
+            pass  # the static level runs no jobs, but a named cluster that cannot be reached is still an error
     result, vehicle = compute(args)
     doc = result.to_json()
     doc["vehicle"] = str(Path(args.vehicle).resolve())
@@ -248,27 +276,57 @@ def run(args) -> int:
             shutil.copyfile(stage / "capability.json", tmp)
             os.replace(tmp, json_file)
     print(format_table(result))
-    print(f"{PROG}: {result.level} {result.load} capability of {len(methods)} method(s) x {len(result.cases) // max(1, len(methods))} "
-          f"health cases x {len(result.directions_deg)} directions in {time.monotonic() - started:.1f} s", file=sys.stderr)
+    print(
+        f"{PROG}: {result.level} {result.load} capability of {len(methods)} method(s) x {len(result.cases) // max(1, len(methods))} "
+        f"health cases x {len(result.directions_deg)} directions in {time.monotonic() - started:.1f} s",
+        file=sys.stderr,
+    )
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description="Station-keeping capability per direction, allocation method and single failure.")
+    p = argparse.ArgumentParser(
+        prog=PROG, description="Station-keeping capability per direction, allocation method and single failure."
+    )
     p.add_argument("--vehicle", default=str(DEFAULT_VEHICLE), help="vehicle YAML (default config/vehicle.yaml)")
-    p.add_argument("--controller", default=str(DEFAULT_CONTROLLER), help="controller YAML for --level dynamic (default config/controller.yaml)")
+    p.add_argument(
+        "--controller",
+        default=str(DEFAULT_CONTROLLER),
+        help="controller YAML for --level dynamic (default config/controller.yaml)",
+    )
     p.add_argument("--methods", help="allocation methods, comma-separated (default: every method the vehicle accepts)")
-    p.add_argument("--level", choices=cap.LEVELS, default="static", help="static: closed form; dynamic: closed-loop runs (default static)")
+    p.add_argument(
+        "--level",
+        choices=cap.LEVELS,
+        default="static",
+        help="static: closed form; dynamic: closed-loop runs (default static)",
+    )
     p.add_argument("--step-deg", type=float, default=10.0, help="direction step (deg, divides 360; default 10)")
-    p.add_argument("--load", choices=cap.LOADS, help="what is swept (default: wind if the vehicle has wind data, else current)")
-    p.add_argument("--current-speed", type=float, default=0.5, help="with --load wind: the current flowing the way the wind blows (m/s, default 0.5)")
-    p.add_argument("--duration", type=float, default=cap.DynamicSettings.duration, help="dynamic: seconds held (default 120)")
-    p.add_argument("--position-tol", type=float, default=cap.DynamicSettings.position_tol, help="dynamic: position tolerance (m, default 1)")
+    p.add_argument(
+        "--load", choices=cap.LOADS, help="what is swept (default: wind if the vehicle has wind data, else current)"
+    )
+    p.add_argument(
+        "--current-speed",
+        type=float,
+        default=0.5,
+        help="with --load wind: the current flowing the way the wind blows (m/s, default 0.5)",
+    )
+    p.add_argument(
+        "--duration", type=float, default=cap.DynamicSettings.duration, help="dynamic: seconds held (default 120)"
+    )
+    p.add_argument(
+        "--position-tol",
+        type=float,
+        default=cap.DynamicSettings.position_tol,
+        help="dynamic: position tolerance (m, default 1)",
+    )
     p.add_argument("--heading-tol-deg", type=float, default=5.0, help="dynamic: heading tolerance (deg, default 5)")
     p.add_argument("--out", help="directory for capability.json and capability_<method>.png")
     p.add_argument("--json", help="write the JSON to this file")
     p.add_argument("--scheduler", help="run the dynamic jobs on a Dask distributed cluster, e.g. tcp://HOST:8786")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes (default: CPU count)")
+    p.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, help="local worker processes (default: CPU count)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 

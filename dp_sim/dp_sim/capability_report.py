@@ -41,8 +41,10 @@ def _summary_rows(result: cap.Capability, static: cap.Capability | None = None) 
         if static is not None:
             s = static.cases[i].speed
             extra = f" | {np.max(c.speed / s):.4f}"
-        rows.append(f"| {c.method} | {c.failed or 'none'} | {np.min(c.speed):.3f} at {result.directions_deg[k]:g}° | "
-                    f"{np.mean(c.speed):.3f}{extra} |")
+        rows.append(
+            f"| {c.method} | {c.failed or 'none'} | {np.min(c.speed):.3f} at {result.directions_deg[k]:g}° | "
+            f"{np.mean(c.speed):.3f}{extra} |"
+        )
     return rows
 
 
@@ -56,7 +58,9 @@ def run_section(out: Path, log=print) -> str:
     log("capability: the paper vehicle's dynamic current capability")
     settings = cap.DynamicSettings()
     static_coarse = cap.static_capability(paper, DYNAMIC_METHODS, "current", DYNAMIC_STEP_DEG)
-    jobs, assemble = cap.dynamic_jobs(paper, gains, DYNAMIC_METHODS, "current", DYNAMIC_STEP_DEG, 0.5, settings, static_coarse)
+    jobs, assemble = cap.dynamic_jobs(
+        paper, gains, DYNAMIC_METHODS, "current", DYNAMIC_STEP_DEG, 0.5, settings, static_coarse
+    )
     t1 = time.monotonic()
     dynamic = assemble(run_jobs(jobs, _Local(len(jobs)), False))
     dyn_time = time.monotonic() - t1
@@ -70,24 +74,46 @@ def run_section(out: Path, log=print) -> str:
         return " ".join(f"![{p.stem}]({rel}/{p.name})" for p in figs)
 
     lines = [
-        "", "## Station-keeping capability (dp-capability)", "",
+        "",
+        "## Station-keeping capability (dp-capability)",
+        "",
         "Largest speed held, per direction relative to the bow (clockwise), intact and after each single failure "
         "(the allocator told of it). Static: the thrust that cancels the environment lies in the method's attainable "
         "set (scaled, clipped: {L <= B† tau <= U}; qp, direct: the AMS). Dynamic: the closed loop (batch reference "
         f"simulation), started at rest, stays within {settings.position_tol:g} m and "
-        f"{np.degrees(settings.heading_tol):g}° for {settings.duration:g} s; bisection.", "",
-        "### Paper vehicle, current, static (10° steps)", "", links(figs_static), "",
-        "| method | failed | least (m/s) | mean (m/s) |", "|---|---|---|---|", *_summary_rows(static), "",
-        "Under current alone the paper vehicle needs no yaw moment, and scaled and direct agree in every direction.", "",
-        f"### Paper vehicle, current, dynamic ({DYNAMIC_STEP_DEG:g}° steps, scaled and direct, {dyn_time:.0f} s)", "",
-        links(figs_dynamic), "",
-        "| method | failed | least (m/s) | mean (m/s) | largest dynamic / static |", "|---|---|---|---|---|",
-        *_summary_rows(dynamic, static_coarse), "",
-        "### Six-thruster vehicle, wind with a 0.5 m/s current the same way, static (10° steps)", "", links(figs_wind), "",
-        "| method | failed | least (m/s) | mean (m/s) |", "|---|---|---|---|", *_summary_rows(wind), "",
+        f"{np.degrees(settings.heading_tol):g}° for {settings.duration:g} s; bisection.",
+        "",
+        "### Paper vehicle, current, static (10° steps)",
+        "",
+        links(figs_static),
+        "",
+        "| method | failed | least (m/s) | mean (m/s) |",
+        "|---|---|---|---|",
+        *_summary_rows(static),
+        "",
+        "Under current alone the paper vehicle needs no yaw moment, and scaled and direct agree in every direction.",
+        "",
+        f"### Paper vehicle, current, dynamic ({DYNAMIC_STEP_DEG:g}° steps, scaled and direct, {dyn_time:.0f} s)",
+        "",
+        links(figs_dynamic),
+        "",
+        "| method | failed | least (m/s) | mean (m/s) | largest dynamic / static |",
+        "|---|---|---|---|---|",
+        *_summary_rows(dynamic, static_coarse),
+        "",
+        "### Six-thruster vehicle, wind with a 0.5 m/s current the same way, static (10° steps)",
+        "",
+        links(figs_wind),
+        "",
+        "| method | failed | least (m/s) | mean (m/s) |",
+        "|---|---|---|---|",
+        *_summary_rows(wind),
+        "",
         "clipped achieves a demand exactly only where no thruster clips: with the one-way jets that set is thin "
         "(most beam winds need a jet to pull), so its static capability collapses where qp and direct, "
-        "which use the whole attainable set, hold.", "",
-        f"Section computed in {time.monotonic() - t0:.0f} s.", "",
+        "which use the whole attainable set, hold.",
+        "",
+        f"Section computed in {time.monotonic() - t0:.0f} s.",
+        "",
     ]
     return "\n".join(lines)

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dp_core.metrics import AXES, summary
+from dp_core.metrics import summary
 from dp_core.rundata import RunData
 
 #: key -> scenario file (in the paper's scenario directory), in report order.
@@ -57,8 +57,8 @@ class DetectionRun:
     scenario: object = None
     run: RunData | None = None
     summary: dict | None = None
-    trace: dict | None = None               # detector status per step (None: no detector in the run)
-    excursion: np.ndarray | None = None     # (N+1,) m, distance to the fault-free run
+    trace: dict | None = None  # detector status per step (None: no detector in the run)
+    excursion: np.ndarray | None = None  # (N+1,) m, distance to the fault-free run
     heading_excursion: np.ndarray | None = None  # (N+1,) deg
     figure: Path | None = None
     error: str | None = None
@@ -120,14 +120,21 @@ def measure(res: DetectionRun, free: RunData) -> dict:
     res.excursion, res.heading_excursion = excursions(res.run, free)
     s = summary(res.run)
     out = {
-        "thruster": fault.thruster, "fault_t": k_fault / scenario.control_rate,
-        "iae": s["iae"], "final_error": s["final_error"],
-        "max_excursion_m": float(res.excursion.max()), "max_heading_excursion_deg": float(res.heading_excursion.max()),
+        "thruster": fault.thruster,
+        "fault_t": k_fault / scenario.control_rate,
+        "iae": s["iae"],
+        "final_error": s["final_error"],
+        "max_excursion_m": float(res.excursion.max()),
+        "max_heading_excursion_deg": float(res.heading_excursion.max()),
         "t_max_excursion": float(res.run.t[int(np.argmax(res.excursion))]),
         "final_excursion_m": float(res.excursion[-1]),
         "min_alpha_after_fault": float(res.run.alpha[k_fault:].min(initial=1.0)),
         "mean_alpha_after_fault": float(res.run.alpha[k_fault:].mean()) if res.run.steps > k_fault else 1.0,
-        "detected": None, "detection_s": None, "accommodated_t": None, "kind": "", "blamed": [],
+        "detected": None,
+        "detection_s": None,
+        "accommodated_t": None,
+        "kind": "",
+        "blamed": [],
     }
     trace = res.trace
     if trace is not None:
@@ -137,14 +144,18 @@ def measure(res: DetectionRun, free: RunData) -> dict:
             k = int(trace["step"][confirmed[0]])
             out["detection_s"] = (k - k_fault) / scenario.control_rate
             out["kind"] = trace["kind"][index]
-        out["blamed"] = [trace["names"][i] for i in range(trace["state"].shape[1])
-                         if i != index and (trace["state"][:, i] == STATE_CODES["confirmed"]).any()]
+        out["blamed"] = [
+            trace["names"][i]
+            for i in range(trace["state"].shape[1])
+            if i != index and (trace["state"][:, i] == STATE_CODES["confirmed"]).any()
+        ]
         removed = np.flatnonzero(~res.run.healthy[:, index])
         out["accommodated_t"] = float(res.run.t[removed[0]]) if len(removed) else None
     return out
 
 
 # ---------------------------------------------------------------- figures
+
 
 def plot(res: DetectionRun, path: Path) -> Path:
     """Excursion, alpha and the detector's states (and statistics) of one run."""
@@ -211,6 +222,7 @@ def _events(ax, m: dict) -> None:
 
 # ---------------------------------------------------------------- the section
 
+
 def analyse(res: DetectionRun) -> None:
     """Read the bag of a finished run and fill the measures and the figure (or the error)."""
     from dp_sim.analysis import open_bag
@@ -237,9 +249,11 @@ def _s(v, unit: str = "s", digits: int = 2) -> str:
 
 
 def _table(results: list[DetectionRun]) -> list[str]:
-    lines = ["| run | detection time | accommodated from t | kind found | IAE n / e [m s] | IAE ψ [deg s] | "
-             "largest excursion [m] (at t) | largest heading difference [deg] | final error n / e [m], ψ [deg] |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| run | detection time | accommodated from t | kind found | IAE n / e [m s] | IAE ψ [deg s] | "
+        "largest excursion [m] (at t) | largest heading difference [deg] | final error n / e [m], ψ [deg] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for res in results:
         if not res.ok:
             lines.append(f"| {res.label} | failed: {res.error} |  |  |  |  |  |  |  |")
@@ -256,7 +270,8 @@ def _table(results: list[DetectionRun]) -> list[str]:
             f"| {res.label} | {det} | {_s(m['accommodated_t'])} | {m['kind'] or '—'} | "
             f"{m['iae']['n']:.1f} / {m['iae']['e']:.1f} | {m['iae']['psi'] * DEG:.1f} | "
             f"{m['max_excursion_m']:.2f} ({m['t_max_excursion']:.1f} s) | {m['max_heading_excursion_deg']:.1f} | "
-            f"{fe['n']:.3f} / {fe['e']:.3f}, {fe['psi'] * DEG:.2f} |")
+            f"{fe['n']:.3f} / {fe['e']:.3f}, {fe['psi'] * DEG:.2f} |"
+        )
     return lines
 
 
@@ -273,47 +288,66 @@ def findings(results: list[DetectionRun]) -> list[str]:
         if not m["detected"]:
             out.append(f"- {res.label}: the failure was **not confirmed** in {res.scenario.duration:g} s.")
             continue
-        sentence = (f"- {res.label}: {m['thruster']} confirmed **{m['kind']}** {m['detection_s']:.2f} s after it failed, "
-                    f"accommodated from t = {m['accommodated_t']:.2f} s")
-        sentence += "; no healthy thruster was blamed" if not m["blamed"] else f"; **also blamed: {', '.join(m['blamed'])}**"
+        sentence = (
+            f"- {res.label}: {m['thruster']} confirmed **{m['kind']}** {m['detection_s']:.2f} s after it failed, "
+            f"accommodated from t = {m['accommodated_t']:.2f} s"
+        )
+        sentence += (
+            "; no healthy thruster was blamed" if not m["blamed"] else f"; **also blamed: {', '.join(m['blamed'])}**"
+        )
         if base is not None:
             b = base.measures
             ratio = m["max_excursion_m"] / b["max_excursion_m"] if b["max_excursion_m"] > 0 else math.inf
             iae = sum(m["iae"][a] for a in ("n", "e"))
             iae_b = sum(b["iae"][a] for a in ("n", "e"))
-            sentence += (f". Its largest excursion from the fault-free path is {m['max_excursion_m']:.2f} m against "
-                         f"{b['max_excursion_m']:.2f} m without detection ({ratio:.2f}×), its position IAE "
-                         f"{iae:.1f} against {iae_b:.1f} m s ({iae / iae_b:.2f}×), its largest heading difference "
-                         f"{m['max_heading_excursion_deg']:.1f}° against {b['max_heading_excursion_deg']:.1f}°"
-                         if iae_b > 0 else "")
-            worse = [what for what, a, c in (("position", m["max_excursion_m"], b["max_excursion_m"]),
-                                             ("heading", m["max_heading_excursion_deg"], b["max_heading_excursion_deg"]))
-                     if a > c]
+            sentence += (
+                f". Its largest excursion from the fault-free path is {m['max_excursion_m']:.2f} m against "
+                f"{b['max_excursion_m']:.2f} m without detection ({ratio:.2f}×), its position IAE "
+                f"{iae:.1f} against {iae_b:.1f} m s ({iae / iae_b:.2f}×), its largest heading difference "
+                f"{m['max_heading_excursion_deg']:.1f}° against {b['max_heading_excursion_deg']:.1f}°"
+                if iae_b > 0
+                else ""
+            )
+            worse = [
+                what
+                for what, a, c in (
+                    ("position", m["max_excursion_m"], b["max_excursion_m"]),
+                    ("heading", m["max_heading_excursion_deg"], b["max_heading_excursion_deg"]),
+                )
+                if a > c
+            ]
             if worse:
                 better = [w for w in ("position", "heading") if w not in worse]
-                sentence += (f". Detection did **not** reduce the largest {' and '.join(worse)} excursion here"
-                             + (f"; it did reduce the {better[0]} one" if better else ""))
+                sentence += f". Detection did **not** reduce the largest {' and '.join(worse)} excursion here" + (
+                    f"; it did reduce the {better[0]} one" if better else ""
+                )
         out.append(sentence + ".")
     if base is not None:
         b = base.measures
         settled = b["final_excursion_m"] < 0.1 and b["final_error"]["n"] <= 0.1 and b["final_error"]["e"] <= 0.1
         largest = all(b["max_excursion_m"] >= r.measures["max_excursion_m"] for r in by.values())
-        text = (f"- {base.label}: the allocator went on commanding the dead {b['thruster']} for the whole run; ")
+        text = f"- {base.label}: the allocator went on commanding the dead {b['thruster']} for the whole run; "
         if settled:
-            text += (f"the integral action of the PI controllers still brought the vehicle onto the fault-free path by "
-                     f"the end (final excursion {b['final_excursion_m']:.3f} m)")
+            text += (
+                f"the integral action of the PI controllers still brought the vehicle onto the fault-free path by "
+                f"the end (final excursion {b['final_excursion_m']:.3f} m)"
+            )
             text += ", but the way there cost the largest excursion of the three" if largest else ""
         else:
-            text += (f"it ends {b['final_excursion_m']:.3f} m from the fault-free run, with final errors "
-                     f"n {b['final_error']['n']:.3f} m, e {b['final_error']['e']:.3f} m")
+            text += (
+                f"it ends {b['final_excursion_m']:.3f} m from the fault-free run, with final errors "
+                f"n {b['final_error']['n']:.3f} m, e {b['final_error']['e']:.3f} m"
+            )
         out.append(text + ".")
     fb, mo = by.get("feedback"), by.get("motion")
     if fb is not None and mo is not None and fb.measures["detected"] and mo.measures["detected"]:
         gap = mo.measures["detection_s"] - fb.measures["detection_s"]
-        out.append(f"- Without feedback the failure was confirmed "
-                   + (f"{gap:.2f} s later" if gap > 0 else f"{-gap:.2f} s earlier" if gap < 0 else "as fast")
-                   + f" ({mo.measures['detection_s']:.2f} s against {fb.measures['detection_s']:.2f} s with feedback); "
-                   f"the largest excursion differs by {mo.measures['max_excursion_m'] - fb.measures['max_excursion_m']:+.2f} m.")
+        out.append(
+            "- Without feedback the failure was confirmed "
+            + (f"{gap:.2f} s later" if gap > 0 else f"{-gap:.2f} s earlier" if gap < 0 else "as fast")
+            + f" ({mo.measures['detection_s']:.2f} s against {fb.measures['detection_s']:.2f} s with feedback); "
+            f"the largest excursion differs by {mo.measures['max_excursion_m'] - fb.measures['max_excursion_m']:+.2f} m."
+        )
     return out
 
 
@@ -329,23 +363,32 @@ def render_section(results: list[DetectionRun], out_dir: Path, missing: list[str
     if sc is not None:
         fault = next(f for f in sc.faults if f.failed)
         step = sc.setpoints[-1]
-        lines += [f"The paper runs' set-point (step at t = {step.t:g} s to n {step.eta[0]:g} m, e {step.eta[1]:g} m, "
-                  f"ψ {math.degrees(step.eta[2]):g}°) and current ({sc.current.speed:g} m/s toward "
-                  f"{sc.degrees['current.direction_deg']:g}°), anti-windup on, and an **unannounced** {fault.thruster} "
-                  f"failure at t = {fault.t:g} s: the thruster gives 0 N, nobody tells the fault manager. "
-                  f"Feedback noise σ = {sc.feedback.noise_std:g} N where feedback is present.", ""]
-    lines += ["*Excursion* is the distance from the same scenario without the fault (in-process reference simulation, "
-              "which a lock-step graph run reproduces to 1e-9): the position the fault cost. *Detection time*: fault to "
-              "the step whose data the detector confirmed it on (the data of step k include the motion over "
-              "[t_k, t_k+1), so 0 s is possible: the fault's own step); the accommodation (the thruster's column "
-              "removed from B) acts two steps later. "
-              "IAE is against the set-point, as in the paper runs' table.", ""]
+        lines += [
+            f"The paper runs' set-point (step at t = {step.t:g} s to n {step.eta[0]:g} m, e {step.eta[1]:g} m, "
+            f"ψ {math.degrees(step.eta[2]):g}°) and current ({sc.current.speed:g} m/s toward "
+            f"{sc.degrees['current.direction_deg']:g}°), anti-windup on, and an **unannounced** {fault.thruster} "
+            f"failure at t = {fault.t:g} s: the thruster gives 0 N, nobody tells the fault manager. "
+            f"Feedback noise σ = {sc.feedback.noise_std:g} N where feedback is present.",
+            "",
+        ]
+    lines += [
+        "*Excursion* is the distance from the same scenario without the fault (in-process reference simulation, "
+        "which a lock-step graph run reproduces to 1e-9): the position the fault cost. *Detection time*: fault to "
+        "the step whose data the detector confirmed it on (the data of step k include the motion over "
+        "[t_k, t_k+1), so 0 s is possible: the fault's own step); the accommodation (the thruster's column "
+        "removed from B) acts two steps later. "
+        "IAE is against the set-point, as in the paper runs' table.",
+        "",
+    ]
     lines += _table(results) + [""]
     lines += ["What the numbers show:", ""] + findings(results) + [""]
     ok = [r for r in results if r.ok]
     if ok:
         comparison = plot_comparison(ok, out_dir / "exp-5-excursion.png")
-        lines += [f"![experiment 5: excursion of the three runs]({Path(os.path.relpath(comparison, out_dir)).as_posix()})", ""]
+        lines += [
+            f"![experiment 5: excursion of the three runs]({Path(os.path.relpath(comparison, out_dir)).as_posix()})",
+            "",
+        ]
     for res in results:
         if res.figure is not None:
             rel = Path(os.path.relpath(res.figure, out_dir)).as_posix()

@@ -46,10 +46,10 @@ from dp_core.vehicle import DOF  # noqa: E402
 #: The navigation noise of ``--nav-noise`` (the navigation node's parameters ``noise.*``):
 #: a DVL/INS-class solution at 20 Hz. Seeded, so a run is repeatable.
 NAV_NOISE = {
-    "position_std": 0.1,          # m, north/east
-    "heading_std_deg": 0.5,       # deg
-    "velocity_std": 0.02,         # m/s, surge/sway
-    "yaw_rate_std_deg_s": 0.2,    # deg/s
+    "position_std": 0.1,  # m, north/east
+    "heading_std_deg": 0.5,  # deg
+    "velocity_std": 0.02,  # m/s, surge/sway
+    "yaw_rate_std_deg_s": 0.2,  # deg/s
     "seed": 1,
 }
 
@@ -68,6 +68,7 @@ class IdentifyError(Exception):
 
 
 # ---------------------------------------------------------------- a bag's signals
+
 
 @dataclass(frozen=True)
 class Signals:
@@ -106,14 +107,17 @@ def signals_from_bag(bag: Path) -> Signals:
     forces = sorted(messages.get(FORCE_TOPIC, []), key=_stamp)
     topic = next((t for t in ODOM_TOPICS if messages.get(t)), None)
     missing = ([f"{FORCE_TOPIC} (applied thruster forces)"] if not forces else []) + (
-        [f"{' or '.join(ODOM_TOPICS)} (odometry)"] if topic is None else [])
+        [f"{' or '.join(ODOM_TOPICS)} (odometry)"] if topic is None else []
+    )
     if missing:
         raise IdentifyError(f"{bag}: missing topics needed for identification: {', '.join(missing)}")
     names = tuple(forces[0].names)
     B = configuration_matrix(info, names)
     if B is None:
-        raise IdentifyError(f"{bag}: the bag does not state the thruster configuration matrix B "
-                            "(custom data 'dp_run' 'B', written by dp-run) for its thrusters")
+        raise IdentifyError(
+            f"{bag}: the bag does not state the thruster configuration matrix B "
+            "(custom data 'dp_run' 'B', written by dp-run) for its thrusters"
+        )
     rate = float(info.get("control_rate") or 0.0)
     if not rate > 0.0:
         raise IdentifyError(f"{bag}: the bag does not state its control rate (custom data 'dp_run' 'control_rate')")
@@ -139,7 +143,9 @@ def signals_from_bag(bag: Path) -> Signals:
         if len(current) > len(best):
             best = current
     if len(best) < 20:
-        raise IdentifyError(f"{bag}: only {len(best)} consecutive steps pair applied forces with odometry; at least 20 are needed")
+        raise IdentifyError(
+            f"{bag}: only {len(best)} consecutive steps pair applied forces with odometry; at least 20 are needed"
+        )
     first = best[0][0]
     idx = np.arange(first, first + len(best) + 1)
     u = np.array([list(f.force) for _, f in best], dtype=float)
@@ -158,6 +164,7 @@ def fit_signals(signals: Signals) -> Identification:
 
 
 # ---------------------------------------------------------------- the manoeuvre on the simulator
+
 
 def identification_scenario(vehicle_file: Path, vehicle, name: str) -> tuple[dict, object]:
     """The scenario of the identification run: at rest, no current, the force steps in open loop."""
@@ -188,8 +195,8 @@ def run_on_simulator(vehicle_file: Path, work: Path, nav_noise: bool, progress: 
     scenario_file.write_text(
         "# dp-identify: open-loop force steps per DOF (rest, +F, -F, rest), vehicle at rest, no current.\n"
         f"# amplitudes {', '.join(f'{a:.6g}' for a in manoeuvre.amplitude)} (N, N, N m); "
-        f"each level held {', '.join(f'{h:g}' for h in manoeuvre.hold)} s\n"
-        + yaml.safe_dump(data, sort_keys=False))
+        f"each level held {', '.join(f'{h:g}' for h in manoeuvre.hold)} s\n" + yaml.safe_dump(data, sort_keys=False)
+    )
     try:
         scenario = load_scenario(scenario_file)
     except ConfigError as exc:
@@ -197,9 +204,14 @@ def run_on_simulator(vehicle_file: Path, work: Path, nav_noise: bool, progress: 
     domain_id = int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID", "").isdigit() else fresh_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     extra = {"navigation": {"noise": dict(NAV_NOISE)}} if nav_noise else {}
-    runner = Runner(scenario, work / "run", domain_id, realtime=False, progress=progress, timeout=60.0, extra_parameters=extra)
-    print(f"dp-identify: {scenario.name} through the node graph on ROS_DOMAIN_ID={domain_id} "
-          f"({scenario.steps} steps{', navigation noise on' if nav_noise else ''})", file=sys.stderr)
+    runner = Runner(
+        scenario, work / "run", domain_id, realtime=False, progress=progress, timeout=60.0, extra_parameters=extra
+    )
+    print(
+        f"dp-identify: {scenario.name} through the node graph on ROS_DOMAIN_ID={domain_id} "
+        f"({scenario.steps} steps{', navigation noise on' if nav_noise else ''})",
+        file=sys.stderr,
+    )
     with contextlib.redirect_stdout(sys.stderr):  # stdout carries only the result
         code = runner.run()
     if code != 0:
@@ -208,6 +220,7 @@ def run_on_simulator(vehicle_file: Path, work: Path, nav_noise: bool, progress: 
 
 
 # ---------------------------------------------------------------- outputs
+
 
 def result_dict(ident: Identification, signals: Signals, source: dict, truth=None) -> dict:
     out = ident.as_dict()
@@ -232,8 +245,10 @@ def format_result(result: dict) -> str:
     lines.append(head)
     for i, dof in enumerate(DOF):
         ci_T, ci_K = result["ci95"]["T_v"][i], result["ci95"]["K_v"][i]
-        line = (f"{dof:<6} {result['T_v'][i]:>10.5g} [{ci_T[0]:>10.5g}, {ci_T[1]:>10.5g}] {result['K_v'][i]:>11.5g} "
-                f"[{ci_K[0]:>11.5g}, {ci_K[1]:>11.5g}] {result['m'][i]:>11.5g} {result['d'][i]:>11.5g} {result['r2'][i]:>9.6f}")
+        line = (
+            f"{dof:<6} {result['T_v'][i]:>10.5g} [{ci_T[0]:>10.5g}, {ci_T[1]:>10.5g}] {result['K_v'][i]:>11.5g} "
+            f"[{ci_K[0]:>11.5g}, {ci_K[1]:>11.5g}] {result['m'][i]:>11.5g} {result['d'][i]:>11.5g} {result['r2'][i]:>9.6f}"
+        )
         if "error_pct" in result:
             line += f" {result['error_pct']['T_v'][i]:>+7.3f}% {result['error_pct']['K_v'][i]:>+7.3f}%"
         lines.append(line)
@@ -318,9 +333,13 @@ def vehicle_yaml(ident: Identification, source_file: Path, what: str) -> str:
     if alloc:
         lines += ["", "allocation:"]
         if "weights" in alloc:
-            lines.append(f"  weights: [{', '.join(_comment_number(w) for w in alloc['weights'])}]   # diagonal of W in (9), one per thruster, > 0")
+            lines.append(
+                f"  weights: [{', '.join(_comment_number(w) for w in alloc['weights'])}]   # diagonal of W in (9), one per thruster, > 0"
+            )
         if "max_condition" in alloc:
-            lines.append(f"  max_condition: {_comment_number(alloc['max_condition'])}   # largest condition number of B accepted as fully actuated")
+            lines.append(
+                f"  max_condition: {_comment_number(alloc['max_condition'])}   # largest condition number of B accepted as fully actuated"
+            )
     if raw.get("wind"):
         wind_comments = {
             "area_frontal": "m^2, projected area above water seen from ahead",
@@ -359,8 +378,9 @@ def controller_yaml(gains, T_v, beta: float, rho: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_config(stage: Path, ident: Identification, vehicle_file: Path, what: str,
-                 beta: float = 0.2, rho: float = 0.99) -> dict:
+def write_config(
+    stage: Path, ident: Identification, vehicle_file: Path, what: str, beta: float = 0.2, rho: float = 0.99
+) -> dict:
     """Write ``vehicle.yaml`` and ``controller.yaml`` into ``stage``; check the pair and against the input vehicle.
 
     The pair must load together (the config loader checks (20), (21), (29) and
@@ -384,8 +404,11 @@ def write_config(stage: Path, ident: Identification, vehicle_file: Path, what: s
         check_conditions(load_vehicle(vehicle_file).model, gains, design_T_v=ident.T_v)
         return {"ok": True, "condition": None, "message": ""}
     except TuningError as exc:
-        return {"ok": False, "condition": exc.condition,
-                "message": f"the identified gains on the input vehicle {vehicle_file} (its m and d): {exc}"}
+        return {
+            "ok": False,
+            "condition": exc.condition,
+            "message": f"the identified gains on the input vehicle {vehicle_file} (its m and d): {exc}",
+        }
 
 
 def _check_target(path: Path | None, what: str, names=None) -> None:
@@ -407,6 +430,7 @@ def _publish(stage: Path, target: Path) -> None:
 
 
 # ---------------------------------------------------------------- main
+
 
 def run(args) -> int:
     out = Path(args.out) if args.out else None
@@ -463,15 +487,23 @@ def run(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="dp-identify",
-        description="Identify the first-order velocity models (22) per DOF: on the simulator from a vehicle file, or from a bag.")
+        description="Identify the first-order velocity models (22) per DOF: on the simulator from a vehicle file, or from a bag.",
+    )
     source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--vehicle", help="vehicle YAML: run open-loop force steps on the simulator through the node graph")
+    source.add_argument(
+        "--vehicle", help="vehicle YAML: run open-loop force steps on the simulator through the node graph"
+    )
     source.add_argument("--bag", help="a recorded run with applied forces and odometry to fit")
     parser.add_argument("--out", help="directory for identification.json, residuals.png (and the run with --vehicle)")
     parser.add_argument("--json", action="store_true", help="print one JSON object (surge, sway, yaw order)")
-    parser.add_argument("--nav-noise", action="store_true",
-                        help="with --vehicle: seeded navigation noise on (" + ", ".join(f"{k} {v}" for k, v in NAV_NOISE.items()) + ")")
-    parser.add_argument("--write-config", help="with --vehicle: write vehicle.yaml and controller.yaml (rules (22)-(25)) here")
+    parser.add_argument(
+        "--nav-noise",
+        action="store_true",
+        help="with --vehicle: seeded navigation noise on (" + ", ".join(f"{k} {v}" for k, v in NAV_NOISE.items()) + ")",
+    )
+    parser.add_argument(
+        "--write-config", help="with --vehicle: write vehicle.yaml and controller.yaml (rules (22)-(25)) here"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.bag and (args.nav_noise or args.write_config):

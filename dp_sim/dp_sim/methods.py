@@ -42,8 +42,8 @@ from dp_core.rundata import RunData
 from dp_sim.report import fmt_number
 
 METHOD_ORDER = ("scaled", "clipped", "qp", "direct")
-SETTLE_POS = 0.5            # m, n and e
-SETTLE_HEADING_DEG = 2.0    # deg
+SETTLE_POS = 0.5  # m, n and e
+SETTLE_HEADING_DEG = 2.0  # deg
 #: The failure whose allocation sets are drawn beside the nominal ones (experiment 3's).
 FAILURE = "stern_port"
 #: Two runs whose commanded forces differ by no more than this (N) are called identical.
@@ -65,8 +65,11 @@ CASES = (
     Case("exp1", "paper-1-nominal-aw.yaml", "experiment 1: nominal, anti-windup on", 1),
     Case("exp3", "paper-3-fault-aw.yaml", "experiment 3: stern_port failed from t = 0 and accommodated", 3),
     Case("worst", "methods-worst-direction.yaml", "case 3: a step along the direction where direct gains most"),
-    Case("six", "methods-six-thrusters.yaml", "case 4: the six-thruster vehicle (one-way jets, asymmetric mains), "
-         "experiment 1's step"),
+    Case(
+        "six",
+        "methods-six-thrusters.yaml",
+        "case 4: the six-thruster vehicle (one-way jets, asymmetric mains), experiment 1's step",
+    ),
 )
 
 
@@ -78,7 +81,7 @@ class MethodRun:
     run: RunData | None = None
     summary: dict | None = None
     error: str | None = None
-    reused: str | None = None         # the paper run's name when reused
+    reused: str | None = None  # the paper run's name when reused
     wall_time: float | None = None
     reference_diff: dict | None = None
 
@@ -91,16 +94,17 @@ class MethodRun:
 class Comparison:
     out_dir: Path
     cases: dict[str, Case]
-    scenarios: dict[str, object]                       # case key -> Scenario (the source file's)
+    scenarios: dict[str, object]  # case key -> Scenario (the source file's)
     runs: dict[tuple[str, str], MethodRun] = field(default_factory=dict)
-    geometry: dict[str, dict] = field(default_factory=dict)    # mask label -> ratios
+    geometry: dict[str, dict] = field(default_factory=dict)  # mask label -> ratios
     figures: dict[str, Path] = field(default_factory=dict)
-    demand: dict | None = None                         # the worst case's first demand against the worst direction
-    slices: tuple = ()                                 # (axis, value) of each slice drawn and measured
-    six: dict | None = None                            # case 4's vehicle: its sets and one-way thrusters
+    demand: dict | None = None  # the worst case's first demand against the worst direction
+    slices: tuple = ()  # (axis, value) of each slice drawn and measured
+    six: dict | None = None  # case 4's vehicle: its sets and one-way thrusters
 
 
 # ---------------------------------------------------------------- measures
+
 
 def settling_time(run: RunData, pos: float = SETTLE_POS, heading_deg: float = SETTLE_HEADING_DEG) -> float | None:
     """Seconds after the last set-point change until the error stays inside the band; None if outside at the end."""
@@ -170,12 +174,18 @@ def first_demand(run: RunData, allocator) -> dict | None:
     x = tau / a
     cos = worst @ x / (np.linalg.norm(worst, axis=1) * np.linalg.norm(x))
     gain = cfg.pinv_box.gauge(tau) / cfg.ams.slabs.gauge(tau)
-    return {"t": float(k * run.dt), "tau_uc": tau.tolist(), "normalised": x.tolist(),
-            "angle_deg": float(np.degrees(np.arccos(np.clip(cos.max(), -1.0, 1.0)))), "gain": float(gain),
-            "worst_gain": float(gains.max())}
+    return {
+        "t": float(k * run.dt),
+        "tau_uc": tau.tolist(),
+        "normalised": x.tolist(),
+        "angle_deg": float(np.degrees(np.arccos(np.clip(cos.max(), -1.0, 1.0)))),
+        "gain": float(gain),
+        "worst_gain": float(gains.max()),
+    }
 
 
 # ---------------------------------------------------------------- running
+
 
 def variant_file(source: Path, method: str, name: str, directory: Path) -> Path:
     """A copy of ``source`` with ``allocation: method`` and its own name; vehicle and controller paths made absolute."""
@@ -187,8 +197,10 @@ def variant_file(source: Path, method: str, name: str, directory: Path) -> Path:
             data[key] = str((Path(source).parent / data[key]).resolve())
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"{name}.yaml"
-    path.write_text(f"# {name}: {Path(source).name} with allocation: {method} (written by dp_sim.methods)\n"
-                    + yaml.safe_dump(data, sort_keys=False))
+    path.write_text(
+        f"# {name}: {Path(source).name} with allocation: {method} (written by dp_sim.methods)\n"
+        + yaml.safe_dump(data, sort_keys=False)
+    )
     return path
 
 
@@ -200,17 +212,23 @@ def case_file(case: Case, scenario_dir: Path) -> Path:
     return path
 
 
-def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeout: float,
-                   methods=METHOD_ORDER, log=print, domain_ids=None) -> Comparison:
+def run_comparison(
+    out_dir: Path,
+    scenario_dir: Path,
+    paper_results: dict,
+    timeout: float,
+    methods=METHOD_ORDER,
+    log=print,
+    domain_ids=None,
+) -> Comparison:
     """Every case through the graph with every method (reusing the paper runs), measured and drawn."""
     from dp_core.config import load_scenario, with_method
     from dp_core.errors import ConfigError
-    from dp_core.metrics import summary
     from dp_core.simulation import simulate
     from dp_sim import report
     from dp_sim.analysis import open_bag
     from dp_sim.paper import run_graph
-    from dp_sim.plots import plot_method_alpha, plot_allocation_sets
+    from dp_sim.plots import plot_allocation_sets, plot_method_alpha
     from dp_sim.run import fresh_domain_id
 
     out_dir = Path(out_dir)
@@ -237,7 +255,9 @@ def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeo
                 continue
             path = variant_file(source, method, name, out_dir / "scenarios")
             log(f"methods: {name}")
-            code, output, wall = run_graph(path, mr.out_dir, next(domain_ids) if domain_ids else fresh_domain_id(), timeout)
+            code, output, wall = run_graph(
+                path, mr.out_dir, next(domain_ids) if domain_ids else fresh_domain_id(), timeout
+            )
             mr.wall_time = wall
             mr.out_dir.mkdir(parents=True, exist_ok=True)
             (mr.out_dir / "dp-run.log").write_text(output)
@@ -272,8 +292,12 @@ def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeo
     comp.slices = ((2, 0.0), (0, 0.0), (2, float(worst_corner(configs["nominal"])[2])))
     for label, cfg in configs.items():
         ratio, gain = set_ratios(cfg)
-        comp.geometry[label] = {"volume_ratio": ratio, "worst_gain": gain, "square": cfg.square,
-                                "slice_ratios": [slice_area_ratio(cfg, a, v) for a, v in comp.slices]}
+        comp.geometry[label] = {
+            "volume_ratio": ratio,
+            "worst_gain": gain,
+            "square": cfg.square,
+            "slice_ratios": [slice_area_ratio(cfg, a, v) for a, v in comp.slices],
+        }
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     comp.figures["sets"] = plot_allocation_sets(configs, fig_dir / "allocation_sets.png", comp.slices)
@@ -281,17 +305,23 @@ def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeo
         runs = {m: comp.runs[(key, m)].run for m in methods if comp.runs[(key, m)].ok}
         if runs:
             comp.figures[f"alpha_{key}"] = plot_method_alpha(
-                runs, fig_dir / f"alpha_{key}.png", f"{scenarios[key].name}: α (or the scale s of τ_d along τ_uc) "
-                f"and direction error per method")
+                runs,
+                fig_dir / f"alpha_{key}.png",
+                f"{scenarios[key].name}: α (or the scale s of τ_d along τ_uc) and direction error per method",
+            )
     if "six" in scenarios:
         six = scenarios["six"].vehicle
         cfg = six.allocator(method="direct").cache.nominal
         ratio, gain = set_ratios(cfg)
         one_way = [t.name for t in six.thrusters.thrusters if t.lower == 0.0 or t.upper == 0.0]
         runs = [comp.runs[("six", m)] for m in methods if comp.runs[("six", m)].ok]
-        comp.six = {"volume_ratio": ratio, "worst_gain": gain, "one_way": one_way,
-                    "duration": scenarios["six"].duration,
-                    "limited": {mr.method: mr.summary["limited_time"] for mr in runs}}
+        comp.six = {
+            "volume_ratio": ratio,
+            "worst_gain": gain,
+            "one_way": one_way,
+            "duration": scenarios["six"].duration,
+            "limited": {mr.method: mr.summary["limited_time"] for mr in runs},
+        }
     worst = comp.runs.get(("worst", "scaled"))
     if worst is not None and worst.ok:
         comp.demand = first_demand(worst.run, allocator)
@@ -300,23 +330,38 @@ def run_comparison(out_dir: Path, scenario_dir: Path, paper_results: dict, timeo
 
 # ---------------------------------------------------------------- markdown
 
+
 def _six_text(six: dict) -> str:
     flat = six["volume_ratio"] < 1e-12
-    text = ("scaled refuses this vehicle (one-way thrusters: " + ", ".join(six["one_way"]) + "). Its scaled set "
-            + (f"is flat (volume ratio {six['volume_ratio']:.1e} to the AMS): with both antiparallel jets in use, "
-               "B† τ gives them forces of opposite signs, so one of them would have to pull"
-               if flat else f"holds {100 * six['volume_ratio']:.1f} % of the AMS's volume")
-            + (", and the worst-direction gain of direct over it is infinite." if not math.isfinite(six["worst_gain"])
-               else f", worst-direction gain {six['worst_gain']:.3f}."))
+    text = (
+        "scaled refuses this vehicle (one-way thrusters: "
+        + ", ".join(six["one_way"])
+        + "). Its scaled set "
+        + (
+            f"is flat (volume ratio {six['volume_ratio']:.1e} to the AMS): with both antiparallel jets in use, "
+            "B† τ gives them forces of opposite signs, so one of them would have to pull"
+            if flat
+            else f"holds {100 * six['volume_ratio']:.1f} % of the AMS's volume"
+        )
+        + (
+            ", and the worst-direction gain of direct over it is infinite."
+            if not math.isfinite(six["worst_gain"])
+            else f", worst-direction gain {six['worst_gain']:.3f}."
+        )
+    )
     full = [m for m, t in six["limited"].items() if t >= six["duration"] - 1e-9]
     if full:
-        text += (f" A one-way thruster idling at 0 N sits at its lower limit, so 'time at a limit' is the whole run "
-                 f"({six['duration']:g} s) for {', '.join(full)}: for this vehicle that column says nothing.")
+        text += (
+            f" A one-way thruster idling at 0 N sits at its lower limit, so 'time at a limit' is the whole run "
+            f"({six['duration']:g} s) for {', '.join(full)}: for this vehicle that column says nothing."
+        )
     return text
 
 
 def _slice_name(axis: int, value: float) -> str:
-    return f"{('X', 'Y', 'N')[axis]} = {value:.3g} {('N', 'N', 'N m')[axis]}" if value else f"{('X', 'Y', 'N')[axis]} = 0"
+    return (
+        f"{('X', 'Y', 'N')[axis]} = {value:.3g} {('N', 'N', 'N m')[axis]}" if value else f"{('X', 'Y', 'N')[axis]} = 0"
+    )
 
 
 def _ref_text(mr: MethodRun) -> str:
@@ -329,9 +374,11 @@ def _ref_text(mr: MethodRun) -> str:
 
 
 def _table(comp: Comparison, key: str, methods) -> list[str]:
-    lines = ["| method | IAE n [m s] | IAE e [m s] | IAE ψ [deg s] | settling time [s] | time at a limit [s] | "
-             "max direction error [deg] | max commanded force [N] | min α or s | graph vs reference | run |",
-             "|---|" + "---|" * 10]
+    lines = [
+        "| method | IAE n [m s] | IAE e [m s] | IAE ψ [deg s] | settling time [s] | time at a limit [s] | "
+        "max direction error [deg] | max commanded force [N] | min α or s | graph vs reference | run |",
+        "|---|" + "---|" * 10,
+    ]
     for m in methods:
         mr = comp.runs[(key, m)]
         if not mr.ok:
@@ -340,10 +387,12 @@ def _table(comp: Comparison, key: str, methods) -> list[str]:
         x = measures(mr)
         rel = Path(os.path.relpath(mr.out_dir, comp.out_dir.parent)).as_posix()
         where = f"`{rel}`" + (f" (run {comp.cases[key].paper_run} itself)" if mr.reused else "")
-        lines.append(f"| {m} | {fmt_number(x['iae']['n'])} | {fmt_number(x['iae']['e'])} | {fmt_number(x['iae']['psi'] * DEG)} | "
-                     f"{fmt_number(x['settle']) if x['settle'] is not None else 'not settled'} | {fmt_number(x['limited_time'])} | "
-                     f"{fmt_number(x['max_direction_error_deg'])} | {fmt_number(x['max_force'], 5)} | {fmt_number(x['min_alpha'])} | "
-                     f"{_ref_text(mr)} | {where} |")
+        lines.append(
+            f"| {m} | {fmt_number(x['iae']['n'])} | {fmt_number(x['iae']['e'])} | {fmt_number(x['iae']['psi'] * DEG)} | "
+            f"{fmt_number(x['settle']) if x['settle'] is not None else 'not settled'} | {fmt_number(x['limited_time'])} | "
+            f"{fmt_number(x['max_direction_error_deg'])} | {fmt_number(x['max_force'], 5)} | {fmt_number(x['min_alpha'])} | "
+            f"{_ref_text(mr)} | {where} |"
+        )
     return lines
 
 
@@ -377,87 +426,125 @@ def _findings(comp: Comparison, key: str, methods) -> list[str]:
         d, s = x["direct"], x["scaled"]
         diff = _max_force_diff(ok["direct"].run, ok["scaled"].run)
         if diff <= SAME_FORCE:
-            out.append(f"direct and scaled command the same forces at every step (max |Δu| {diff:.1e} N): direct "
-                       f"gains nothing here, as it should where the scaled set equals the attainable set.")
+            out.append(
+                f"direct and scaled command the same forces at every step (max |Δu| {diff:.1e} N): direct "
+                f"gains nothing here, as it should where the scaled set equals the attainable set."
+            )
         else:
             better = [lab for ax, lab in zip(AXES, ("n", "e", "ψ")) if d["iae"][ax] < s["iae"][ax]]
             worse = [lab for ax, lab in zip(AXES, ("n", "e", "ψ")) if d["iae"][ax] > s["iae"][ax]]
             settle = ""
             if d["settle"] is not None and s["settle"] is not None:
                 settle = f"; it settles in {fmt_number(d['settle'])} s against {fmt_number(s['settle'])} s"
-            out.append(f"direct over scaled, IAE ratio {_ratio_text(d, s)} (lower in {', '.join(better) or 'no DOF'}"
-                       f"{', higher in ' + ', '.join(worse) if worse else ''}){settle}; both keep the direction of "
-                       f"τ_uc (direction error {fmt_number(d['max_direction_error_deg'])}° and "
-                       f"{fmt_number(s['max_direction_error_deg'])}°); time at a limit {fmt_number(d['limited_time'])} s against "
-                       f"{fmt_number(s['limited_time'])} s.")
+            out.append(
+                f"direct over scaled, IAE ratio {_ratio_text(d, s)} (lower in {', '.join(better) or 'no DOF'}"
+                f"{', higher in ' + ', '.join(worse) if worse else ''}){settle}; both keep the direction of "
+                f"τ_uc (direction error {fmt_number(d['max_direction_error_deg'])}° and "
+                f"{fmt_number(s['max_direction_error_deg'])}°); time at a limit {fmt_number(d['limited_time'])} s against "
+                f"{fmt_number(s['limited_time'])} s."
+            )
     for m in ("clipped", "qp"):
         if m not in x or "direct" not in x:
             continue
         c, d = x[m], x["direct"]
-        wins = [f"{lab} ({fmt_number(c['iae'][ax] * sc, 4)} vs {fmt_number(d['iae'][ax] * sc, 4)})"
-                for ax, lab, sc in zip(AXES, ("n", "e", "ψ"), (1.0, 1.0, DEG)) if c["iae"][ax] < d["iae"][ax]]
-        losses = [f"{lab} ({fmt_number(c['iae'][ax] * sc, 4)} vs {fmt_number(d['iae'][ax] * sc, 4)})"
-                  for ax, lab, sc in zip(AXES, ("n", "e", "ψ"), (1.0, 1.0, DEG)) if c["iae"][ax] > d["iae"][ax]]
+        wins = [
+            f"{lab} ({fmt_number(c['iae'][ax] * sc, 4)} vs {fmt_number(d['iae'][ax] * sc, 4)})"
+            for ax, lab, sc in zip(AXES, ("n", "e", "ψ"), (1.0, 1.0, DEG))
+            if c["iae"][ax] < d["iae"][ax]
+        ]
+        losses = [
+            f"{lab} ({fmt_number(c['iae'][ax] * sc, 4)} vs {fmt_number(d['iae'][ax] * sc, 4)})"
+            for ax, lab, sc in zip(AXES, ("n", "e", "ψ"), (1.0, 1.0, DEG))
+            if c["iae"][ax] > d["iae"][ax]
+        ]
         if wins:
-            out.append(f"{m} has a lower IAE than direct in {', '.join(wins)}, at the cost of direction: its τ_d "
-                       f"departs from τ_uc by up to {fmt_number(c['max_direction_error_deg'])}°"
-                       + (f", and it is worse in {', '.join(losses)}." if losses else "."))
+            out.append(
+                f"{m} has a lower IAE than direct in {', '.join(wins)}, at the cost of direction: its τ_d "
+                f"departs from τ_uc by up to {fmt_number(c['max_direction_error_deg'])}°"
+                + (f", and it is worse in {', '.join(losses)}." if losses else ".")
+            )
         elif c["max_direction_error_deg"] > 0:
-            out.append(f"{m} is no better than direct in any DOF and turns τ_d away from τ_uc by up to "
-                       f"{fmt_number(c['max_direction_error_deg'])}°.")
+            out.append(
+                f"{m} is no better than direct in any DOF and turns τ_d away from τ_uc by up to "
+                f"{fmt_number(c['max_direction_error_deg'])}°."
+            )
     return out
 
 
 def render(comp: Comparison, methods=METHOD_ORDER, report_dir: Path | None = None) -> str:
     """The markdown section; figure links relative to ``report_dir`` (default: the comparison's parent)."""
     report_dir = Path(report_dir or comp.out_dir.parent)
-    lines = ["", "## Allocation methods side by side", "",
-             "The same closed loop through the node graph (dp-run, lock-step, recorded) with each allocation method "
-             "(`allocation:` in the scenario): `scaled` is the paper's α on {τ : L ≤ B† τ ≤ U}, `clipped` clips "
-             "B† τ_uc per thruster, `qp` is box-constrained least squares, `direct` scales τ_uc into the attainable "
-             "set AMS = {B u : L ≤ u ≤ U}. For clipped and qp the column α shows the scale s of τ_d along τ_uc. "
-             f"Settling time: after the last set-point change, the time after which |n|, |e| ≤ {SETTLE_POS:g} m and "
-             f"|ψ| ≤ {SETTLE_HEADING_DEG:g}° hold to the end. Time at a limit: control steps with some commanded "
-             "force at its limit, times dt. Direction error: the angle between τ_d and τ_uc after dividing each DOF "
-             "by its authority (half the nominal AMS's extent along it). 'graph vs reference': the recorded run "
-             "against the in-process reference simulation of the same scenario and method.", ""]
+    lines = [
+        "",
+        "## Allocation methods side by side",
+        "",
+        "The same closed loop through the node graph (dp-run, lock-step, recorded) with each allocation method "
+        "(`allocation:` in the scenario): `scaled` is the paper's α on {τ : L ≤ B† τ ≤ U}, `clipped` clips "
+        "B† τ_uc per thruster, `qp` is box-constrained least squares, `direct` scales τ_uc into the attainable "
+        "set AMS = {B u : L ≤ u ≤ U}. For clipped and qp the column α shows the scale s of τ_d along τ_uc. "
+        f"Settling time: after the last set-point change, the time after which |n|, |e| ≤ {SETTLE_POS:g} m and "
+        f"|ψ| ≤ {SETTLE_HEADING_DEG:g}° hold to the end. Time at a limit: control steps with some commanded "
+        "force at its limit, times dt. Direction error: the angle between τ_d and τ_uc after dividing each DOF "
+        "by its authority (half the nominal AMS's extent along it). 'graph vs reference': the recorded run "
+        "against the in-process reference simulation of the same scenario and method.",
+        "",
+    ]
     names = [_slice_name(a, v) for a, v in comp.slices]
-    lines += ["### The attainable set against the scaled set", "",
-              "| health | vol(scaled set) / vol(AMS) | worst-direction gain of direct over scaled | B square | "
-              + " | ".join(f"area ratio at {n}" for n in names) + " |",
-              "|---|---|---|---|" + "---|" * len(names)]
+    lines += [
+        "### The attainable set against the scaled set",
+        "",
+        "| health | vol(scaled set) / vol(AMS) | worst-direction gain of direct over scaled | B square | "
+        + " | ".join(f"area ratio at {n}" for n in names)
+        + " |",
+        "|---|---|---|---|" + "---|" * len(names),
+    ]
     for label, g in comp.geometry.items():
-        lines.append(f"| {label} | {g['volume_ratio']:.4f} | {g['worst_gain']:.4f} | {'yes' if g['square'] else 'no'} | "
-                     + " | ".join(f"{r:.4f}" for r in g["slice_ratios"]) + " |")
+        lines.append(
+            f"| {label} | {g['volume_ratio']:.4f} | {g['worst_gain']:.4f} | {'yes' if g['square'] else 'no'} | "
+            + " | ".join(f"{r:.4f}" for r in g["slice_ratios"])
+            + " |"
+        )
     lines.append("")
     nominal = comp.geometry.get("nominal")
     failed = next((g for label, g in comp.geometry.items() if label != "nominal"), None)
     if nominal:
-        text = (f"Nominally the scaled set holds {100 * nominal['volume_ratio']:.1f} % of the attainable set's volume, "
-                f"and along its worst direction direct allocation gives {nominal['worst_gain']:.3f} times the force "
-                f"scaled gives.")
+        text = (
+            f"Nominally the scaled set holds {100 * nominal['volume_ratio']:.1f} % of the attainable set's volume, "
+            f"and along its worst direction direct allocation gives {nominal['worst_gain']:.3f} times the force "
+            f"scaled gives."
+        )
         if failed:
-            text += (f" With {FAILURE} failed B is 3 × 3, the two sets coincide (ratio {failed['volume_ratio']:.4f}, "
-                     f"gain {failed['worst_gain']:.4f}), and direct can gain nothing.")
+            text += (
+                f" With {FAILURE} failed B is 3 × 3, the two sets coincide (ratio {failed['volume_ratio']:.4f}, "
+                f"gain {failed['worst_gain']:.4f}), and direct can gain nothing."
+            )
         r = nominal["slice_ratios"]
-        text += (f" The slices at {names[0]} and {names[1]} keep {100 * r[0]:.1f} % and {100 * r[1]:.1f} % of the "
-                 f"attainable set's area: {'there the two sets coincide, ' if min(r[:2]) > 1 - 1e-9 else ''}"
-                 f"the loss lies in demands that combine surge, sway and yaw. At {names[2]}, the yaw level of a "
-                 f"vertex of the attainable set where scaled reaches least, the scaled set keeps {100 * r[2]:.1f} %.")
+        text += (
+            f" The slices at {names[0]} and {names[1]} keep {100 * r[0]:.1f} % and {100 * r[1]:.1f} % of the "
+            f"attainable set's area: {'there the two sets coincide, ' if min(r[:2]) > 1 - 1e-9 else ''}"
+            f"the loss lies in demands that combine surge, sway and yaw. At {names[2]}, the yaw level of a "
+            f"vertex of the attainable set where scaled reaches least, the scaled set keeps {100 * r[2]:.1f} %."
+        )
         lines += [text, ""]
     if "sets" in comp.figures:
         rel = Path(os.path.relpath(comp.figures["sets"], report_dir)).as_posix()
-        lines += [f"![the AMS against the scaled set, slices at N = 0 and X = 0, nominal and with {FAILURE} failed]({rel})", ""]
+        lines += [
+            f"![the AMS against the scaled set, slices at N = 0 and X = 0, nominal and with {FAILURE} failed]({rel})",
+            "",
+        ]
     for key, case in comp.cases.items():
         lines += [f"### {case.title} (`{comp.scenarios[key].name}`)", ""]
         if key == "worst" and comp.demand:
             d = comp.demand
             xn = ", ".join(f"{v:.2f}" for v in d["normalised"])
-            lines += [f"Why this case: at the step (t = {d['t']:g} s) τ_uc = ({', '.join(f'{v:.0f}' for v in d['tau_uc'])}) "
-                      f"(N, N, N m), ({xn}) in authority units, lies {d['angle_deg']:.1f}° from a direction where direct "
-                      f"gains most ({d['worst_gain']:.3f}×); along τ_uc itself direct reaches {d['gain']:.3f} times "
-                      f"what scaled reaches. The step is half of experiment 1's, so the thrusters saturate for a "
-                      f"shorter part of the transient.", ""]
+            lines += [
+                f"Why this case: at the step (t = {d['t']:g} s) τ_uc = ({', '.join(f'{v:.0f}' for v in d['tau_uc'])}) "
+                f"(N, N, N m), ({xn}) in authority units, lies {d['angle_deg']:.1f}° from a direction where direct "
+                f"gains most ({d['worst_gain']:.3f}×); along τ_uc itself direct reaches {d['gain']:.3f} times "
+                f"what scaled reaches. The step is half of experiment 1's, so the thrusters saturate for a "
+                f"shorter part of the transient.",
+                "",
+            ]
         if key == "six" and comp.six:
             lines += [_six_text(comp.six), ""]
         lines += _table(comp, key, methods) + [""]
@@ -468,7 +555,9 @@ def render(comp: Comparison, methods=METHOD_ORDER, report_dir: Path | None = Non
             lines += [f"![{comp.scenarios[key].name}: α per method]({rel})", ""]
     wall = [mr.wall_time for mr in comp.runs.values() if mr.wall_time is not None]
     reused = sorted({mr.reused for mr in comp.runs.values() if mr.reused})
-    lines += [f"{len(wall)} graph runs for this section ({sum(wall):.1f} s of wall time)"
-              + (f"; reused from the paper runs above: {', '.join(f'`{r}`' for r in reused)}." if reused else "."), ""]
+    lines += [
+        f"{len(wall)} graph runs for this section ({sum(wall):.1f} s of wall time)"
+        + (f"; reused from the paper runs above: {', '.join(f'`{r}`' for r in reused)}." if reused else "."),
+        "",
+    ]
     return "\n".join(lines)
-

@@ -67,14 +67,27 @@ def _methods(given: str) -> tuple[str, ...]:
     names = tuple(m.strip() for m in given.split(",") if m.strip())
     unknown = [m for m in names if m not in METHODS]
     if unknown or not names:
-        raise ValueError(f"--methods: unknown allocation method(s) {unknown or given!r}; known: {', '.join(METHODS)}, or none")
+        raise ValueError(
+            f"--methods: unknown allocation method(s) {unknown or given!r}; known: {', '.join(METHODS)}, or none"
+        )
     return names
 
 
-def run_graph(scenario_file: Path, out: Path, domain_id: int | None, timeout: float,
-              namespace: str = "") -> tuple[int, str, float]:
+def run_graph(
+    scenario_file: Path, out: Path, domain_id: int | None, timeout: float, namespace: str = ""
+) -> tuple[int, str, float]:
     """One ``dp-run`` subprocess: ``(exit code, its output, wall time)``; always reaped."""
-    argv = [sys.executable, "-m", "dp_sim.run", str(scenario_file), "--out", str(out), "--no-progress", "--timeout", str(timeout)]
+    argv = [
+        sys.executable,
+        "-m",
+        "dp_sim.run",
+        str(scenario_file),
+        "--out",
+        str(out),
+        "--no-progress",
+        "--timeout",
+        str(timeout),
+    ]
     if namespace:
         argv += ["--namespace", namespace]
     if domain_id is not None:
@@ -126,18 +139,33 @@ def run_experiment5(scenario_dir: Path, out: Path, timeout: float, domain_ids=No
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m dp_sim.paper", description="Run the paper's four experiments through the node graph and write report.md.")
+    parser = argparse.ArgumentParser(
+        prog="python -m dp_sim.paper",
+        description="Run the paper's four experiments through the node graph and write report.md.",
+    )
     parser.add_argument("--out", type=Path, default=Path("runs/paper"), help="output directory (default runs/paper)")
     parser.add_argument("--force", action="store_true", help="replace an existing output directory")
-    parser.add_argument("--scenario-dir", type=Path, default=DEFAULT_SCENARIO_DIR, help="where the four paper-*.yaml files are")
-    parser.add_argument("--domain-ids", help="four ROS_DOMAIN_IDs, comma-separated, used in turn by every graph run of the report "
-                                             "(default: a fresh one per run)")
+    parser.add_argument(
+        "--scenario-dir", type=Path, default=DEFAULT_SCENARIO_DIR, help="where the four paper-*.yaml files are"
+    )
+    parser.add_argument(
+        "--domain-ids",
+        help="four ROS_DOMAIN_IDs, comma-separated, used in turn by every graph run of the report "
+        "(default: a fresh one per run)",
+    )
     parser.add_argument("--timeout", type=float, default=60.0, help="dp-run's --timeout per graph event (s)")
-    parser.add_argument("--methods", default=",".join(METHOD_ORDER),
-                        help="allocation methods compared in the closed loop, comma-separated, or 'none' to skip the "
-                             f"comparison (default {','.join(METHOD_ORDER)})")
-    parser.add_argument("--namespace", default="", metavar="NS", help="dp-run's --namespace for every run (default none)")
-    parser.add_argument("--no-capability", action="store_true", help="skip the capability section (dp-capability plots)")
+    parser.add_argument(
+        "--methods",
+        default=",".join(METHOD_ORDER),
+        help="allocation methods compared in the closed loop, comma-separated, or 'none' to skip the "
+        f"comparison (default {','.join(METHOD_ORDER)})",
+    )
+    parser.add_argument(
+        "--namespace", default="", metavar="NS", help="dp-run's --namespace for every run (default none)"
+    )
+    parser.add_argument(
+        "--no-capability", action="store_true", help="skip the capability section (dp-capability plots)"
+    )
     args = parser.parse_args(argv)
     start = time.monotonic()
 
@@ -168,7 +196,11 @@ def main(argv: list[str] | None = None) -> int:
         run_dir = out / scenario.name
         res = report.RunResult(k, scenario.name, files[k - 1], run_dir)
         results[k] = res
-        print(f"{PROG}: run {k}/{len(scenarios)}: {scenario.name} (ROS_DOMAIN_ID={domain_ids[k - 1]})", file=sys.stderr, flush=True)
+        print(
+            f"{PROG}: run {k}/{len(scenarios)}: {scenario.name} (ROS_DOMAIN_ID={domain_ids[k - 1]})",
+            file=sys.stderr,
+            flush=True,
+        )
         code, output, wall = run_graph(files[k - 1], run_dir, domain_ids[k - 1], args.timeout, args.namespace)
         res.wall_time = wall
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -195,7 +227,11 @@ def main(argv: list[str] | None = None) -> int:
         reference = report.reference_run(scenario)
         res.reference = summary(reference)
         res.reference_diff = report.compare(res.run, reference)
-        print(f"{PROG}: {scenario.name} done in {wall:.1f} s (x{res.summary.get('real_time_factor', 0):.1f} real time)", file=sys.stderr, flush=True)
+        print(
+            f"{PROG}: {scenario.name} done in {wall:.1f} s (x{res.summary.get('real_time_factor', 0):.1f} real time)",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def later_ids():
         # Given ids serve the later runs too, in turn: the runs go one after another, each
@@ -208,9 +244,15 @@ def main(argv: list[str] | None = None) -> int:
         from dp_sim import methods as compare
 
         try:
-            comparison = compare.run_comparison(out / "methods", args.scenario_dir, results, args.timeout, methods,
-                                                log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr, flush=True),
-                                                domain_ids=later_ids())
+            comparison = compare.run_comparison(
+                out / "methods",
+                args.scenario_dir,
+                results,
+                args.timeout,
+                methods,
+                log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr, flush=True),
+                domain_ids=later_ids(),
+            )
         except (ConfigError, OSError, ValueError) as exc:
             print(f"{PROG}: the allocation comparison FAILED: {exc}", file=sys.stderr)
 
@@ -221,8 +263,16 @@ def main(argv: list[str] | None = None) -> int:
     exp5, exp5_missing = run_experiment5(args.scenario_dir, out, args.timeout, domain_ids=later_ids())
     failed_capability = False
     wall_time = time.monotonic() - start
-    text = report.render(results, scenarios, verdict_list, out_dir=out, wall_time=wall_time,
-                         run4_graph=run4_graph, extended=extended, sens=sens)
+    text = report.render(
+        results,
+        scenarios,
+        verdict_list,
+        out_dir=out,
+        wall_time=wall_time,
+        run4_graph=run4_graph,
+        extended=extended,
+        sens=sens,
+    )
     if comparison is not None:
         from dp_sim import methods as compare
 
@@ -232,7 +282,9 @@ def main(argv: list[str] | None = None) -> int:
         from dp_sim import capability_report
 
         try:
-            text += capability_report.run_section(out / "capability", log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr, flush=True))
+            text += capability_report.run_section(
+                out / "capability", log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr, flush=True)
+            )
         except (ConfigError, OSError, ValueError) as exc:
             print(f"{PROG}: the capability section FAILED: {exc}", file=sys.stderr)
             failed_capability = True
@@ -241,19 +293,31 @@ def main(argv: list[str] | None = None) -> int:
         print(f"claim {v.claim} ({v.paper}): {v.outcome}")
     for res in exp5:
         m = res.measures
-        print(f"experiment 5, {res.label}: " + (res.error or (
-            f"detection {'-' if m['detection_s'] is None else format(m['detection_s'], '.2f') + ' s'}, "
-            f"largest excursion {m['max_excursion_m']:.2f} m")))
+        print(
+            f"experiment 5, {res.label}: "
+            + (
+                res.error
+                or (
+                    f"detection {'-' if m['detection_s'] is None else format(m['detection_s'], '.2f') + ' s'}, "
+                    f"largest excursion {m['max_excursion_m']:.2f} m"
+                )
+            )
+        )
     failed = [r.name for r in results.values() if not r.ok] + [f"experiment 5 ({r.label})" for r in exp5 if not r.ok]
     if failed_capability:
         failed.append("the capability section")
     if comparison is not None:
-        failed += [f"{mr.case}/{mr.method}" for mr in comparison.runs.values()
-                   if not mr.ok and not (mr.error or "").startswith(f"{mr.method} refuses")]
+        failed += [
+            f"{mr.case}/{mr.method}"
+            for mr in comparison.runs.values()
+            if not mr.ok and not (mr.error or "").startswith(f"{mr.method} refuses")
+        ]
     elif methods:
         failed.append("the allocation comparison")
-    print(f"{PROG}: wrote {path}; total wall time {time.monotonic() - start:.1f} s"
-          + (f"; FAILED: {', '.join(failed)}" if failed else ""))
+    print(
+        f"{PROG}: wrote {path}; total wall time {time.monotonic() - start:.1f} s"
+        + (f"; FAILED: {', '.join(failed)}" if failed else "")
+    )
     return 1 if failed else 0
 
 

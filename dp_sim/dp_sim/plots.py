@@ -79,12 +79,12 @@ def psi_unwrapped(run: RunData) -> tuple[np.ndarray, np.ndarray]:
     return psi * DEG, ref * DEG
 
 
-
 def _finish(ax, ylabel: str, legend_loc: str = "best", legend_size: str = "small") -> None:
     """The y label, grid and legend every panel has."""
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(loc=legend_loc, fontsize=legend_size)
+
 
 def plot_positions(run: RunData, path: Path, title: str) -> Path:
     fig, axes = _figure(3)
@@ -152,7 +152,14 @@ def plot_thrusters(run: RunData, path: Path, title: str) -> Path:
             bound = OFF_SCALE * max(abs(lo), abs(hi))
             if peak > bound:
                 ax.set_ylim(-bound, bound)
-                ax.text(0.01, 0.03, f"off-scale: max |u| = {peak:,.0f} N", transform=ax.transAxes, fontsize="small", color="tab:red")
+                ax.text(
+                    0.01,
+                    0.03,
+                    f"off-scale: max |u| = {peak:,.0f} N",
+                    transform=ax.transAxes,
+                    fontsize="small",
+                    color="tab:red",
+                )
         ax.set_title(run.names[i], fontsize="medium")
         _finish(ax, "force [N]", legend_loc="upper right", legend_size="x-small")
     for ax in axes[-ncols:]:
@@ -178,8 +185,9 @@ def plot_alpha(run: RunData, path: Path, title: str, events=()) -> Path:
     return _save(fig, path, title)
 
 
-def plot_run(run: RunData, out_dir: Path, events=(), missing=(), scenario: str | None = None,
-             B: np.ndarray | None = None) -> tuple[dict[str, Path], dict[str, list[str]]]:
+def plot_run(
+    run: RunData, out_dir: Path, events=(), missing=(), scenario: str | None = None, B: np.ndarray | None = None
+) -> tuple[dict[str, Path], dict[str, list[str]]]:
     """Write every figure whose topics are present; ``({name: path}, {skipped name: [missing topics]})``.
 
     ``B``: the thruster configuration matrix, for the actual generalised force in ``forces.png``.
@@ -241,15 +249,16 @@ def plot_allocation_sets(configs: dict, path: Path, slices=((2, 0.0), (0, 0.0)))
     for row, (label, cfg) in zip(axes, configs.items()):
         for ax, (axis, value) in zip(row, slices):
             keep = [i for i in range(3) if i != axis]
-            for slabs, name, color, hatch in ((cfg.ams.slabs, "attainable set (direct)", "tab:red", None),
-                                              (cfg.pinv_box, "scaled set {L ≤ B†τ ≤ U}", "tab:blue", "//")):
+            for slabs, name, color, hatch in (
+                (cfg.ams.slabs, "attainable set (direct)", "tab:red", None),
+                (cfg.pinv_box, "scaled set {L ≤ B†τ ≤ U}", "tab:blue", "//"),
+            ):
                 poly = slice_polygon(slabs.A, slabs.lo, slabs.hi, axis=axis, value=value)
                 if not len(poly):
                     continue
                 closed = np.vstack([poly, poly[:1]])
                 ax.fill(closed[:, 0], closed[:, 1], color=color, alpha=0.15, hatch=hatch)
-                ax.plot(closed[:, 0], closed[:, 1], color=color, label=name,
-                        linestyle="-" if hatch is None else "--")
+                ax.plot(closed[:, 0], closed[:, 1], color=color, label=name, linestyle="-" if hatch is None else "--")
             sym = (("X", "N"), ("Y", "N"), ("N", "N m"))
             ax.set_title(f"{label}: slice at {sym[axis][0]} = {value:.3g} {sym[axis][1]}", fontsize="medium")
             ax.set_xlabel(labels[keep[0]])

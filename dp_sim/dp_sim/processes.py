@@ -46,8 +46,15 @@ class ProcessGroup:
     env: dict
     processes: list[NodeProcess] = field(default_factory=list)
 
-    def start(self, name: str, argv: list[str], append: bool = False, stdin_pipe: bool = False,
-              expected_exit: bool = False, banner: str = "restarted") -> NodeProcess:
+    def start(
+        self,
+        name: str,
+        argv: list[str],
+        append: bool = False,
+        stdin_pipe: bool = False,
+        expected_exit: bool = False,
+        banner: str = "restarted",
+    ) -> NodeProcess:
         """Start ``argv`` with its output in ``LOG_DIR/<name>.log`` (appended to: a restart keeps the log).
 
         ``stdin_pipe``: the child reads a pipe we hold (a warm spare waits on it) instead of /dev/null.
@@ -60,8 +67,13 @@ class ProcessGroup:
                 log.write(f"\n----- {name} {banner} at {time.strftime('%H:%M:%S')} -----\n".encode())
                 log.flush()
             popen = subprocess.Popen(
-                argv, stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                env=self.env, start_new_session=True, preexec_fn=_die_with_parent,
+                argv,
+                stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=self.env,
+                start_new_session=True,
+                preexec_fn=_die_with_parent,
             )
         proc = NodeProcess(name, popen, log_path, expected_exit=expected_exit)
         self.processes.append(proc)
@@ -72,8 +84,14 @@ class ProcessGroup:
 
     def start_spare(self, name: str, module: str, args: list[str]) -> NodeProcess:
         """A warm spare of node ``name`` (``dp_sim.spare``): imported, idle until :meth:`activate`."""
-        return self.start(name, [sys.executable, "-m", "dp_sim.spare", module, *args], append=True,
-                          stdin_pipe=True, expected_exit=True, banner="warm spare started")
+        return self.start(
+            name,
+            [sys.executable, "-m", "dp_sim.spare", module, *args],
+            append=True,
+            stdin_pipe=True,
+            expected_exit=True,
+            banner="warm spare started",
+        )
 
     @staticmethod
     def activate(spare: NodeProcess) -> bool:

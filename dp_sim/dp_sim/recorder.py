@@ -45,8 +45,12 @@ class RecorderNode(Node):
         super().__init__("recorder", **kwargs)
         output = ros.declare(self, "output", "", "bag directory to create (must not exist)")
         self.discover = ros.declare(self, "discover", True, "also record /dp/ topics that appear later")
-        run_info = ros.declare(self, "run_info", "", "JSON run description stored as custom data 'dp_run' in metadata.yaml")
-        detection = ros.declare(self, "fault_detection", False, "also record the fault detector's topics from the start (the run has one)")
+        run_info = ros.declare(
+            self, "run_info", "", "JSON run description stored as custom data 'dp_run' in metadata.yaml"
+        )
+        detection = ros.declare(
+            self, "fault_detection", False, "also record the fault detector's topics from the start (the run has one)"
+        )
         self.lockstep = ros.declare_common(self, vehicle=False, rate=False)["lockstep"]
         if not output:
             raise ValueError("parameter 'output' (bag directory) is required")

@@ -99,8 +99,16 @@ def analyse(bag: Path, plot_dir: Path | None, as_json: bool, force: bool) -> int
         # The metrics need every analysis topic; the figures that could be drawn are.
         code = _fail(missing_message(bag, recording.missing))
         if as_json:
-            print(json.dumps({"bag": str(bag), "error": "missing topics", "missing_topics": list(recording.missing),
-                              "messages": dict(sorted(recording.counts.items()))}))
+            print(
+                json.dumps(
+                    {
+                        "bag": str(bag),
+                        "error": "missing topics",
+                        "missing_topics": list(recording.missing),
+                        "messages": dict(sorted(recording.counts.items())),
+                    }
+                )
+            )
         return code
     result = metrics_of(recording)
     print(json.dumps(result) if as_json else format_metrics(result))
@@ -115,11 +123,21 @@ def do_repair(bag: Path, as_json: bool) -> int:
     except BagError as exc:
         return _fail(str(exc))
     if as_json:
-        print(json.dumps({"bag": str(bag), "recovered": report.messages, "per_topic": report.per_topic,
-                          "truncated_bytes": report.truncated_bytes}))
+        print(
+            json.dumps(
+                {
+                    "bag": str(bag),
+                    "recovered": report.messages,
+                    "per_topic": report.per_topic,
+                    "truncated_bytes": report.truncated_bytes,
+                }
+            )
+        )
         return 0
-    print(f"{PROG}: repaired {bag}: recovered {report.messages} messages"
-          f" ({report.truncated_bytes} trailing bytes of an incomplete chunk dropped)")
+    print(
+        f"{PROG}: repaired {bag}: recovered {report.messages} messages"
+        f" ({report.truncated_bytes} trailing bytes of an incomplete chunk dropped)"
+    )
     width = max((len(t) for t in report.per_topic), default=0)
     for topic, count in sorted(report.per_topic.items()):
         print(f"  {topic:<{width}}  {count:>8}")
@@ -127,6 +145,7 @@ def do_repair(bag: Path, as_json: bool) -> int:
 
 
 # ---------------------------------------------------------------- republish
+
 
 def _subscribers_ready(node, publishers: dict, wanted: int) -> bool:
     """At least ``wanted`` subscriber nodes, and every subscription they hold on our topics matched."""
@@ -175,8 +194,10 @@ def do_animate(bag: Path, target: Path, fps: float, speed: float | None, force: 
     if as_json:
         print(json.dumps(result))
     else:
-        print(f"{PROG}: wrote {target}: {result['frames']} frames of {result['width']} x {result['height']} px "
-              f"at {fps:g} fps ({result['speed']:g} s of run per second)")
+        print(
+            f"{PROG}: wrote {target}: {result['frames']} frames of {result['width']} x {result['height']} px "
+            f"at {fps:g} fps ({result['speed']:g} s of run per second)"
+        )
     return 0
 
 
@@ -219,17 +240,29 @@ def republish(bag: Path, rate: float, wait_subscribers: int, wait_timeout: float
                     if c.topic in publishers:
                         continue
                     # QOS_STEP's policies, as deep as the topic so that even --rate 0 drops nothing.
-                    qos = QoSProfile(history=QOS_STEP.history, depth=max(QOS_STEP.depth, counts.get(c.topic, 0)),
-                                     reliability=QOS_STEP.reliability, durability=QOS_STEP.durability)
-                    publishers[c.topic] = node.create_publisher(message_class(c.msgtype), _target_topic(c.topic, bag_ns, namespace), qos)
+                    qos = QoSProfile(
+                        history=QOS_STEP.history,
+                        depth=max(QOS_STEP.depth, counts.get(c.topic, 0)),
+                        reliability=QOS_STEP.reliability,
+                        durability=QOS_STEP.durability,
+                    )
+                    publishers[c.topic] = node.create_publisher(
+                        message_class(c.msgtype), _target_topic(c.topic, bag_ns, namespace), qos
+                    )
                 if wait_subscribers > 0:
                     deadline = time.monotonic() + wait_timeout
                     while not _subscribers_ready(node, publishers, wait_subscribers):
                         if time.monotonic() > deadline:
-                            return _fail(f"timed out after {wait_timeout:g} s waiting for {wait_subscribers} subscriber node(s)", 3)
+                            return _fail(
+                                f"timed out after {wait_timeout:g} s waiting for {wait_subscribers} subscriber node(s)",
+                                3,
+                            )
                         rclpy.spin_once(node, timeout_sec=0.05)
-                print(f"{PROG}: republishing {sum(counts.values())} messages on {len(publishers)} topics from {bag}"
-                      f" at {'full speed' if rate == 0 else f'x{rate:g}'}", file=sys.stderr)
+                print(
+                    f"{PROG}: republishing {sum(counts.values())} messages on {len(publishers)} topics from {bag}"
+                    f" at {'full speed' if rate == 0 else f'x{rate:g}'}",
+                    file=sys.stderr,
+                )
                 start = time.monotonic()
                 first = None
                 for connection, log_time, raw in reader.messages():
@@ -245,7 +278,9 @@ def republish(bag: Path, rate: float, wait_subscribers: int, wait_timeout: float
             return _fail(str(exc))
         except Exception as exc:  # noqa: BLE001 - a damaged file raises several types
             if published == 0 and not isinstance(exc, (ImportError, AttributeError)):
-                return _fail(f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run {PROG} --repair {bag}")
+                return _fail(
+                    f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run {PROG} --repair {bag}"
+                )
             raise
         # Reliable delivery: every matched subscriber acknowledges before we leave.
         for topic, pub in publishers.items():
@@ -260,23 +295,45 @@ def republish(bag: Path, rate: float, wait_subscribers: int, wait_timeout: float
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog=PROG, description="Read back a recorded run: metrics, figures, repair, republish.")
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="Read back a recorded run: metrics, figures, repair, republish."
+    )
     parser.add_argument("bag", type=Path, help="rosbag2 bag directory (metadata.yaml and *.mcap)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object")
     parser.add_argument("--plot", type=Path, metavar="DIR", help="write the PNG figures into DIR")
     parser.add_argument("--force", action="store_true", help="write into a non-empty --plot directory")
     parser.add_argument("--repair", action="store_true", help="rebuild metadata.yaml and the MCAP index and summary")
-    parser.add_argument("--republish", action="store_true", help="publish the recorded messages onto their topics (needs ROS)")
-    parser.add_argument("--rate", type=float, default=1.0, help="--republish pace, x recorded (0: as fast as possible; default 1)")
-    parser.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
-                        help="--republish: first wait for N subscriber nodes with every subscription matched")
-    parser.add_argument("--wait-timeout", type=float, default=30.0, help="seconds to wait for subscribers or acknowledgements")
-    parser.add_argument("--namespace", metavar="NS",
-                        help="--republish under namespace NS ('' or '/': none) instead of the bag's own names")
-    parser.add_argument("--diagnostics", action="store_true", help="list the non-OK diagnostics of the bag with their times")
-    parser.add_argument("--animate", type=Path, metavar="FILE", help="write a top-down animation (.gif; .mp4 where ffmpeg exists)")
+    parser.add_argument(
+        "--republish", action="store_true", help="publish the recorded messages onto their topics (needs ROS)"
+    )
+    parser.add_argument(
+        "--rate", type=float, default=1.0, help="--republish pace, x recorded (0: as fast as possible; default 1)"
+    )
+    parser.add_argument(
+        "--wait-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="--republish: first wait for N subscriber nodes with every subscription matched",
+    )
+    parser.add_argument(
+        "--wait-timeout", type=float, default=30.0, help="seconds to wait for subscribers or acknowledgements"
+    )
+    parser.add_argument(
+        "--namespace",
+        metavar="NS",
+        help="--republish under namespace NS ('' or '/': none) instead of the bag's own names",
+    )
+    parser.add_argument(
+        "--diagnostics", action="store_true", help="list the non-OK diagnostics of the bag with their times"
+    )
+    parser.add_argument(
+        "--animate", type=Path, metavar="FILE", help="write a top-down animation (.gif; .mp4 where ffmpeg exists)"
+    )
     parser.add_argument("--fps", type=float, default=10.0, help="--animate frames per second (default 10)")
-    parser.add_argument("--speed", type=float, help="--animate seconds of run per second of video (default: duration / 20, at least 1)")
+    parser.add_argument(
+        "--speed", type=float, help="--animate seconds of run per second of video (default: duration / 20, at least 1)"
+    )
     args = parser.parse_args(argv)
     if not (math.isfinite(args.fps) and 0 < args.fps <= 60):
         return _fail(f"--fps must lie in (0, 60], got {args.fps}")

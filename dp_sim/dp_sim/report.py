@@ -33,11 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dp_core.metrics import AXES, summary, tracking_error
+from dp_core.metrics import AXES, tracking_error
 from dp_core.rundata import RunData
 
-POS_TOL = 0.1            # m, n and e
-HEADING_TOL_DEG = 1.0    # deg
+POS_TOL = 0.1  # m, n and e
+HEADING_TOL_DEG = 1.0  # deg
 OVERSHOOT_FRAC = 0.10
 SEVERE_IAE_RATIO = 2.0
 SEVERE_OVERSHOOT_FRAC = 0.25
@@ -67,6 +67,7 @@ FIGURE_CAPTIONS = {
 
 # ---------------------------------------------------------------- measurements
 
+
 @dataclass
 class RunResult:
     """One experiment: its scenario, where it went, and what the graph recorded (or why it failed)."""
@@ -75,13 +76,13 @@ class RunResult:
     name: str
     scenario_file: Path
     out_dir: Path
-    summary: dict | None = None            # summary.json written by dp-run
-    run: RunData | None = None             # load_run of its bag
+    summary: dict | None = None  # summary.json written by dp-run
+    run: RunData | None = None  # load_run of its bag
     figures: dict[str, Path] = field(default_factory=dict)
     error: str | None = None
-    wall_time: float | None = None         # s, the dp-run process, start to exit
-    reference: dict | None = None          # summary() of the in-process reference simulation
-    reference_diff: dict | None = None     # compare() of the graph run against it
+    wall_time: float | None = None  # s, the dp-run process, start to exit
+    reference: dict | None = None  # summary() of the in-process reference simulation
+    reference_diff: dict | None = None  # compare() of the graph run against it
 
     @property
     def ok(self) -> bool:
@@ -102,8 +103,7 @@ def steps_of(run: RunData) -> np.ndarray:
 
 
 def is_settled(final_error: dict) -> bool:
-    return (final_error["n"] <= POS_TOL and final_error["e"] <= POS_TOL
-            and final_error["psi"] * DEG <= HEADING_TOL_DEG)
+    return final_error["n"] <= POS_TOL and final_error["e"] <= POS_TOL and final_error["psi"] * DEG <= HEADING_TOL_DEG
 
 
 def overshoot_fraction(summary_: dict, steps: np.ndarray) -> float:
@@ -118,14 +118,14 @@ def iae_ratios(a: dict, b: dict) -> dict[str, float]:
 
 @dataclass
 class Stability:
-    kind: str              # settled | decaying | sustained | growing | diverged
-    middle: float          # max normalised error over the middle third after the last step
-    last: float            # ... over the last third
-    ratio: float           # last / middle
-    per_dof: dict          # last / middle per DOF
+    kind: str  # settled | decaying | sustained | growing | diverged
+    middle: float  # max normalised error over the middle third after the last step
+    last: float  # ... over the last third
+    ratio: float  # last / middle
+    per_dof: dict  # last / middle per DOF
     final_error: dict
     settle_time: float | None  # s, last time the error was outside the tolerance (None: never inside at the end)
-    horizon: float         # s
+    horizon: float  # s
 
     @property
     def unstable(self) -> bool:
@@ -133,9 +133,11 @@ class Stability:
 
     def describe(self) -> str:
         fe = self.final_error
-        text = (f"final error n {fe['n']:.3g} m, e {fe['e']:.3g} m, ψ {fe['psi'] * DEG:.3g}°; "
-                f"error envelope last/middle third {self.ratio:.2f} "
-                f"(n {self.per_dof['n']:.2f}, e {self.per_dof['e']:.2f}, ψ {self.per_dof['psi']:.2f})")
+        text = (
+            f"final error n {fe['n']:.3g} m, e {fe['e']:.3g} m, ψ {fe['psi'] * DEG:.3g}°; "
+            f"error envelope last/middle third {self.ratio:.2f} "
+            f"(n {self.per_dof['n']:.2f}, e {self.per_dof['e']:.2f}, ψ {self.per_dof['psi']:.2f})"
+        )
         if self.kind == "settled" and self.settle_time is not None:
             text += f"; within tolerance from t = {self.settle_time:.1f} s on"
         return text
@@ -155,7 +157,7 @@ def stability(run: RunData) -> Stability:
     scale = np.where(steps > 1e-12, steps, np.array([1.0, 1.0, 1.0]))  # no step: m and rad
     tail = err[k0:]
     m = len(tail)
-    thirds = (tail[m // 3: 2 * m // 3], tail[2 * m // 3:])
+    thirds = (tail[m // 3 : 2 * m // 3], tail[2 * m // 3 :])
     mid_dof = thirds[0].max(axis=0, initial=0.0)
     last_dof = thirds[1].max(axis=0, initial=0.0)
     middle = float((mid_dof / scale).max())
@@ -239,23 +241,30 @@ def sensitivity(scenario, factor: float = EXTENDED_FACTOR, own: Stability | None
     for speed in SENSITIVITY_CURRENTS:
         current = scenario.current if speed is None else Current(speed, scenario.current.direction)
         for scale in SENSITIVITY_STEP_SCALES:
-            eta = (first[0] + scale * (last.eta[0] - first[0]), first[1] + scale * (last.eta[1] - first[1]), last.eta[2])
+            eta = (
+                first[0] + scale * (last.eta[0] - first[0]),
+                first[1] + scale * (last.eta[1] - first[1]),
+                last.eta[2],
+            )
             setpoints = scenario.setpoints[:-1] + (Setpoint(last.t, eta),)
             if own is not None and scale == 1.0 and speed is None:
                 out.append(Sensitivity(current.speed, (eta[0], eta[1], eta[2] * DEG), own))
                 continue
-            variant = dataclasses.replace(scenario, duration=scenario.duration * factor, setpoints=setpoints, current=current)
+            variant = dataclasses.replace(
+                scenario, duration=scenario.duration * factor, setpoints=setpoints, current=current
+            )
             out.append(Sensitivity(current.speed, (eta[0], eta[1], eta[2] * DEG), stability(simulate(variant))))
     return out
 
 
 # ---------------------------------------------------------------- verdicts
 
+
 @dataclass
 class Verdict:
     claim: int
     paper: str
-    outcome: str   # agrees | does not agree | partly agrees | not evaluated
+    outcome: str  # agrees | does not agree | partly agrees | not evaluated
     sentence: str
 
 
@@ -267,11 +276,13 @@ def _good(res: RunResult) -> tuple[bool, str]:
     n_forces = res.run.u_cmd.size
     fe = s["final_error"]
     good = s["thrust_limit_violations"] == 0 and settled and over <= OVERSHOOT_FRAC
-    text = (f"{s['thrust_limit_violations']} of {n_forces} commanded thruster forces outside the limits "
-            f"(max |u| {max(s['max_abs_thrust'].values()):.1f} N), min α {s['min_alpha']:.3g} "
-            f"(α < 1 in {100 * s['saturated_fraction']:.1f} % of the steps), final error n {fe['n']:.2g} m, "
-            f"e {fe['e']:.2g} m, ψ {fe['psi'] * DEG:.2g}° ({'settled' if settled else 'not settled'}), "
-            f"overshoot {100 * over:.1f} % of the step")
+    text = (
+        f"{s['thrust_limit_violations']} of {n_forces} commanded thruster forces outside the limits "
+        f"(max |u| {max(s['max_abs_thrust'].values()):.1f} N), min α {s['min_alpha']:.3g} "
+        f"(α < 1 in {100 * s['saturated_fraction']:.1f} % of the steps), final error n {fe['n']:.2g} m, "
+        f"e {fe['e']:.2g} m, ψ {fe['psi'] * DEG:.2g}° ({'settled' if settled else 'not settled'}), "
+        f"overshoot {100 * over:.1f} % of the step"
+    )
     return good, text
 
 
@@ -279,7 +290,9 @@ def _ratios_text(r: dict) -> str:
     return ", ".join(f"{ax} {v:.2f}" for ax, v in zip(("n", "e", "ψ"), r.values()))
 
 
-def verdicts(results: dict[int, RunResult], extended: Stability | None, sens: list[Sensitivity] | None = None) -> list[Verdict]:
+def verdicts(
+    results: dict[int, RunResult], extended: Stability | None, sens: list[Sensitivity] | None = None
+) -> list[Verdict]:
     """One verdict per claim of §4, from the runs (``results[1..4]``), the extended reference of run 4
     and (for the wording only) its sensitivity to the step and the current."""
     out = []
@@ -292,10 +305,16 @@ def verdicts(results: dict[int, RunResult], extended: Stability | None, sens: li
     paper1 = "demands feasible, forces within the limits, good performance despite saturation"
     if 1 in ok:
         good, text = _good(ok[1])
-        out.append(Verdict(1, paper1, "agrees" if good else "does not agree",
-                           f"Run 1 measured {text}; good performance needs 0 violations, a settled end and overshoot "
-                           f"≤ {100 * OVERSHOOT_FRAC:.0f} % of the step, so it {'agrees' if good else 'does not agree'} "
-                           f"with the paper."))
+        out.append(
+            Verdict(
+                1,
+                paper1,
+                "agrees" if good else "does not agree",
+                f"Run 1 measured {text}; good performance needs 0 violations, a settled end and overshoot "
+                f"≤ {100 * OVERSHOOT_FRAC:.0f} % of the step, so it {'agrees' if good else 'does not agree'} "
+                f"with the paper.",
+            )
+        )
     else:
         out.append(missing(1, paper1, [1]))
 
@@ -308,13 +327,19 @@ def verdicts(results: dict[int, RunResult], extended: Stability | None, sens: li
         infeasible = s2["thrust_limit_violations"] > 0
         agree = severe and infeasible
         settled = is_settled(s2["final_error"])
-        out.append(Verdict(2, paper2, "agrees" if agree else "does not agree",
-                           f"Run 2 has IAE {_ratios_text(ratios)} times run 1's, an overshoot of {100 * over:.0f} % of "
-                           f"the step and {s2['thrust_limit_violations']} commanded forces outside the limits "
-                           f"(max |u| {max(s2['max_abs_thrust'].values()):,.0f} N); severe means an IAE ratio "
-                           f"> {SEVERE_IAE_RATIO:g} or an overshoot > {100 * SEVERE_OVERSHOOT_FRAC:.0f} %, with "
-                           f"violations > 0, so it {'agrees' if agree else 'does not agree'} with the paper"
-                           f"{' (and, as the paper says, the vehicle finally reaches the set-point)' if settled else ''}."))
+        out.append(
+            Verdict(
+                2,
+                paper2,
+                "agrees" if agree else "does not agree",
+                f"Run 2 has IAE {_ratios_text(ratios)} times run 1's, an overshoot of {100 * over:.0f} % of "
+                f"the step and {s2['thrust_limit_violations']} commanded forces outside the limits "
+                f"(max |u| {max(s2['max_abs_thrust'].values()):,.0f} N); severe means an IAE ratio "
+                f"> {SEVERE_IAE_RATIO:g} or an overshoot > {100 * SEVERE_OVERSHOOT_FRAC:.0f} %, with "
+                f"violations > 0, so it {'agrees' if agree else 'does not agree'} with the paper"
+                f"{' (and, as the paper says, the vehicle finally reaches the set-point)' if settled else ''}.",
+            )
+        )
     else:
         out.append(missing(2, paper2, [1, 2]))
 
@@ -324,10 +349,16 @@ def verdicts(results: dict[int, RunResult], extended: Stability | None, sens: li
         ratios = iae_ratios(ok[3].summary, ok[1].summary)
         slight = all(1.0 / SLIGHT_IAE_RATIO <= v <= SLIGHT_IAE_RATIO for v in ratios.values())
         agree = good and slight
-        out.append(Verdict(3, paper3, "agrees" if agree else "does not agree",
-                           f"Run 3 measured {text}, and IAE {_ratios_text(ratios)} times run 1's; good as in claim 1 "
-                           f"and 'slightly different' = every IAE ratio within [{1 / SLIGHT_IAE_RATIO:.2f}, "
-                           f"{SLIGHT_IAE_RATIO:g}], so it {'agrees' if agree else 'does not agree'} with the paper."))
+        out.append(
+            Verdict(
+                3,
+                paper3,
+                "agrees" if agree else "does not agree",
+                f"Run 3 measured {text}, and IAE {_ratios_text(ratios)} times run 1's; good as in claim 1 "
+                f"and 'slightly different' = every IAE ratio within [{1 / SLIGHT_IAE_RATIO:.2f}, "
+                f"{SLIGHT_IAE_RATIO:g}], so it {'agrees' if agree else 'does not agree'} with the paper.",
+            )
+        )
     else:
         out.append(missing(3, paper3, [1, 3]))
 
@@ -336,36 +367,57 @@ def verdicts(results: dict[int, RunResult], extended: Stability | None, sens: li
         st = stability(ok[4].run)
         s4 = ok[4].summary
         ratio3 = f" IAE {_ratios_text(iae_ratios(s4, ok[3].summary))} times run 3's;" if 3 in ok else ""
-        graph = (f"Run 4 ({st.horizon:.0f} s through the graph) ends '{st.kind}': {st.describe()};{ratio3} "
-                 f"{s4['thrust_limit_violations']} commanded forces outside the limits.")
+        graph = (
+            f"Run 4 ({st.horizon:.0f} s through the graph) ends '{st.kind}': {st.describe()};{ratio3} "
+            f"{s4['thrust_limit_violations']} commanded forces outside the limits."
+        )
         if extended is None:
             outcome = "agrees" if st.unstable else "does not agree"
             tail = ""
         else:
-            ext = (f" The reference simulation (in-process, not the graph) of the same scenario over "
-                   f"{extended.horizon:.0f} s ends '{extended.kind}': {extended.describe()}.")
+            ext = (
+                f" The reference simulation (in-process, not the graph) of the same scenario over "
+                f"{extended.horizon:.0f} s ends '{extended.kind}': {extended.describe()}."
+            )
             if st.unstable and extended.unstable:
                 outcome, tail = "agrees", ext + " Both are unstable by the criterion, so it agrees with the paper."
             elif st.unstable:
-                outcome, tail = "partly agrees", ext + (
-                    " Within the run it looks unstable, but over the longer horizon it converges: with this step and "
-                    "current the loop is badly degraded, not unstable, which differs from the paper.")
+                outcome, tail = (
+                    "partly agrees",
+                    ext
+                    + (
+                        " Within the run it looks unstable, but over the longer horizon it converges: with this step and "
+                        "current the loop is badly degraded, not unstable, which differs from the paper."
+                    ),
+                )
             elif extended.unstable:
-                outcome, tail = "partly agrees", ext + (
-                    " The run itself is not unstable by the criterion, though the longer reference run is.")
+                outcome, tail = (
+                    "partly agrees",
+                    ext + (" The run itself is not unstable by the criterion, though the longer reference run is."),
+                )
             else:
-                outcome, tail = "does not agree", ext + (
-                    " Neither is unstable by the criterion (envelope last/middle third < "
-                    f"{DECAY_RATIO:g} or settled): with this step and current the reproduction differs from the "
-                    "paper — the loop is badly degraded (a large, slowly decaying oscillation) but converges.")
+                outcome, tail = (
+                    "does not agree",
+                    ext
+                    + (
+                        " Neither is unstable by the criterion (envelope last/middle third < "
+                        f"{DECAY_RATIO:g} or settled): with this step and current the reproduction differs from the "
+                        "paper — the loop is badly degraded (a large, slowly decaying oscillation) but converges."
+                    ),
+                )
         if sens:
             unstable = [x for x in sens if x.stability.unstable]
             if unstable and outcome != "agrees":
-                tail += (" The reference simulation does not settle (unstable by the same criterion) for "
-                         + "; ".join(f"a step to n {x.step[0]:g} m, e {x.step[1]:g} m with a {x.current:g} m/s current "
-                                     f"('{x.stability.kind}', last/middle {x.stability.ratio:.2f})" for x in unstable)
-                         + ": the paper's instability is reproduced for larger steps, so claim 4 depends on the step "
-                           "and the current (see the evidence table).")
+                tail += (
+                    " The reference simulation does not settle (unstable by the same criterion) for "
+                    + "; ".join(
+                        f"a step to n {x.step[0]:g} m, e {x.step[1]:g} m with a {x.current:g} m/s current "
+                        f"('{x.stability.kind}', last/middle {x.stability.ratio:.2f})"
+                        for x in unstable
+                    )
+                    + ": the paper's instability is reproduced for larger steps, so claim 4 depends on the step "
+                    "and the current (see the evidence table)."
+                )
             elif not unstable:
                 tail += " None of the step and current variants of the reference simulation is unstable either."
         out.append(Verdict(4, paper4, outcome, graph + tail))
@@ -375,6 +427,7 @@ def verdicts(results: dict[int, RunResult], extended: Stability | None, sens: li
 
 
 # ---------------------------------------------------------------- markdown
+
 
 def fmt_number(v: float | None, digits: int = 3) -> str:
     """A number for a report table: "–" for none or NaN, "∞" for an infinity, else ``digits`` figures."""
@@ -393,12 +446,22 @@ def _scenario_lines(scenarios: dict[int, object]) -> list[str]:
     lines = []
     descr = {}
     for k, sc in sorted(scenarios.items()):
-        sps = "; ".join(f"t = {sp.t:g} s: n {sp.eta[0]:g} m, e {sp.eta[1]:g} m, ψ {sp.eta[2] * DEG:g}°" for sp in sc.setpoints)
-        faults = "; ".join(f"t = {f.t:g} s: {f.thruster} {'failed' if f.failed else 'restored'}"
-                           f"{', accommodated' if f.accommodate else ''}" for f in sc.faults) or "none"
+        sps = "; ".join(
+            f"t = {sp.t:g} s: n {sp.eta[0]:g} m, e {sp.eta[1]:g} m, ψ {sp.eta[2] * DEG:g}°" for sp in sc.setpoints
+        )
+        faults = (
+            "; ".join(
+                f"t = {f.t:g} s: {f.thruster} {'failed' if f.failed else 'restored'}"
+                f"{', accommodated' if f.accommodate else ''}"
+                for f in sc.faults
+            )
+            or "none"
+        )
         descr[k] = (sc.current.speed, round(sc.current.direction * DEG, 9), sps, sc.duration, sc.control_rate)
-        lines.append(f"| {k} | `{sc.name}` | {'on' if sc.anti_windup else 'off (α ≡ 1)'} | {faults} | "
-                     f"{sc.duration:g} s at {sc.control_rate:g} Hz |")
+        lines.append(
+            f"| {k} | `{sc.name}` | {'on' if sc.anti_windup else 'off (α ≡ 1)'} | {faults} | "
+            f"{sc.duration:g} s at {sc.control_rate:g} Hz |"
+        )
     head = ["| run | scenario | anti-windup | faults | duration |", "|---|---|---|---|---|"]
     any_sc = next(iter(scenarios.values()))
     same = len({d[:3] for d in descr.values()}) == 1
@@ -406,17 +469,22 @@ def _scenario_lines(scenarios: dict[int, object]) -> list[str]:
         f"Current (from the scenario files): {any_sc.current.speed:g} m/s flowing toward "
         f"{any_sc.current.direction * DEG:g}° (NED).",
         f"Set-points: {'; '.join(f't = {sp.t:g} s: n {sp.eta[0]:g} m, e {sp.eta[1]:g} m, ψ {sp.eta[2] * DEG:g}°' for sp in any_sc.setpoints)}.",
-        ("The current and the set-points are identical in the four files."
-         if same else "**The current or the set-points differ between the files** (see each scenario)."),
+        (
+            "The current and the set-points are identical in the four files."
+            if same
+            else "**The current or the set-points differ between the files** (see each scenario)."
+        ),
         "",
     ]
     return intro + head + lines
 
 
 def _run_table(results: dict[int, RunResult]) -> list[str]:
-    head = ("| run | IAE n [m s] | IAE e [m s] | IAE ψ [deg s] | final error n / e [m], ψ [deg] | "
-            "overshoot n / e [m], ψ [deg] | max commanded force [N] | max applied force [N] | limit violations | "
-            "min α | saturated fraction | real-time factor |")
+    head = (
+        "| run | IAE n [m s] | IAE e [m s] | IAE ψ [deg s] | final error n / e [m], ψ [deg] | "
+        "overshoot n / e [m], ψ [deg] | max commanded force [N] | max applied force [N] | limit violations | "
+        "min α | saturated fraction | real-time factor |"
+    )
     lines = [head, "|" + "---|" * 12]
     for k, res in sorted(results.items()):
         if not res.ok:
@@ -431,7 +499,8 @@ def _run_table(results: dict[int, RunResult]) -> list[str]:
             f"{fmt_number(fe['n'])} / {fmt_number(fe['e'])}, {fmt_number(fe['psi'] * DEG)} | "
             f"{fmt_number(ov['n'])} / {fmt_number(ov['e'])}, {fmt_number(ov['psi'] * DEG)} | "
             f"{fmt_number(max(s['max_abs_thrust'].values()), 6)} | {fmt_number(applied, 6)} | {s['thrust_limit_violations']} | "
-            f"{fmt_number(s['min_alpha'])} | {fmt_number(s['saturated_fraction'])} | {fmt_number(rtf) if rtf is not None else '–'} |")
+            f"{fmt_number(s['min_alpha'])} | {fmt_number(s['saturated_fraction'])} | {fmt_number(rtf) if rtf is not None else '–'} |"
+        )
     return lines
 
 
@@ -447,10 +516,12 @@ def _reference_table(results: dict[int, RunResult]) -> list[str]:
             first = "none: identical" if d else "–"
         else:
             first = f"step {d['first_step']} (t = {d['first_time']:g} s), relative {d['first_rel']:.1e}"
-        rows.append(f"| {k} `{res.name}` | {fmt_number(res.reference['iae']['n'])} | {fmt_number(res.reference['iae']['e'])} | "
-                    f"{fmt_number(res.reference['iae']['psi'] * DEG)} | {max(diffs):.1e} | "
-                    f"{fmt_number(d.get('max_eta')) if d else '–'} | {first} | "
-                    f"{res.summary['thrust_limit_violations'] - res.reference['thrust_limit_violations']} |")
+        rows.append(
+            f"| {k} `{res.name}` | {fmt_number(res.reference['iae']['n'])} | {fmt_number(res.reference['iae']['e'])} | "
+            f"{fmt_number(res.reference['iae']['psi'] * DEG)} | {max(diffs):.1e} | "
+            f"{fmt_number(d.get('max_eta')) if d else '–'} | {first} | "
+            f"{res.summary['thrust_limit_violations'] - res.reference['thrust_limit_violations']} |"
+        )
     if not rows:
         return []
     return [
@@ -468,21 +539,34 @@ def _reference_table(results: dict[int, RunResult]) -> list[str]:
 
 def _stability_row(label: str, st: Stability) -> str:
     fe = st.final_error
-    return (f"| {label} | {st.horizon:g} | {st.kind} | {fmt_number(fe['n'])} / {fmt_number(fe['e'])}, {fmt_number(fe['psi'] * DEG)} | "
-            f"{fmt_number(st.middle)} | {fmt_number(st.last)} | {fmt_number(st.ratio)} | "
-            f"{fmt_number(st.settle_time) if st.settle_time is not None else 'not settled'} |")
+    return (
+        f"| {label} | {st.horizon:g} | {st.kind} | {fmt_number(fe['n'])} / {fmt_number(fe['e'])}, {fmt_number(fe['psi'] * DEG)} | "
+        f"{fmt_number(st.middle)} | {fmt_number(st.last)} | {fmt_number(st.ratio)} | "
+        f"{fmt_number(st.settle_time) if st.settle_time is not None else 'not settled'} |"
+    )
 
 
-def render(results: dict[int, RunResult], scenarios: dict[int, object], verdict_list: list[Verdict], *,
-           out_dir: Path, wall_time: float, run4_graph: Stability | None = None, extended: Stability | None = None,
-           sens: list[Sensitivity] | None = None) -> str:
+def render(
+    results: dict[int, RunResult],
+    scenarios: dict[int, object],
+    verdict_list: list[Verdict],
+    *,
+    out_dir: Path,
+    wall_time: float,
+    run4_graph: Stability | None = None,
+    extended: Stability | None = None,
+    sens: list[Sensitivity] | None = None,
+) -> str:
     out_dir = Path(out_dir)
     lines = ["# The paper's four experiments (§4), through the node graph", ""]
     failed = [r for r in results.values() if not r.ok]
     if failed:
         lines += ["**Failed runs:** " + "; ".join(f"`{r.name}`: {r.error}" for r in failed), ""]
-    lines += [f"Total wall time of the whole set (four graph runs, figures, reference simulations, this report): "
-              f"**{wall_time:.1f} s**.", ""]
+    lines += [
+        f"Total wall time of the whole set (four graph runs, figures, reference simulations, this report): "
+        f"**{wall_time:.1f} s**.",
+        "",
+    ]
     lines += ["## Scenarios", ""] + _scenario_lines(scenarios) + [""]
     lines += ["## Results", "", "ψ is shown in degrees; IAE is the integral of the absolute tracking error.", ""]
     lines += _run_table(results) + [""]
@@ -492,34 +576,48 @@ def render(results: dict[int, RunResult], scenarios: dict[int, object], verdict_
     lines += ["## The paper's claims", ""]
     for v in verdict_list:
         lines += [f"{v.claim}. **Paper: {v.paper}. Verdict: {v.outcome}.** {v.sentence}", ""]
-    lines += ["### Criteria", "",
-              f"- settled: final |n|, |e| ≤ {POS_TOL:g} m and |ψ| ≤ {HEADING_TOL_DEG:g}°;",
-              f"- good performance: 0 commanded thruster forces outside [L, U], settled, overshoot ≤ "
-              f"{100 * OVERSHOOT_FRAC:.0f} % of the step in every stepped DOF;",
-              f"- severe degradation: IAE ratio to run 1 > {SEVERE_IAE_RATIO:g} in a DOF or overshoot > "
-              f"{100 * SEVERE_OVERSHOOT_FRAC:.0f} % of the step, with limit violations > 0;",
-              f"- slightly different: IAE ratio to run 1 within [{1 / SLIGHT_IAE_RATIO:.2f}, {SLIGHT_IAE_RATIO:g}] in every DOF;",
-              f"- unstable: non-finite state, or not settled and E(t) = max_i |e_i| / step_i over the last third "
-              f"after the last set-point change ≥ {DECAY_RATIO:g} × its maximum over the middle third "
-              f"(> {GROWTH_RATIO:g}: growing); judged on the graph run and on the reference simulation over "
-              f"{EXTENDED_FACTOR:g} × the run's duration; claim 4 agrees only if both are unstable.", ""]
+    lines += [
+        "### Criteria",
+        "",
+        f"- settled: final |n|, |e| ≤ {POS_TOL:g} m and |ψ| ≤ {HEADING_TOL_DEG:g}°;",
+        f"- good performance: 0 commanded thruster forces outside [L, U], settled, overshoot ≤ "
+        f"{100 * OVERSHOOT_FRAC:.0f} % of the step in every stepped DOF;",
+        f"- severe degradation: IAE ratio to run 1 > {SEVERE_IAE_RATIO:g} in a DOF or overshoot > "
+        f"{100 * SEVERE_OVERSHOOT_FRAC:.0f} % of the step, with limit violations > 0;",
+        f"- slightly different: IAE ratio to run 1 within [{1 / SLIGHT_IAE_RATIO:.2f}, {SLIGHT_IAE_RATIO:g}] in every DOF;",
+        f"- unstable: non-finite state, or not settled and E(t) = max_i |e_i| / step_i over the last third "
+        f"after the last set-point change ≥ {DECAY_RATIO:g} × its maximum over the middle third "
+        f"(> {GROWTH_RATIO:g}: growing); judged on the graph run and on the reference simulation over "
+        f"{EXTENDED_FACTOR:g} × the run's duration; claim 4 agrees only if both are unstable.",
+        "",
+    ]
     if run4_graph is not None or extended is not None or sens:
-        lines += ["### Claim 4: the evidence", "",
-                  "| what | horizon [s] | end state | final error n / e [m], ψ [deg] | max E middle third | "
-                  "max E last third | last / middle | within tolerance from t [s] |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "### Claim 4: the evidence",
+            "",
+            "| what | horizon [s] | end state | final error n / e [m], ψ [deg] | max E middle third | "
+            "max E last third | last / middle | within tolerance from t [s] |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         if run4_graph is not None:
             lines.append(_stability_row("run 4, graph", run4_graph))
         if extended is not None:
             lines.append(_stability_row("run 4, reference simulation (in-process)", extended))
         for item in sens or []:
-            lines.append(_stability_row(
-                f"reference simulation, current {item.current:g} m/s, step to n {item.step[0]:g} m, "
-                f"e {item.step[1]:g} m, ψ {item.step[2]:g}°", item.stability))
-        lines += ["",
-                  "The sensitivity rows are in-process reference simulations of experiment 4 (stern-port failed and "
-                  "accommodated, anti-windup off) with the step's n and e scaled and the current changed: whether "
-                  "the loop without anti-windup settles or not depends on the step and the current.", ""]
+            lines.append(
+                _stability_row(
+                    f"reference simulation, current {item.current:g} m/s, step to n {item.step[0]:g} m, "
+                    f"e {item.step[1]:g} m, ψ {item.step[2]:g}°",
+                    item.stability,
+                )
+            )
+        lines += [
+            "",
+            "The sensitivity rows are in-process reference simulations of experiment 4 (stern-port failed and "
+            "accommodated, anti-windup off) with the step's n and e scaled and the current changed: whether "
+            "the loop without anti-windup settles or not depends on the step and the current.",
+            "",
+        ]
     lines += ["## Figures", ""]
     for k, res in sorted(results.items()):
         lines += [f"### Run {k}: `{res.name}` ({TITLES.get(k, '')})", ""]
@@ -531,7 +629,9 @@ def render(results: dict[int, RunResult], scenarios: dict[int, object], verdict_
     lines += ["## Files", ""]
     for k, res in sorted(results.items()):
         rel = Path(os.path.relpath(res.out_dir, out_dir)).as_posix()
-        lines.append(f"- run {k}: `{rel}/summary.json`, bag `{rel}/bag`, figures `{rel}/figures/`, log `{rel}/dp-run.log`")
+        lines.append(
+            f"- run {k}: `{rel}/summary.json`, bag `{rel}/bag`, figures `{rel}/figures/`, log `{rel}/dp-run.log`"
+        )
     lines.append("")
     return "\n".join(lines)
 

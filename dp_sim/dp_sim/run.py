@@ -163,10 +163,24 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool, namespace: st
         "positions": [list(t.position) for t in thrusters.thrusters],
         "directions": [list(t.direction) for t in thrusters.thrusters],
         "setpoints": [{"t": s.t, "eta": list(s.eta)} for s in scenario.setpoints],
-        "faults": [{"t": f.t, "thruster": f.thruster, "accommodate": f.accommodate, "failed": f.failed, "kind": f.kind,
-                    "force": f.force, "efficiency": f.efficiency} for f in scenario.faults],
+        "faults": [
+            {
+                "t": f.t,
+                "thruster": f.thruster,
+                "accommodate": f.accommodate,
+                "failed": f.failed,
+                "kind": f.kind,
+                "force": f.force,
+                "efficiency": f.efficiency,
+            }
+            for f in scenario.faults
+        ],
         "fault_detection": scenario.fault_detection,
-        "feedback": {"present": scenario.feedback.present, "noise_std": scenario.feedback.noise_std, "seed": scenario.feedback.seed},
+        "feedback": {
+            "present": scenario.feedback.present,
+            "noise_std": scenario.feedback.noise_std,
+            "seed": scenario.feedback.seed,
+        },
         "mode": "realtime" if realtime else "lockstep",
         "open_loop": scenario.open_loop is not None,
         "namespace": namespace,
@@ -180,28 +194,49 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool, namespace: st
     current = {"speed": scenario.current.speed, "direction_deg": scenario.degrees["current.direction_deg"]}
     return {
         "/**": {"ros__parameters": common},
-        "/**/vehicle_sim": {"ros__parameters": {
-            "sim_substeps": scenario.sim_substeps,
-            "current": dict(current),
-            "initial": {"n": scenario.initial[0], "e": scenario.initial[1], "psi_deg": scenario.degrees["initial.psi_deg"]},
-            "duration": 0.0 if realtime else scenario.duration,
-            "feedback": {"present": "true" if scenario.feedback.present else "false",
-                         "noise_std": scenario.feedback.noise_std, "seed": scenario.feedback.seed},
-            "detector_gate": scenario.fault_detection and not realtime,
-            "detector_delay": DetectorParams().delay_steps,
-            **({"wind": {"speed": scenario.wind.speed, "direction_deg": scenario.degrees["wind.direction_deg"]}}
-               if scenario.wind is not None else {}),
-            "autostart": False,
-        }},
-        "/**/fault_detector": {"ros__parameters": {"feedback_present": "true" if scenario.feedback.present else "false"}},
-        "/**/motion_controller": {"ros__parameters": {
-            "controller_file": str(scenario.controller.source),
-            "stop_time": 0.0 if realtime else scenario.duration,
-            **({"open_loop": scenario.open_loop.arrays()} if scenario.open_loop is not None else {}),
-        }},
+        "/**/vehicle_sim": {
+            "ros__parameters": {
+                "sim_substeps": scenario.sim_substeps,
+                "current": dict(current),
+                "initial": {
+                    "n": scenario.initial[0],
+                    "e": scenario.initial[1],
+                    "psi_deg": scenario.degrees["initial.psi_deg"],
+                },
+                "duration": 0.0 if realtime else scenario.duration,
+                "feedback": {
+                    "present": "true" if scenario.feedback.present else "false",
+                    "noise_std": scenario.feedback.noise_std,
+                    "seed": scenario.feedback.seed,
+                },
+                "detector_gate": scenario.fault_detection and not realtime,
+                "detector_delay": DetectorParams().delay_steps,
+                **(
+                    {"wind": {"speed": scenario.wind.speed, "direction_deg": scenario.degrees["wind.direction_deg"]}}
+                    if scenario.wind is not None
+                    else {}
+                ),
+                "autostart": False,
+            }
+        },
+        "/**/fault_detector": {
+            "ros__parameters": {"feedback_present": "true" if scenario.feedback.present else "false"}
+        },
+        "/**/motion_controller": {
+            "ros__parameters": {
+                "controller_file": str(scenario.controller.source),
+                "stop_time": 0.0 if realtime else scenario.duration,
+                **({"open_loop": scenario.open_loop.arrays()} if scenario.open_loop is not None else {}),
+            }
+        },
         "/**/allocator": {"ros__parameters": {"anti_windup": scenario.anti_windup, "method": scenario.vehicle.method}},
-        "/**/recorder": {"ros__parameters": {"output": str(bag), "run_info": json.dumps(run_info),
-                                             "fault_detection": scenario.fault_detection}},
+        "/**/recorder": {
+            "ros__parameters": {
+                "output": str(bag),
+                "run_info": json.dumps(run_info),
+                "fault_detection": scenario.fault_detection,
+            }
+        },
         "/**/visualizer": {"ros__parameters": {"rate": float(viz_rate), "current": dict(current)}},
     }
 
@@ -243,10 +278,22 @@ class Progress:
 
 
 class Runner:
-    def __init__(self, scenario: Scenario, out: Path, domain_id: int, realtime: bool, progress: bool, timeout: float,
-                 extra_parameters: dict | None = None, namespace: str = "", viz_rate: float | None = None,
-                 respawn: bool = False, warm_spares: bool = True, nodes: frozenset[str] | None = None,
-                 timeline: bool = True):
+    def __init__(
+        self,
+        scenario: Scenario,
+        out: Path,
+        domain_id: int,
+        realtime: bool,
+        progress: bool,
+        timeout: float,
+        extra_parameters: dict | None = None,
+        namespace: str = "",
+        viz_rate: float | None = None,
+        respawn: bool = False,
+        warm_spares: bool = True,
+        nodes: frozenset[str] | None = None,
+        timeline: bool = True,
+    ):
         self.scenario = scenario
         #: ``--nodes``: the nodes started on this host (None: the whole graph).
         self.local_nodes = nodes
@@ -307,10 +354,12 @@ class Runner:
 
         from dp_interfaces.msg import AllocationStatus, FaultDetectorStatus, ThrusterHealth
 
-        watch = {contract.TOPIC_NAV_ODOM: (Odometry, contract.QOS_VIEW),
-                 contract.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
-                 contract.TOPIC_TAU_UC: (WrenchStamped, contract.QOS_VIEW),
-                 contract.TOPIC_HEALTH: (ThrusterHealth, contract.QOS_LATCHED)}
+        watch = {
+            contract.TOPIC_NAV_ODOM: (Odometry, contract.QOS_VIEW),
+            contract.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
+            contract.TOPIC_TAU_UC: (WrenchStamped, contract.QOS_VIEW),
+            contract.TOPIC_HEALTH: (ThrusterHealth, contract.QOS_LATCHED),
+        }
         if DETECTOR[0] in self._modules:
             watch[contract.TOPIC_FDI_STATUS] = (FaultDetectorStatus, contract.QOS_VIEW)
         if VISUALIZER[0] in self._modules:
@@ -368,20 +417,40 @@ class Runner:
             node = self._node
             health = node.last(node.node.resolve_topic_name(contract.TOPIC_HEALTH))
             last_out = node.last(node.node.resolve_topic_name(RESPAWNED[proc.name]))
-            event = {"node": proc.name, "exit_code": proc.popen.returncode, "restart": done + 1, "warm": warm,
-                     "died_s": round(now - self._started, 3), "back_s": None, "recovery_s": None, "gap_s": None,
-                     "_t": now, "_wall_ns": wall_ns,
-                     # What the node's state must be once it is back: the accommodation announced before the death.
-                     "_effectiveness": list(health.effectiveness) if health is not None else None,
-                     "_last_stamp": _stamp_s(last_out),
-                     "_setpoint_subs": node.subscriber_gids(contract.NODE_CONTROLLER, contract.TOPIC_SETPOINT),
-                     "_setpoint_sent": None}
+            event = {
+                "node": proc.name,
+                "exit_code": proc.popen.returncode,
+                "restart": done + 1,
+                "warm": warm,
+                "died_s": round(now - self._started, 3),
+                "back_s": None,
+                "recovery_s": None,
+                "gap_s": None,
+                "_t": now,
+                "_wall_ns": wall_ns,
+                # What the node's state must be once it is back: the accommodation announced before the death.
+                "_effectiveness": list(health.effectiveness) if health is not None else None,
+                "_last_stamp": _stamp_s(last_out),
+                "_setpoint_subs": node.subscriber_gids(contract.NODE_CONTROLLER, contract.TOPIC_SETPOINT),
+                "_setpoint_sent": None,
+            }
             self.restarts.append(event)
-            message = (f"node '{proc.name}' exited with code {proc.popen.returncode}; restarted it "
-                       f"(restart {done + 1} of at most {MAX_RESPAWNS}, {'warm spare' if warm else 'new process'})")
+            message = (
+                f"node '{proc.name}' exited with code {proc.popen.returncode}; restarted it "
+                f"(restart {done + 1} of at most {MAX_RESPAWNS}, {'warm spare' if warm else 'new process'})"
+            )
             print(f"dp-run: {message}", file=sys.stderr, flush=True)
-            node.report(WARN, message, {"node": proc.name, "exit_code": proc.popen.returncode,
-                                        "restart": done + 1, "died_s": event["died_s"], "warm": warm})
+            node.report(
+                WARN,
+                message,
+                {
+                    "node": proc.name,
+                    "exit_code": proc.popen.returncode,
+                    "restart": done + 1,
+                    "died_s": event["died_s"],
+                    "warm": warm,
+                },
+            )
 
     def _back(self, event):
         """``(receipt time, message)`` of the restarted node's first correct output, or None.
@@ -435,16 +504,30 @@ class Runner:
                 event["gap_s"] = round(first - event["_last_stamp"], 3)  # the outage on the output topic
             message = f"node '{event['node']}' back {event['recovery_s']:.2f} s after it died"
             print(f"dp-run: {message}", file=sys.stderr, flush=True)
-            self._node.report(OK, message, {"node": event["node"], "restart": event["restart"], "died_s": event["died_s"],
-                                            "back_s": event["back_s"], "recovery_s": event["recovery_s"],
-                                            "gap_s": event["gap_s"], "warm": event["warm"]})
+            self._node.report(
+                OK,
+                message,
+                {
+                    "node": event["node"],
+                    "restart": event["restart"],
+                    "died_s": event["died_s"],
+                    "back_s": event["back_s"],
+                    "recovery_s": event["recovery_s"],
+                    "gap_s": event["gap_s"],
+                    "warm": event["warm"],
+                },
+            )
             if self.warm_spares and event["node"] not in self.spares:
                 self._start_spare(event["node"])  # the next replacement, now that this one is back
 
     def _restartable(self, proc) -> bool:
         """``--respawn``: a node that the next check restarts (it may have died after this check's restarts)."""
-        return (self.respawn and self._node is not None and proc.name in RESPAWNED
-                and sum(1 for r in self.restarts if r["node"] == proc.name) < MAX_RESPAWNS)
+        return (
+            self.respawn
+            and self._node is not None
+            and proc.name in RESPAWNED
+            and sum(1 for r in self.restarts if r["node"] == proc.name) < MAX_RESPAWNS
+        )
 
     def check_alive(self) -> None:
         if self.respawn and self._node is not None:
@@ -454,8 +537,10 @@ class Runner:
         if proc is not None and proc.name == DETECTOR[0] and self.detector_death is None:
             # The detector is a monitor: the graph goes on without it, and the run says so.
             proc.expected_exit = True
-            self.detector_death = (f"node 'fault_detector' exited with code {proc.popen.returncode} during the run; "
-                                   f"the run went on without fault detection. Its last output lines ({proc.log_path}):\n{proc.tail()}")
+            self.detector_death = (
+                f"node 'fault_detector' exited with code {proc.popen.returncode} during the run; "
+                f"the run went on without fault detection. Its last output lines ({proc.log_path}):\n{proc.tail()}"
+            )
             print(f"dp-run: {self.detector_death}", file=sys.stderr)
             if self._node is not None:
                 self._node.drop_detector_gate()
@@ -503,8 +588,11 @@ class Runner:
             self.wait_for(settled, what, timeout=self.timeout + CALL_RESEND_S)
             if not restarted and self._restart_count(servers) != restarts:
                 restarted = True
-                print(f"dp-run: {' or '.join(servers)} restarted before the reply came; asking again until answered "
-                      f"(waiting for {what})", file=sys.stderr)
+                print(
+                    f"dp-run: {' or '.join(servers)} restarted before the reply came; asking again until answered "
+                    f"(waiting for {what})",
+                    file=sys.stderr,
+                )
             if future.done():
                 reply = future.result()
                 if not restarted or (reply is not None and reply.success):
@@ -531,17 +619,25 @@ class Runner:
             self.start_nodes()
             # A host without the timeline is not the graph's dp-run: its node has a name of its own.
             name = contract.NODE_RUNNER if self.timeline else f"{contract.NODE_RUNNER}_host_{os.getpid()}"
-            node = self._node = RunnerNode(self.scenario, self.domain_id, self.namespace, name=name,
-                                           follow=not self.timeline, watch=self.watched_topics() if self.respawn else None,
-                                           recorder_status=self.timeline or contract.NODE_RECORDER in self._modules)
+            node = self._node = RunnerNode(
+                self.scenario,
+                self.domain_id,
+                self.namespace,
+                name=name,
+                follow=not self.timeline,
+                watch=self.watched_topics() if self.respawn else None,
+                recorder_status=self.timeline or contract.NODE_RECORDER in self._modules,
+            )
             if self.timeline:
                 connections = connections_for(self.scenario, self.realtime)
                 try:
                     self.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
                 except RunError as exc:
                     missing = node.graph_missing(connections)
-                    raise RunError(f"{exc}; still missing: {'; '.join(missing) or 'nothing (matched at the last moment)'}",
-                                   exc.exit_code) from None
+                    raise RunError(
+                        f"{exc}; still missing: {'; '.join(missing) or 'nothing (matched at the last moment)'}",
+                        exc.exit_code,
+                    ) from None
                 if self.respawn:
                     self.start_spares()
                 start = self._started = time.monotonic()
@@ -582,18 +678,30 @@ class Runner:
         """
         names = set(self._modules)
         self.wait_for(lambda: names <= node.node_names(), f"this host's nodes ({', '.join(sorted(names))}) to come up")
-        print(f"dp-run: {', '.join(sorted(names))} up; waiting for the timeline host to start the run", file=sys.stderr, flush=True)
+        print(
+            f"dp-run: {', '.join(sorted(names))} up; waiting for the timeline host to start the run",
+            file=sys.stderr,
+            flush=True,
+        )
         self.wait_for(lambda: node.states_seen > 0, "the run to begin (the timeline host's first step)")
         first = time.monotonic()
         N = self.scenario.steps
         duration = self.scenario.duration
-        self.wait_for(lambda: node.states_seen >= N + 1 or time.monotonic() - first >= duration + FOLLOW_SLACK_S,
-                      "the final step", timeout=self.timeout + duration * 2)
+        self.wait_for(
+            lambda: node.states_seen >= N + 1 or time.monotonic() - first >= duration + FOLLOW_SLACK_S,
+            "the final step",
+            timeout=self.timeout + duration * 2,
+        )
         self.progress.show(duration, final=True)
         if contract.NODE_RECORDER in names:
             ns = self.namespace
-            self._wait_recorded(node, {contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1,
-                                       contract.resolve(contract.TOPIC_SIM_FORCE, ns): N})
+            self._wait_recorded(
+                node,
+                {
+                    contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1,
+                    contract.resolve(contract.TOPIC_SIM_FORCE, ns): N,
+                },
+            )
         end = time.monotonic() + LINGER_S
         self.wait_for(lambda: time.monotonic() >= end, "the linger after the final step")
         self._ended = "final step"
@@ -602,8 +710,11 @@ class Runner:
         """``--nodes``: OUT/host.json, what this host ran and how its part ended."""
         node = self._node
         info = {
-            "nodes": sorted(self._modules), "timeline": self.timeline, "domain_id": self.domain_id,
-            "namespace": self.namespace, "ended": getattr(self, "_ended", "error"),
+            "nodes": sorted(self._modules),
+            "timeline": self.timeline,
+            "domain_id": self.domain_id,
+            "namespace": self.namespace,
+            "ended": getattr(self, "_ended", "error"),
             "wall_time": None if math.isnan(wall) else wall,
             "states_seen": node.states_seen if node is not None and not self.timeline else None,
             "recorder_here": contract.NODE_RECORDER in self._modules,
@@ -626,7 +737,10 @@ class Runner:
             self._play_realtime(node, events)
             # Every step's state and applied force is recorded (the control topics
             # may carry one more: the demand computed on the final state).
-            expected = {contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1, contract.resolve(contract.TOPIC_SIM_FORCE, ns): N}
+            expected = {
+                contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1,
+                contract.resolve(contract.TOPIC_SIM_FORCE, ns): N,
+            }
             self._wait_recorded(node, expected)
             return
         self._apply(node, 0, events.get(0, []))
@@ -634,8 +748,9 @@ class Runner:
             self._run_until(node, k)
             self._apply(node, k, events[k])
         self._run_until(node, N)
-        expected = ({contract.resolve(t, ns): N for t in contract.PER_STEP_TOPICS}
-                    | {contract.resolve(t, ns): N + 1 for t in contract.PER_STATE_TOPICS})
+        expected = {contract.resolve(t, ns): N for t in contract.PER_STEP_TOPICS} | {
+            contract.resolve(t, ns): N + 1 for t in contract.PER_STATE_TOPICS
+        }
         if scenario.fault_detection and self.detector_death is None:
             expected[contract.resolve(contract.TOPIC_FDI_STATUS, ns)] = N
         self._wait_recorded(node, expected)
@@ -644,8 +759,10 @@ class Runner:
     def _latched_recorded(self, node) -> dict[str, int]:
         """What the recorder must hold of the latched topics: every set-point sent, its
         acknowledgement, and every health message dp-run has seen."""
-        sent = {contract.resolve(t, self.namespace): self._setpoints_sent
-                for t in (contract.TOPIC_SETPOINT, contract.TOPIC_SETPOINT_ACTIVE)}
+        sent = {
+            contract.resolve(t, self.namespace): self._setpoints_sent
+            for t in (contract.TOPIC_SETPOINT, contract.TOPIC_SETPOINT_ACTIVE)
+        }
         return sent | node.latched_seen()
 
     def _hold_for_recorder(self, node) -> None:
@@ -656,7 +773,10 @@ class Runner:
         wall-clock times, whatever the recorder does.
         """
         if not self.realtime:
-            self.wait_for(lambda: node.recorded_at_least(self._latched_recorded(node)), "the recorder to hold every latched message")
+            self.wait_for(
+                lambda: node.recorded_at_least(self._latched_recorded(node)),
+                "the recorder to hold every latched message",
+            )
 
     def _wait_recorded(self, node, expected: dict[str, int]) -> None:
         if not self.realtime:
@@ -666,7 +786,9 @@ class Runner:
         try:
             self.wait_for(lambda: node.recorded_at_least(expected), "the recorder to hold every message")
         except RunError as exc:
-            short = ", ".join(f"{t} {node.counts.get(t, 0)} of {n}" for t, n in expected.items() if node.counts.get(t, 0) < n)
+            short = ", ".join(
+                f"{t} {node.counts.get(t, 0)} of {n}" for t, n in expected.items() if node.counts.get(t, 0) < n
+            )
             raise RunError(f"{exc} (short: {short})", exit_code=exc.exit_code) from None
 
     def _run_until(self, node, k: int) -> None:
@@ -682,7 +804,9 @@ class Runner:
         while self._at < k:
             target = min(k, self._at + RUN_CHUNK_STEPS)
             floor = {contract.resolve(t, self.namespace): self._at - RECORDER_MAX_LAG for t in contract.PER_STEP_TOPICS}
-            self.wait_for(lambda: node.recorded_at_least(floor), f"the recorder to catch up with step {self._at}", timeout=timeout)
+            self.wait_for(
+                lambda: node.recorded_at_least(floor), f"the recorder to catch up with step {self._at}", timeout=timeout
+            )
             future = node.run_until(target)
 
             def done():
@@ -692,7 +816,9 @@ class Runner:
             self.wait_for(done, f"the simulator to reach step {target}", timeout=timeout)
             response = future.result()
             if response is None or not response.success:
-                raise RunError(f"the simulator refused to run to step {target}: {getattr(response, 'message', 'no response')}")
+                raise RunError(
+                    f"the simulator refused to run to step {target}: {getattr(response, 'message', 'no response')}"
+                )
             self._at = target
 
     def _apply(self, node, k: int, events) -> None:
@@ -702,7 +828,10 @@ class Runner:
             if kind == "setpoint":
                 node.publish_setpoint(value, k)
                 self._setpoints_sent += 1
-                self.wait_for(lambda: node.setpoint_acknowledged(value, k), f"the controller to acknowledge the set-point at t = {t_k} s")
+                self.wait_for(
+                    lambda: node.setpoint_acknowledged(value, k),
+                    f"the controller to acknowledge the set-point at t = {t_k} s",
+                )
             else:
                 self._apply_fault(node, value, t_k)
 
@@ -711,21 +840,33 @@ class Runner:
 
         k = self.scenario.step_of(fault.t)
         request = SetThrusterFault.Request(
-            thruster=fault.thruster, failed=fault.failed, kind=fault.kind, efficiency=fault.efficiency,
-            stuck_force=fault.force if fault.force is not None else 0.0, use_stuck_force=fault.force is not None,
-            effective_step=0 if self.realtime else k, source="scenario",
+            thruster=fault.thruster,
+            failed=fault.failed,
+            kind=fault.kind,
+            efficiency=fault.efficiency,
+            stuck_force=fault.force if fault.force is not None else 0.0,
+            use_stuck_force=fault.force is not None,
+            effective_step=0 if self.realtime else k,
+            source="scenario",
         )
         reply = self.call(node.sim_failure, request, f"the simulator to inject the fault at t = {t_k} s")
         if not reply.success:
             raise RunError(f"physical fault at t = {t_k} s refused: {reply.message}")
         if fault.accommodate:
-            request.stuck_force = reply.held_force   # what the thruster holds, known to the operator who announces it
-            reply = self.call(node.fault_manager, request, f"the fault manager to accommodate the fault at t = {t_k} s",
-                              servers=(contract.NODE_FAULT_MANAGER, contract.NODE_ALLOCATOR))
+            request.stuck_force = reply.held_force  # what the thruster holds, known to the operator who announces it
+            reply = self.call(
+                node.fault_manager,
+                request,
+                f"the fault manager to accommodate the fault at t = {t_k} s",
+                servers=(contract.NODE_FAULT_MANAGER, contract.NODE_ALLOCATOR),
+            )
             if not reply.success:
                 raise RunError(f"accommodation at t = {t_k} s refused: {reply.message}")
-        print(f"dp-run: t = {t_k:g} s: {fault.thruster} {fault.kind if fault.failed else 'restored'}"
-              f"{' and accommodated' if fault.accommodate else ' (not accommodated)'}", file=sys.stderr)
+        print(
+            f"dp-run: t = {t_k:g} s: {fault.thruster} {fault.kind if fault.failed else 'restored'}"
+            f"{' and accommodated' if fault.accommodate else ' (not accommodated)'}",
+            file=sys.stderr,
+        )
 
     def _play_realtime(self, node, events) -> None:
         """Events at their wall-clock times while the simulator steps to the final step on its own timer."""
@@ -742,8 +883,11 @@ class Runner:
             while pending and pending[0][0] / self.scenario.control_rate <= elapsed:
                 self._apply(node, *pending.pop(0))
             self.progress.show(min(elapsed, duration))
-            self.wait_for(lambda: future.done() or time.monotonic() - start >= elapsed + 0.1, "the next wall-clock tick",
-                          timeout=self.timeout + duration * 2)
+            self.wait_for(
+                lambda: future.done() or time.monotonic() - start >= elapsed + 0.1,
+                "the next wall-clock tick",
+                timeout=self.timeout + duration * 2,
+            )
         response = future.result()
         if response is None or not response.success:
             raise RunError(f"the simulator refused to run to step {N}: {getattr(response, 'message', 'no response')}")
@@ -759,8 +903,11 @@ class Runner:
         if self.local_nodes is not None:
             self._write_host(wall)
             if contract.NODE_RECORDER not in self._modules:
-                print(f"dp-run: this host's part ended ({self._ended}); wrote {self.out / 'host.json'} "
-                      "(the bag and summary are on the recorder's host)", file=sys.stderr)
+                print(
+                    f"dp-run: this host's part ended ({self._ended}); wrote {self.out / 'host.json'} "
+                    "(the bag and summary are on the recorder's host)",
+                    file=sys.stderr,
+                )
                 return 0
 
         try:
@@ -787,8 +934,10 @@ class Runner:
         print(format_summary(result))
         print(f"dp-run: wrote {self.out / 'summary.json'} and the bag {self.bag}")
         if self.detector_death is not None:
-            print(f"dp-run: the run completed without fault detection from some step on: {self.detector_death.splitlines()[0]}",
-                  file=sys.stderr)
+            print(
+                f"dp-run: the run completed without fault detection from some step on: {self.detector_death.splitlines()[0]}",
+                file=sys.stderr,
+            )
             return EXIT_DETECTOR_DIED
         return 0
 
@@ -806,7 +955,9 @@ def parse_nodes(value: str | None, realtime: bool, no_timeline: bool) -> frozens
             raise ValueError("--no-timeline needs --nodes (a host running the whole graph plays its own timeline)")
         return None
     if not realtime:
-        raise ValueError("--nodes needs --realtime (a lock-step graph steps in one clock; it is not split across hosts)")
+        raise ValueError(
+            "--nodes needs --realtime (a lock-step graph steps in one clock; it is not split across hosts)"
+        )
     names = [n.strip() for n in value.split(",")]
     if not any(names):
         raise ValueError("--nodes: empty list; name at least one node")
@@ -823,28 +974,52 @@ def _raise_interrupt(signum, frame):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="dp-run", description="Run a scenario through the ROS 2 node graph and record it.")
+    parser = argparse.ArgumentParser(
+        prog="dp-run", description="Run a scenario through the ROS 2 node graph and record it."
+    )
     parser.add_argument("scenario", help="scenario YAML file")
     parser.add_argument("--out", type=Path, help="output directory (default runs/<scenario name>)")
     parser.add_argument("--realtime", action="store_true", help="wall-clock timers instead of lock-step")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID to use (default: a fresh one)")
     parser.add_argument("--force", action="store_true", help="replace an existing output directory")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for any one graph event (default 60)")
-    parser.add_argument("--namespace", default="", metavar="NS",
-                        help="run every node in namespace NS (e.g. vessel1); names resolve under it, /clock stays global")
-    parser.add_argument("--viz-rate", type=float, metavar="HZ",
-                        help=f"markers on 'visualization' per second (default {DEFAULT_VIZ_RATE:g} in real time, 0 = off in lock-step)")
-    parser.add_argument("--respawn", action="store_true",
-                        help=f"real time: restart {', '.join(RESPAWNED)} when one dies (at most {MAX_RESPAWNS} times each)")
-    parser.add_argument("--cold-respawn", action="store_true",
-                        help="with --respawn: restart in a new process instead of a warm spare (slower; saves a process per node)")
-    parser.add_argument("--nodes", metavar="NAME,NAME,...",
-                        help=f"real time: start only these nodes on this host ({', '.join(NODE_NAMES)}); "
-                             "the others run under a dp-run on another host")
-    parser.add_argument("--no-timeline", action="store_true",
-                        help="with --nodes: leave set-points, faults and the start to the dp-run on another host; "
-                             "follow the run and end after its final step")
+    parser.add_argument(
+        "--timeout", type=float, default=60.0, help="seconds to wait for any one graph event (default 60)"
+    )
+    parser.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="run every node in namespace NS (e.g. vessel1); names resolve under it, /clock stays global",
+    )
+    parser.add_argument(
+        "--viz-rate",
+        type=float,
+        metavar="HZ",
+        help=f"markers on 'visualization' per second (default {DEFAULT_VIZ_RATE:g} in real time, 0 = off in lock-step)",
+    )
+    parser.add_argument(
+        "--respawn",
+        action="store_true",
+        help=f"real time: restart {', '.join(RESPAWNED)} when one dies (at most {MAX_RESPAWNS} times each)",
+    )
+    parser.add_argument(
+        "--cold-respawn",
+        action="store_true",
+        help="with --respawn: restart in a new process instead of a warm spare (slower; saves a process per node)",
+    )
+    parser.add_argument(
+        "--nodes",
+        metavar="NAME,NAME,...",
+        help=f"real time: start only these nodes on this host ({', '.join(NODE_NAMES)}); "
+        "the others run under a dp-run on another host",
+    )
+    parser.add_argument(
+        "--no-timeline",
+        action="store_true",
+        help="with --nodes: leave set-points, faults and the start to the dp-run on another host; "
+        "follow the run and end after its final step",
+    )
     args = parser.parse_args(argv)
     if args.cold_respawn and not args.respawn:
         print("dp-run: --cold-respawn needs --respawn", file=sys.stderr)
@@ -891,15 +1066,33 @@ def main(argv: list[str] | None = None) -> int:
     domain_id = args.domain_id if args.domain_id is not None else fresh_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     where = f" in namespace {namespace}" if namespace else ""
-    print(f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id}{where} ({'real time' if args.realtime else 'lock-step'}), output {out}",
-          file=sys.stderr)
+    print(
+        f"dp-run: {scenario.name} on ROS_DOMAIN_ID={domain_id}{where} ({'real time' if args.realtime else 'lock-step'}), output {out}",
+        file=sys.stderr,
+    )
     if local_nodes is not None:
-        discovery = ", ".join(f"{k}={os.environ[k]}" for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS") if k in os.environ)
-        print(f"dp-run: this host runs {', '.join(sorted(local_nodes))}"
-              f"{'' if not args.no_timeline else ' (timeline on another host)'}; {discovery}", file=sys.stderr)
-    runner = Runner(scenario, out, domain_id, args.realtime, not args.no_progress, args.timeout,
-                    namespace=namespace, viz_rate=args.viz_rate, respawn=args.respawn, warm_spares=not args.cold_respawn,
-                    nodes=local_nodes, timeline=not args.no_timeline)
+        discovery = ", ".join(
+            f"{k}={os.environ[k]}" for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS") if k in os.environ
+        )
+        print(
+            f"dp-run: this host runs {', '.join(sorted(local_nodes))}"
+            f"{'' if not args.no_timeline else ' (timeline on another host)'}; {discovery}",
+            file=sys.stderr,
+        )
+    runner = Runner(
+        scenario,
+        out,
+        domain_id,
+        args.realtime,
+        not args.no_progress,
+        args.timeout,
+        namespace=namespace,
+        viz_rate=args.viz_rate,
+        respawn=args.respawn,
+        warm_spares=not args.cold_respawn,
+        nodes=local_nodes,
+        timeline=not args.no_timeline,
+    )
     return runner.run()
 
 

@@ -27,14 +27,21 @@ from dp_interfaces.msg import ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 from dp_sim.recorder import STATUS_TOPIC
 
-
 #: ``--respawn``: messages kept per watched output topic (at 20 Hz, 10 s).
 FLOW_DEPTH = 200
 
 
 class RunnerNode:
-    def __init__(self, scenario, domain_id: int, namespace: str = "", watch: dict | None = None,
-                 name: str = ros.NODE_RUNNER, follow: bool = False, recorder_status: bool = True):
+    def __init__(
+        self,
+        scenario,
+        domain_id: int,
+        namespace: str = "",
+        watch: dict | None = None,
+        name: str = ros.NODE_RUNNER,
+        follow: bool = False,
+        recorder_status: bool = True,
+    ):
         """``watch``: ``{topic: (message type, QoS)}`` whose flow :meth:`first_after` answers about (``--respawn``).
 
         ``recorder_status``: follow the recorder's counts (10 Hz). A ``--no-timeline``
@@ -44,7 +51,9 @@ class RunnerNode:
         self.scenario = scenario
         self.namespace = ros.namespace_of(namespace)
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        rclpy.init(
+            context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO
+        )
         self.node = Node(name, namespace=self.namespace or None, context=self.context)
         #: ``follow``: states seen on dp/sim/odom (a ``--no-timeline`` host follows the run with them).
         self.states_seen = 0
@@ -58,7 +67,7 @@ class RunnerNode:
         self._acks_at_restore = 0
         self.counts: dict[str, int] = {}
         self.ack_source_ns = 0
-        self.rejected_status = 0   # malformed recorder status messages ignored
+        self.rejected_status = 0  # malformed recorder status messages ignored
         self.node.create_subscription(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, self._on_ack, ros.QOS_LATCHED)
         #: resolved topic -> messages seen on the graph's latched health topics (see ``latched_seen``).
         self.latched: dict[str, int] = {}
@@ -93,6 +102,7 @@ class RunnerNode:
     def _counter_of(self, resolved: str):
         def on_message(msg) -> None:
             self.latched[resolved] += 1
+
         return on_message
 
     def latched_seen(self) -> dict[str, int]:
@@ -108,6 +118,7 @@ class RunnerNode:
     def _recorder_of(flow: deque):
         def on_message(msg, info) -> None:
             flow.append((time.monotonic(), _source_ns(info), msg))
+
         return on_message
 
     def first_after(self, topic: str, source_ns: int, accept=lambda msg: True):
@@ -144,7 +155,10 @@ class RunnerNode:
             # would end dp-run's executor thread, and with it every service call of the run.
             self.rejected_status += 1
             if self.rejected_status in (1, 10, 100, 1000, 10000):  # throttled: a flood must not flood the terminal
-                print(f"dp-run: ignored a malformed {STATUS_TOPIC} ({self.rejected_status} so far): {exc}", file=sys.stderr)
+                print(
+                    f"dp-run: ignored a malformed {STATUS_TOPIC} ({self.rejected_status} so far): {exc}",
+                    file=sys.stderr,
+                )
             return
         self.counts = counts
 
@@ -178,7 +192,9 @@ class RunnerNode:
         except NodeNameNonExistentError:
             services = set()  # the allocator itself is not in the graph (yet)
         if node.resolve_service_name(ros.SRV_ALLOCATOR_CONFIG) not in services:
-            missing.append(f"service {node.resolve_service_name(ros.SRV_ALLOCATOR_CONFIG)} not offered by {ros.NODE_ALLOCATOR}")
+            missing.append(
+                f"service {node.resolve_service_name(ros.SRV_ALLOCATOR_CONFIG)} not offered by {ros.NODE_ALLOCATOR}"
+            )
         # Our own set-point publisher matched with the controller and the recorder,
         # and the recorder's counts reaching us (they are what the run's end waits on).
         matched = self.pub_setpoint.get_subscription_count()
@@ -204,8 +220,9 @@ class RunnerNode:
     def report(self, level, message: str, values: dict) -> None:
         """One ``<ns>/dp_run: restarts`` status on ``diagnostics`` (recorded), stamped now."""
         fq = self.node.get_fully_qualified_name().lstrip("/")
-        status = DiagnosticStatus(level=level, name=f"{fq}: restarts", message=message,
-                                  hardware_id=self.namespace.strip("/") or "dp")
+        status = DiagnosticStatus(
+            level=level, name=f"{fq}: restarts", message=message, hardware_id=self.namespace.strip("/") or "dp"
+        )
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.node.get_clock().now().to_msg()

@@ -58,12 +58,12 @@ class Monitor:
 
     def __init__(self, namespace: str):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
 
-        from diagnostic_msgs.msg import DiagnosticArray
         from dp_interfaces.msg import AllocationStatus, ControllerStatus, ThrusterCommand, ThrusterHealth
-        from nav_msgs.msg import Odometry
 
         self.rclpy = rclpy
         self.namespace = namespace
@@ -104,6 +104,7 @@ class Monitor:
                     self.alloc_times.append(time.monotonic())
                 elif topic == contract.TOPIC_DIAGNOSTICS:
                     self._take_diagnostics(msg)
+
         return keep
 
     def _take_diagnostics(self, msg) -> None:
@@ -113,7 +114,10 @@ class Monitor:
             if ": thruster " in status.name:
                 values = {kv.key: kv.value for kv in status.values}
                 if "lower_limit_N" in values and "upper_limit_N" in values:
-                    self.limits[status.name.rsplit(" ", 1)[1]] = (float(values["lower_limit_N"]), float(values["upper_limit_N"]))
+                    self.limits[status.name.rsplit(" ", 1)[1]] = (
+                        float(values["lower_limit_N"]),
+                        float(values["upper_limit_N"]),
+                    )
 
     def graph_found(self) -> bool:
         ns = self.namespace or "/"
@@ -121,7 +125,10 @@ class Monitor:
 
     def has_data(self) -> bool:
         with self.lock:
-            return all(t in self.latest for t in (contract.TOPIC_ALLOCATION, contract.TOPIC_SIM_ODOM, contract.TOPIC_CONTROLLER_STATUS))
+            return all(
+                t in self.latest
+                for t in (contract.TOPIC_ALLOCATION, contract.TOPIC_SIM_ODOM, contract.TOPIC_CONTROLLER_STATUS)
+            )
 
     def limits_known(self) -> bool:
         with self.lock:
@@ -130,8 +137,9 @@ class Monitor:
 
     def snapshot(self) -> dict:
         with self.lock:
-            return build_snapshot(dict(self.latest), list(self.alloc_times), dict(self.limits), dict(self.diagnostics),
-                                  self.namespace)
+            return build_snapshot(
+                dict(self.latest), list(self.alloc_times), dict(self.limits), dict(self.diagnostics), self.namespace
+            )
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
@@ -157,17 +165,19 @@ def build_snapshot(latest: dict, alloc_times: list, limits: dict, diagnostics: d
         healthy = bool(alloc.healthy[i]) if alloc is not None else True
         effectiveness = list(getattr(alloc, "effectiveness", []) or [])
         lower, upper = limits.get(name, (-seen, seen))
-        thrusters.append({
-            "name": name,
-            "commanded_N": float(alloc.force[i]) if alloc is not None else math.nan,
-            "measured_N": float(applied.get(name, math.nan)),
-            "lower_N": lower,
-            "upper_N": upper,
-            "limits_known": name in limits,
-            "in_allocation": healthy,
-            "physically_working": bool(physical.get(name, True)),
-            "effectiveness": float(effectiveness[i]) if i < len(effectiveness) else (1.0 if healthy else 0.0),
-        })
+        thrusters.append(
+            {
+                "name": name,
+                "commanded_N": float(alloc.force[i]) if alloc is not None else math.nan,
+                "measured_N": float(applied.get(name, math.nan)),
+                "lower_N": lower,
+                "upper_N": upper,
+                "limits_known": name in limits,
+                "in_allocation": healthy,
+                "physically_working": bool(physical.get(name, True)),
+                "effectiveness": float(effectiveness[i]) if i < len(effectiveness) else (1.0 if healthy else 0.0),
+            }
+        )
     now = time.monotonic()
     recent = [t for t in alloc_times if now - t <= 2.0]
     rate = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 and recent[-1] > recent[0] else 0.0
@@ -179,8 +189,12 @@ def build_snapshot(latest: dict, alloc_times: list, limits: dict, diagnostics: d
     setpoint = error = None
     if ctrl is not None:
         setpoint = {"n_m": ctrl.eta_ref[0], "e_m": ctrl.eta_ref[1], "psi_deg": math.degrees(ctrl.eta_ref[2])}
-        error = {"surge_m": ctrl.e_p[0], "sway_m": ctrl.e_p[1], "yaw_deg": math.degrees(ctrl.e_p[2]),
-                 "distance_m": math.hypot(ctrl.e_p[0], ctrl.e_p[1])}
+        error = {
+            "surge_m": ctrl.e_p[0],
+            "sway_m": ctrl.e_p[1],
+            "yaw_deg": math.degrees(ctrl.e_p[2]),
+            "distance_m": math.hypot(ctrl.e_p[0], ctrl.e_p[1]),
+        }
     worst = max((level for level, _ in diagnostics.values()), default=0)
     problems = sorted((name, level, message) for name, (level, message) in diagnostics.items() if level)
     return {
@@ -193,12 +207,18 @@ def build_snapshot(latest: dict, alloc_times: list, limits: dict, diagnostics: d
         "method": (getattr(alloc, "method", "") or "scaled") if alloc is not None else None,
         "anti_windup": bool(alloc.anti_windup) if alloc is not None else None,
         "watchdog_tripped": bool(alloc.watchdog_tripped) if alloc is not None else None,
-        "rejected_inputs": {"allocator": int(alloc.rejected_inputs) if alloc is not None else None,
-                            "controller": int(ctrl.rejected_inputs) if ctrl is not None else None},
+        "rejected_inputs": {
+            "allocator": int(alloc.rejected_inputs) if alloc is not None else None,
+            "controller": int(ctrl.rejected_inputs) if ctrl is not None else None,
+        },
         "step_rate_Hz": rate,
-        "diagnostics": {"worst": {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}.get(worst, str(worst)),
-                        "non_ok": [{"name": n, "level": {1: "WARN", 2: "ERROR", 3: "STALE"}.get(lv, str(lv)), "message": m}
-                                   for n, lv, m in problems]},
+        "diagnostics": {
+            "worst": {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}.get(worst, str(worst)),
+            "non_ok": [
+                {"name": n, "level": {1: "WARN", 2: "ERROR", 3: "STALE"}.get(lv, str(lv)), "message": m}
+                for n, lv, m in problems
+            ],
+        },
     }
 
 
@@ -210,17 +230,32 @@ def render(snap: dict, domain: str):
 
     where = f"namespace {snap['namespace']}" if snap["namespace"] else "no namespace"
     table = Table(title=f"DP graph on ROS_DOMAIN_ID={domain}, {where}", title_justify="left", expand=False)
-    for col, kw in (("thruster", {}), ("commanded (N)", {"justify": "right"}), ("", {}), ("measured (N)", {"justify": "right"}),
-                    ("", {}), ("limits (N)", {"justify": "right"}), ("health", {}), ("eff.", {"justify": "right"})):
+    for col, kw in (
+        ("thruster", {}),
+        ("commanded (N)", {"justify": "right"}),
+        ("", {}),
+        ("measured (N)", {"justify": "right"}),
+        ("", {}),
+        ("limits (N)", {"justify": "right"}),
+        ("health", {}),
+        ("eff.", {"justify": "right"}),
+    ):
         table.add_column(col, **kw)
     for th in snap["thrusters"]:
         ok = th["in_allocation"] and th["physically_working"]
         health = "ok" if ok else ("FAILED" if not th["physically_working"] else "OUT")
         style = "green" if ok else "bold red"
         lim = f"{th['lower_N']:.0f}..{th['upper_N']:.0f}" if th["limits_known"] else "?"
-        table.add_row(th["name"], f"{th['commanded_N']:8.1f}", bar(th["commanded_N"], th["lower_N"], th["upper_N"]),
-                      f"{th['measured_N']:8.1f}", bar(th["measured_N"], th["lower_N"], th["upper_N"]), lim,
-                      Text(health, style=style), f"{th['effectiveness']:.2f}")
+        table.add_row(
+            th["name"],
+            f"{th['commanded_N']:8.1f}",
+            bar(th["commanded_N"], th["lower_N"], th["upper_N"]),
+            f"{th['measured_N']:8.1f}",
+            bar(th["measured_N"], th["lower_N"], th["upper_N"]),
+            lim,
+            Text(health, style=style),
+            f"{th['effectiveness']:.2f}",
+        )
     lines = []
     if snap["pose"]:
         p = snap["pose"]
@@ -228,25 +263,38 @@ def render(snap: dict, domain: str):
     if snap["setpoint"] and snap["error"]:
         s, e = snap["setpoint"], snap["error"]
         lines.append(f"set-point  n {s['n_m']:8.3f} m   e {s['e_m']:8.3f} m   psi {s['psi_deg']:7.2f} deg")
-        lines.append(f"error      surge {e['surge_m']:7.3f} m  sway {e['sway_m']:7.3f} m  yaw {e['yaw_deg']:6.2f} deg"
-                     f"  ({e['distance_m']:.3f} m)")
+        lines.append(
+            f"error      surge {e['surge_m']:7.3f} m  sway {e['sway_m']:7.3f} m  yaw {e['yaw_deg']:6.2f} deg"
+            f"  ({e['distance_m']:.3f} m)"
+        )
     if snap["alpha"] is not None:
-        lines.append(f"alpha {snap['alpha']:.3f}   method {snap['method']}   anti-windup {'on' if snap['anti_windup'] else 'off'}")
-        lines.append(f"watchdog {'TRIPPED' if snap['watchdog_tripped'] else 'ok'}   rejected inputs: allocator "
-                     f"{snap['rejected_inputs']['allocator']}, controller {snap['rejected_inputs']['controller']}"
-                     f"   step rate {snap['step_rate_Hz']:.1f} Hz")
+        lines.append(
+            f"alpha {snap['alpha']:.3f}   method {snap['method']}   anti-windup {'on' if snap['anti_windup'] else 'off'}"
+        )
+        lines.append(
+            f"watchdog {'TRIPPED' if snap['watchdog_tripped'] else 'ok'}   rejected inputs: allocator "
+            f"{snap['rejected_inputs']['allocator']}, controller {snap['rejected_inputs']['controller']}"
+            f"   step rate {snap['step_rate_Hz']:.1f} Hz"
+        )
     diag = snap["diagnostics"]
-    lines.append(f"diagnostics: {diag['worst']}" + "".join(f"\n  {d['level']:<5} {d['name']}: {d['message']}" for d in diag["non_ok"][:6]))
+    lines.append(
+        f"diagnostics: {diag['worst']}"
+        + "".join(f"\n  {d['level']:<5} {d['name']}: {d['message']}" for d in diag["non_ok"][:6])
+    )
     return Group(table, Text("\n".join(lines)))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=PROG, description="Live terminal view of a running DP graph.")
-    parser.add_argument("--namespace", default="", metavar="NS", help="namespace of the graph (as given to dp-run --namespace)")
+    parser.add_argument(
+        "--namespace", default="", metavar="NS", help="namespace of the graph (as given to dp-run --namespace)"
+    )
     parser.add_argument("--rate", type=float, default=4.0, help="refreshes per second (default 4)")
     parser.add_argument("--once", action="store_true", help="print one snapshot and exit")
     parser.add_argument("--json", action="store_true", help="with --once: the snapshot as one JSON object")
-    parser.add_argument("--timeout", type=float, default=20.0, help="seconds to find the graph and its first messages (default 20)")
+    parser.add_argument(
+        "--timeout", type=float, default=20.0, help="seconds to find the graph and its first messages (default 20)"
+    )
     args = parser.parse_args(argv)
     if not (math.isfinite(args.rate) and 0.1 <= args.rate <= 30):
         parser.error(f"--rate must lie in 0.1..30 Hz, got {args.rate}")
@@ -266,11 +314,18 @@ def main(argv: list[str] | None = None) -> int:
         while not (monitor.graph_found() and monitor.has_data()):
             if time.monotonic() > deadline:
                 found = monitor.graph_found()
-                print(f"{PROG}: no DP graph found on ROS_DOMAIN_ID={domain} ({where}) within {args.timeout:g} s: "
-                      + ("its nodes are there but publish nothing (a lock-step run held, or not started?)" if found else
-                         "no allocator, vehicle_sim or motion_controller node. Start one, e.g. "
-                         "dp-run SCENARIO --realtime --domain-id " + domain + (f" --namespace {namespace}" if namespace else "")),
-                      file=sys.stderr)
+                print(
+                    f"{PROG}: no DP graph found on ROS_DOMAIN_ID={domain} ({where}) within {args.timeout:g} s: "
+                    + (
+                        "its nodes are there but publish nothing (a lock-step run held, or not started?)"
+                        if found
+                        else "no allocator, vehicle_sim or motion_controller node. Start one, e.g. "
+                        "dp-run SCENARIO --realtime --domain-id "
+                        + domain
+                        + (f" --namespace {namespace}" if namespace else "")
+                    ),
+                    file=sys.stderr,
+                )
                 return 3
             time.sleep(0.05)
         if args.once:
@@ -291,8 +346,14 @@ def main(argv: list[str] | None = None) -> int:
         from rich.live import Live
 
         console = Console()
-        print(f"{PROG}: showing the DP graph on ROS_DOMAIN_ID={domain} ({where}); Ctrl-C to stop", file=sys.stderr, flush=True)
-        with Live(render(monitor.snapshot(), domain), console=console, refresh_per_second=args.rate, screen=False) as live:
+        print(
+            f"{PROG}: showing the DP graph on ROS_DOMAIN_ID={domain} ({where}); Ctrl-C to stop",
+            file=sys.stderr,
+            flush=True,
+        )
+        with Live(
+            render(monitor.snapshot(), domain), console=console, refresh_per_second=args.rate, screen=False
+        ) as live:
             while True:
                 time.sleep(1.0 / args.rate)
                 live.update(render(monitor.snapshot(), domain))

@@ -37,21 +37,20 @@ from __future__ import annotations
 import math
 import sys
 
+from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from nav_msgs.msg import Odometry
 
-from rclpy.clock import Clock as RosClock, ClockType
-
-from dp_graph import ros
 from dp_core import inputs
 from dp_core.config import load_vehicle
 from dp_core.errors import ConfigError, InputError, UnderactuatedError
 from dp_core.plant import Feedback, Plant, ThrusterFault
 from dp_core.vehicle import Current, Wind, WindLoad
-from dp_graph import diagnostics
+from dp_graph import diagnostics, ros
 from dp_interfaces.msg import FaultDetectorStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
 
@@ -65,43 +64,108 @@ class VehicleSimNode(Node):
         common = ros.declare_common(self)
         self.rate = common["control_rate"]
         self.lockstep = common["lockstep"]
-        self.substeps = ros.declare(self, "sim_substeps", 10, "RK4 steps of the plant per control step", low=1, high=10000)
+        self.substeps = ros.declare(
+            self, "sim_substeps", 10, "RK4 steps of the plant per control step", low=1, high=10000
+        )
         speed = ros.declare(self, "current.speed", 0.0, "current speed V_c (m/s)", low=0.0, high=20.0)
-        direction = ros.declare(self, "current.direction_deg", 0.0, "NED direction the current flows toward (deg)", low=-360.0, high=360.0)
-        wind_speed = ros.declare(self, "wind.speed", 0.0, "wind speed (m/s); needs the vehicle file's wind: section; 0: calm", low=0.0, high=100.0)
-        wind_direction = ros.declare(self, "wind.direction_deg", 0.0, "NED direction the wind comes from, clockwise from north (deg)", low=-360.0, high=360.0)
+        direction = ros.declare(
+            self, "current.direction_deg", 0.0, "NED direction the current flows toward (deg)", low=-360.0, high=360.0
+        )
+        wind_speed = ros.declare(
+            self,
+            "wind.speed",
+            0.0,
+            "wind speed (m/s); needs the vehicle file's wind: section; 0: calm",
+            low=0.0,
+            high=100.0,
+        )
+        wind_direction = ros.declare(
+            self,
+            "wind.direction_deg",
+            0.0,
+            "NED direction the wind comes from, clockwise from north (deg)",
+            low=-360.0,
+            high=360.0,
+        )
         eta0 = (
             ros.declare(self, "initial.n", 0.0, "initial north position (m)", low=-1e6, high=1e6),
             ros.declare(self, "initial.e", 0.0, "initial east position (m)", low=-1e6, high=1e6),
             math.radians(ros.declare(self, "initial.psi_deg", 0.0, "initial heading (deg)", low=-360.0, high=360.0)),
         )
         self.duration = ros.declare(
-            self, "duration", 0.0, "lock-step: run length (s); the state at t_N = duration is the last; 0: no end",
-            low=0.0, high=1.0e7,
+            self,
+            "duration",
+            0.0,
+            "lock-step: run length (s); the state at t_N = duration is the last; 0: no end",
+            low=0.0,
+            high=1.0e7,
         )
         self.autostart = ros.declare(
-            self, "autostart", True,
+            self,
+            "autostart",
+            True,
             "real time: start stepping at once; false: wait for run_until and stop at its step (dp-run)",
         )
         vehicle = load_vehicle(common["vehicle_file"])
-        present = ros.declare(self, "feedback.present", "vehicle", "thruster feedback: true, false, or vehicle (the vehicle file's)")
-        noise = ros.declare(self, "feedback.noise_std", -1.0, "N, std of the feedback noise; negative: the vehicle file's", low=-1.0, high=1.0e4)
-        seed = ros.declare(self, "feedback.seed", -1, "seed of the feedback noise; negative: the vehicle file's", low=-1, high=2 ** 31 - 1)
+        present = ros.declare(
+            self, "feedback.present", "vehicle", "thruster feedback: true, false, or vehicle (the vehicle file's)"
+        )
+        noise = ros.declare(
+            self,
+            "feedback.noise_std",
+            -1.0,
+            "N, std of the feedback noise; negative: the vehicle file's",
+            low=-1.0,
+            high=1.0e4,
+        )
+        seed = ros.declare(
+            self,
+            "feedback.seed",
+            -1,
+            "seed of the feedback noise; negative: the vehicle file's",
+            low=-1,
+            high=2**31 - 1,
+        )
         if present not in ("vehicle", "true", "false"):
-            raise ros.ParameterRangeError(f"parameter 'feedback.present' of node 'vehicle_sim' must be true, false or vehicle, got {present!r}")
+            raise ros.ParameterRangeError(
+                f"parameter 'feedback.present' of node 'vehicle_sim' must be true, false or vehicle, got {present!r}"
+            )
         fb = vehicle.feedback
-        feedback = Feedback(fb.present if present == "vehicle" else present == "true",
-                            fb.noise_std if noise < 0.0 else noise, fb.seed if seed < 0 else seed)
-        self.gate = ros.declare(self, "detector_gate", False,
-                                "lock-step: publish the state of t_k only after the fault detector's status of step k - detector_delay",
-                                read_only=False)
-        self.gate_delay = ros.declare(self, "detector_delay", 2, "steps between the detector's data and its accommodation (>= 2)", low=2, high=1000)
-        self.gate_timeout = ros.declare(self, "detector_timeout", 10.0,
-                                        "wall-clock s to wait for the detector before going on without it (it is reported)", low=0.1, high=600.0)
+        feedback = Feedback(
+            fb.present if present == "vehicle" else present == "true",
+            fb.noise_std if noise < 0.0 else noise,
+            fb.seed if seed < 0 else seed,
+        )
+        self.gate = ros.declare(
+            self,
+            "detector_gate",
+            False,
+            "lock-step: publish the state of t_k only after the fault detector's status of step k - detector_delay",
+            read_only=False,
+        )
+        self.gate_delay = ros.declare(
+            self,
+            "detector_delay",
+            2,
+            "steps between the detector's data and its accommodation (>= 2)",
+            low=2,
+            high=1000,
+        )
+        self.gate_timeout = ros.declare(
+            self,
+            "detector_timeout",
+            10.0,
+            "wall-clock s to wait for the detector before going on without it (it is reported)",
+            low=0.1,
+            high=600.0,
+        )
         self.command_timeout = ros.declare(
-            self, "command_timeout", 0.5,
+            self,
+            "command_timeout",
+            0.5,
             "real time: thrusters at 0 N while the last valid /dp/thruster_cmd is older than this (s, arrival time)",
-            low=0.01, high=60.0,
+            low=0.01,
+            high=60.0,
         )
         self.names = list(vehicle.thrusters.names)
         self.thrusters = vehicle.thrusters
@@ -111,35 +175,44 @@ class VehicleSimNode(Node):
             if vehicle.wind is None:
                 raise ros.ParameterRangeError(
                     f"parameter 'wind.speed' = {wind_speed} of node 'vehicle_sim': the vehicle file "
-                    f"{vehicle.source} has no wind: section")
+                    f"{vehicle.source} has no wind: section"
+                )
             wind = WindLoad(vehicle.wind, Wind(wind_speed, math.radians(wind_direction)))
-        self.plant = Plant(vehicle.model, vehicle.thrusters, Current(speed, math.radians(direction)), eta0,
-                           feedback=feedback, wind=wind)
-        self._fdi_done = -1             # highest step whose detector status arrived
+        self.plant = Plant(
+            vehicle.model,
+            vehicle.thrusters,
+            Current(speed, math.radians(direction)),
+            eta0,
+            feedback=feedback,
+            wind=wind,
+        )
+        self._fdi_done = -1  # highest step whose detector status arrived
         self._gate_since: int | None = None  # steady ns since which the gate holds the clock
         self.steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.dt = 1.0 / self.rate
         self.final_step = round(self.duration * self.rate) if self.duration > 0.0 else None
         self.rejections = ros.Rejections(self)
 
-        self.k = 0                      # the plant is at t_k
-        self._published = False         # odometry of t_k is out
+        self.k = 0  # the plant is at t_k
+        self._published = False  # odometry of t_k is out
         self._limit: int | None = None  # lock-step: pause when reaching this step
         self._waiters: list[tuple[int, Future]] = []
         self._held = (0.0,) * len(self.names)  # real time: the command held
-        self._command_ns: int | None = None     # real time: steady ns of the last valid command (or of the start)
-        self._timed_out = False                 # real time: thrusters at 0 N for want of a fresh command
-        self.command_timeouts = 0               # real time: how many times the timeout tripped
-        self.timed_out_steps_this = 0           # real time: steps at 0 N in the current (or last) time-out
+        self._command_ns: int | None = None  # real time: steady ns of the last valid command (or of the start)
+        self._timed_out = False  # real time: thrusters at 0 N for want of a fresh command
+        self.command_timeouts = 0  # real time: how many times the timeout tripped
+        self.timed_out_steps_this = 0  # real time: steps at 0 N in the current (or last) time-out
         self._timeout_ended_ns: int | None = None
-        self.timed_out_steps = 0                # real time: steps integrated at 0 N because of it
+        self.timed_out_steps = 0  # real time: steps integrated at 0 N because of it
 
         self.pub_odom = self.create_publisher(Odometry, ros.TOPIC_SIM_ODOM, ros.QOS_STEP)
         self.pub_force = self.create_publisher(ThrusterCommand, ros.TOPIC_SIM_FORCE, ros.QOS_STEP)
         self.pub_clock = self.create_publisher(Clock, ros.CLOCK, ros.QOS_STEP) if self.lockstep else None
         self.pub_health = self.create_publisher(ThrusterHealth, ros.TOPIC_SIM_HEALTH, ros.QOS_LATCHED)
         self._publish_health()
-        self.create_subscription(ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.control_input_qos(self.lockstep))
+        self.create_subscription(
+            ThrusterCommand, ros.TOPIC_THRUSTER_CMD, self.on_command, ros.control_input_qos(self.lockstep)
+        )
         self.create_service(SetThrusterFault, ros.SRV_SIM_FAILURE, self.on_set_failure)
         if self.gate:
             # Only a gated run listens: without a detector the topic must not exist in the graph
@@ -157,7 +230,9 @@ class VehicleSimNode(Node):
         self.diagnostics.add("command timeout", self._timeout_task)
         self.diagnostics.add("step rate", diagnostics.step_rate_task(self.step_rate, self.rate, self.lockstep))
         # Its own group: the call stays pending while step callbacks run.
-        self.create_service(RunUntil, ros.SRV_RUN_UNTIL, self.on_run_until, callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(
+            RunUntil, ros.SRV_RUN_UNTIL, self.on_run_until, callback_group=MutuallyExclusiveCallbackGroup()
+        )
         self._timer = None
         if not self.lockstep and self.autostart:
             self._start_realtime()
@@ -178,6 +253,7 @@ class VehicleSimNode(Node):
                 status.summary(diagnostics.ERROR, "stuck: holds a constant force whatever is commanded")
             else:
                 status.summary(diagnostics.ERROR, "physically failed: gives 0 N whatever is commanded")
+
         return task
 
     def _timeout_task(self, status) -> None:
@@ -189,10 +265,15 @@ class VehicleSimNode(Node):
         if self.lockstep:
             status.summary(diagnostics.OK, "lock-step: each step waits for its command; no timeout")
         elif self._timed_out:
-            status.summary(diagnostics.ERROR, f"no valid thruster command for more than {self.command_timeout:g} s: thrusters at 0 N")
+            status.summary(
+                diagnostics.ERROR,
+                f"no valid thruster command for more than {self.command_timeout:g} s: thrusters at 0 N",
+            )
         elif self.command_timeouts:
-            status.summary(diagnostics.WARN if self._recent_timeout() else diagnostics.OK,
-                           f"commands fresh; timed out {self.command_timeouts} times ({self.timed_out_steps} steps at 0 N)")
+            status.summary(
+                diagnostics.WARN if self._recent_timeout() else diagnostics.OK,
+                f"commands fresh; timed out {self.command_timeouts} times ({self.timed_out_steps} steps at 0 N)",
+            )
         else:
             status.summary(diagnostics.OK, "commands fresh")
 
@@ -254,7 +335,11 @@ class VehicleSimNode(Node):
         return True
 
     def _gate_watch(self) -> None:
-        if self._gate_since is not None and self.gate and self.steady.now().nanoseconds - self._gate_since > self.gate_timeout * 1e9:
+        if (
+            self._gate_since is not None
+            and self.gate
+            and self.steady.now().nanoseconds - self._gate_since > self.gate_timeout * 1e9
+        ):
             self.get_logger().error(
                 f"no fault detector status for step {self.k - self.gate_delay} within {self.gate_timeout} s: "
                 "going on without the detector (the run is no longer reproducible from here)"
@@ -292,7 +377,8 @@ class VehicleSimNode(Node):
                     self._timed_out = False
                     self._timeout_ended_ns = self._command_ns
                     self.get_logger().warning(
-                        f"thruster commands resumed after {self.timed_out_steps_this} steps at 0 N: following them again")
+                        f"thruster commands resumed after {self.timed_out_steps_this} steps at 0 N: following them again"
+                    )
             return
         k = ros.step_of(msg.header.stamp, self.rate)
         if k != self.k or not self._published:
@@ -326,8 +412,10 @@ class VehicleSimNode(Node):
         if matched < seen and waited < START_MATCH_GRACE_S:
             return
         if matched < seen:
-            self.get_logger().warning(f"starting with {matched} of the {seen} subscribers of {self.pub_odom.topic_name} "
-                                      f"matched after {waited:.1f} s: the others miss the first states")
+            self.get_logger().warning(
+                f"starting with {matched} of the {seen} subscribers of {self.pub_odom.topic_name} "
+                f"matched after {waited:.1f} s: the others miss the first states"
+            )
         self._timer.cancel()
         self.destroy_timer(self._timer)
         # The graph has one timeout from the first step to deliver its first command.
@@ -340,7 +428,9 @@ class VehicleSimNode(Node):
         if self._timer is not None or target <= self.k:
             response.success = False
             response.current_step = self.k
-            response.message = f"cannot run to step {target}: {'already running' if self._timer is not None else f'at step {self.k}'}"
+            response.message = (
+                f"cannot run to step {target}: {'already running' if self._timer is not None else f'at step {self.k}'}"
+            )
             return response
         future = Future()
         self._waiters.append((target, future))
@@ -363,7 +453,8 @@ class VehicleSimNode(Node):
             self._held = (0.0,) * len(self.names)  # nothing stale is ever applied again
             self.get_logger().error(
                 f"last valid thruster command is {self._command_age_s():.2f} s old (> command_timeout "
-                f"{self.command_timeout:g} s): thrusters at 0 N until a fresh command arrives")
+                f"{self.command_timeout:g} s): thrusters at 0 N until a fresh command arrives"
+            )
         self.timed_out_steps += 1
         self.timed_out_steps_this += 1
         return self._held
@@ -410,7 +501,9 @@ class VehicleSimNode(Node):
         msg.header.frame_id = ros.BODY_FRAME
         msg.names = self.names
         msg.healthy = [not f for f in self.plant.failed]
-        msg.effectiveness = [1.0 if f is None else f.efficiency if f.kind == "degraded" else 0.0 for f in self.plant.faults]
+        msg.effectiveness = [
+            1.0 if f is None else f.efficiency if f.kind == "degraded" else 0.0 for f in self.plant.faults
+        ]
         try:
             self.configurations.configuration_for(msg.healthy)
             msg.fully_actuated = True
@@ -427,8 +520,11 @@ class VehicleSimNode(Node):
             kind = request.kind or "failed"
             fault = None
             if request.failed:
-                fault = ThrusterFault(kind, float(request.stuck_force) if request.use_stuck_force else None,
-                                      float(request.efficiency) if kind == "degraded" else 0.0)
+                fault = ThrusterFault(
+                    kind,
+                    float(request.stuck_force) if request.use_stuck_force else None,
+                    float(request.efficiency) if kind == "degraded" else 0.0,
+                )
             self.plant.check_fault(index, fault)
         except KeyError as exc:
             response.success = False
@@ -440,8 +536,15 @@ class VehicleSimNode(Node):
             self.plant.set_fault(index, fault)
             response.success = True
             response.held_force = self.plant.stuck_force(index) if fault is not None and fault.kind == "stuck" else 0.0
-            what = "restored" if fault is None else {"failed": "failed", "stuck": f"stuck at {response.held_force:.6g} N",
-                                                     "degraded": f"degraded to {fault.efficiency:.3g}"}[fault.kind]
+            what = (
+                "restored"
+                if fault is None
+                else {
+                    "failed": "failed",
+                    "stuck": f"stuck at {response.held_force:.6g} N",
+                    "degraded": f"degraded to {fault.efficiency:.3g}",
+                }[fault.kind]
+            )
             response.message = (
                 f"{self.names[index]} physically {what} at step {self.k}; "
                 "accommodation (B, B-dagger) is the fault manager's; b_pinv is empty here"

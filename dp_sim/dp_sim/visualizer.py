@@ -56,10 +56,16 @@ class VisualizerNode(Node):
     def __init__(self, **kwargs):
         super().__init__(ros.NODE_VISUALIZER, **kwargs)
         common = ros.declare_common(self, rate=False, lockstep=False)
-        self.rate = ros.declare(self, "rate", 5.0, "markers published per second (wall clock); 0: none", low=0.0, high=100.0)
-        self.trail_seconds = ros.declare(self, "trail_seconds", 30.0, "length of the trail (s of markers)", low=0.0, high=3600.0)
+        self.rate = ros.declare(
+            self, "rate", 5.0, "markers published per second (wall clock); 0: none", low=0.0, high=100.0
+        )
+        self.trail_seconds = ros.declare(
+            self, "trail_seconds", 30.0, "length of the trail (s of markers)", low=0.0, high=3600.0
+        )
         speed = ros.declare(self, "current.speed", 0.0, "current speed V_c drawn as an arrow (m/s)", low=0.0, high=20.0)
-        direction = ros.declare(self, "current.direction_deg", 0.0, "NED direction the current flows toward (deg)", low=-360.0, high=360.0)
+        direction = ros.declare(
+            self, "current.direction_deg", 0.0, "NED direction the current flows toward (deg)", low=-360.0, high=360.0
+        )
         self.current = (speed, math.radians(direction))
         thrusters = load_vehicle(common["vehicle_file"]).thrusters
         self.names = list(thrusters.names)
@@ -154,7 +160,10 @@ class VisualizerNode(Node):
             cur = marker("current", 0, Marker.ARROW, (0.0, 0.6, 0.8), 0.06)
             cur.scale.y, cur.scale.z = 0.15, 0.2
             base = (eta[0] - 3.0, eta[1] - 3.0)
-            tip = (base[0] + CURRENT_ARROW_PER_MPS * speed * math.cos(direction), base[1] + CURRENT_ARROW_PER_MPS * speed * math.sin(direction))
+            tip = (
+                base[0] + CURRENT_ARROW_PER_MPS * speed * math.cos(direction),
+                base[1] + CURRENT_ARROW_PER_MPS * speed * math.sin(direction),
+            )
             cur.points = [Point(x=base[0], y=base[1]), Point(x=tip[0], y=tip[1])]
         if len(self.trail) > 1:
             trail = marker("trail", 0, Marker.LINE_STRIP, GREY, 0.03)

@@ -43,9 +43,7 @@ def matrix(name: str, value, rows: int | None = None, cols: int | None = None) -
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name} must be a numeric matrix: {exc}") from None
-    if arr.ndim != 2 or (rows is not None and arr.shape[0] != rows) or (
-        cols is not None and arr.shape[1] != cols
-    ):
+    if arr.ndim != 2 or (rows is not None and arr.shape[0] != rows) or (cols is not None and arr.shape[1] != cols):
         want = f"({rows if rows is not None else 'k'}, {cols if cols is not None else 'k'})"
         raise InputError(f"{name} must have shape {want}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -28,7 +28,7 @@ class Accommodation:
         n = len(allocator.config)
         self.n = n
         self.effectiveness = [1.0] * n
-        self.known_force = [0.0] * n      # N, the force a stuck thruster holds (0 otherwise)
+        self.known_force = [0.0] * n  # N, the force a stuck thruster holds (0 otherwise)
         self._columns = allocator.config.B.T.tolist()
         self._L = allocator.config.L.tolist()
         self._U = allocator.config.U.tolist()

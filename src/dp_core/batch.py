@@ -73,9 +73,24 @@ class Event:
 class BatchLoop:
     """K closed loops stepped together; every per-row quantity is an array over the rows."""
 
-    def __init__(self, vehicle: VehicleConfig, gains: ControllerGains, control_rate: float, sim_substeps: int, *,
-                 current_ned, eta0, nu0=None, eta_ref=None, wind_terms=None, failed=None, known=None,
-                 anti_windup: bool = True, events=(), method: str | None = None):
+    def __init__(
+        self,
+        vehicle: VehicleConfig,
+        gains: ControllerGains,
+        control_rate: float,
+        sim_substeps: int,
+        *,
+        current_ned,
+        eta0,
+        nu0=None,
+        eta_ref=None,
+        wind_terms=None,
+        failed=None,
+        known=None,
+        anti_windup: bool = True,
+        events=(),
+        method: str | None = None,
+    ):
         self.vehicle = vehicle
         self.allocator: Allocator = vehicle.allocator(method)
         self.strategy = self.allocator.strategy
@@ -93,25 +108,27 @@ class BatchLoop:
         n_thr = len(vehicle.thrusters)
         self.n_thrusters = n_thr
         nu0 = np.zeros((K, 3)) if nu0 is None else _rows("nu0", nu0, 3, K)
-        self.x = np.concatenate([eta0, nu0], axis=1).T.copy()   # (6, K): n, e, psi, u, v, r
+        self.x = np.concatenate([eta0, nu0], axis=1).T.copy()  # (6, K): n, e, psi, u, v, r
         self.eta_ref = eta0.copy() if eta_ref is None else _rows("eta_ref", eta_ref, 3, K).copy()
         self.vc = _rows("current_ned", current_ned, 2, K).T.copy()  # (2, K)
         self.wind = np.zeros((5, K)) if wind_terms is None else _rows("wind_terms", wind_terms, 5, K).T.copy()
-        self.failed = np.zeros((K, n_thr), dtype=bool) if failed is None else _rows("failed", failed, n_thr, K).astype(bool)
+        self.failed = (
+            np.zeros((K, n_thr), dtype=bool) if failed is None else _rows("failed", failed, n_thr, K).astype(bool)
+        )
         # What each row's allocator knows (removed columns): by default what failed.
         self.known = self.failed.copy() if known is None else _rows("known", known, n_thr, K).astype(bool)
         m = np.array(vehicle.model.mass)
         d = np.array(vehicle.model.damping)
         self._m, self._d = m, d
-        self._B = vehicle.thrusters.B                # the physical B (the plant's)
+        self._B = vehicle.thrusters.B  # the physical B (the plant's)
         self._L = vehicle.thrusters.L
         self._U = vehicle.thrusters.U
         self.K_p = np.array(gains.K_p)[:, None]
         self.P = np.array(gains.P)[:, None]
         self._a = np.array([math.exp(-self.dt / t) for t in gains.T_I])[:, None]
-        self.xc = np.zeros((3, K))                   # the anti-windup filter state
+        self.xc = np.zeros((3, K))  # the anti-windup filter state
         self.k = 0
-        self.rows = np.arange(K)                     # original row of each current row (after keep())
+        self.rows = np.arange(K)  # original row of each current row (after keep())
         self._events: dict[int, list[Event]] = {}
         for ev in events:
             self._events.setdefault(int(ev.k), []).append(ev)
@@ -147,11 +164,18 @@ class BatchLoop:
         for sc in scenarios:
             load = sc.wind_load
             wind.append((0.0, 0.0, 0.0, 1.0, 0.0) if load is None else load.terms)
-        return cls(first.vehicle, first.controller.gains, first.control_rate, first.sim_substeps,
-                   current_ned=[sc.current.ned for sc in scenarios],
-                   eta0=[sc.initial for sc in scenarios],
-                   eta_ref=[sc.setpoints[0].eta for sc in scenarios],
-                   wind_terms=wind, anti_windup=first.anti_windup, events=events)
+        return cls(
+            first.vehicle,
+            first.controller.gains,
+            first.control_rate,
+            first.sim_substeps,
+            current_ned=[sc.current.ned for sc in scenarios],
+            eta0=[sc.initial for sc in scenarios],
+            eta_ref=[sc.setpoints[0].eta for sc in scenarios],
+            wind_terms=wind,
+            anti_windup=first.anti_windup,
+            events=events,
+        )
 
     # ------------------------------------------------------------ rows
 
@@ -225,7 +249,7 @@ class BatchLoop:
         tau_uc = self._demand(x, psi_seen)
         tau_d, u = self._allocate(tau_uc)
         u_applied = np.clip(u, self._L, self._U) * self._ok
-        tau = self._B @ u_applied.T              # (3, K)
+        tau = self._B @ u_applied.T  # (3, K)
         self.x = self._integrate(x, tau)
         a = self._a
         self.xc = a * self.xc + (1.0 - a) * tau_d
@@ -315,7 +339,7 @@ class BatchLoop:
                 cs = cs0 if xs is x0 else _rotate(cs0, xs[2] - psi0)
                 c, s = cs
                 V = xs[3:5]
-                k[0:2] = V * c + sign * (V[::-1] * s)       # (c u - s v, s u + c v)
+                k[0:2] = V * c + sign * (V[::-1] * s)  # (c u - s v, s u + c v)
                 k[2] = xs[5]
                 k[3:5] = A[0:2] + Bc * c + Cs * s - D[0:2] * V
                 if E2 is None:
@@ -374,7 +398,9 @@ def _rotate(cs0: np.ndarray, delta: np.ndarray) -> np.ndarray:
 
 
 #: Taylor coefficients of (cos d, sin d / d) in d^2, as (2, 1) columns for the Horner scheme of :func:`_rotate`.
-_TAYLOR = np.array([[1.0, 1.0], [-0.5, -1.0 / 6.0], [1.0 / 24.0, 1.0 / 120.0], [-1.0 / 720.0, -1.0 / 5040.0]])[:, :, None]
+_TAYLOR = np.array([[1.0, 1.0], [-0.5, -1.0 / 6.0], [1.0 / 24.0, 1.0 / 120.0], [-1.0 / 720.0, -1.0 / 5040.0]])[
+    :, :, None
+]
 #: cos(a + d) = c cos d - s sin d, sin(a + d) = s cos d + c sin d.
 _SWAP = np.array([[-1.0], [1.0]])
 
@@ -422,7 +448,11 @@ def _check_batchable(sc: Scenario, first: Scenario) -> None:
         why = f"its vehicle differs from {first.name}'s"
     elif sc.controller.gains != first.controller.gains:
         why = f"its controller gains differ from {first.name}'s"
-    elif (sc.control_rate, sc.sim_substeps, sc.anti_windup) != (first.control_rate, first.sim_substeps, first.anti_windup):
+    elif (sc.control_rate, sc.sim_substeps, sc.anti_windup) != (
+        first.control_rate,
+        first.sim_substeps,
+        first.anti_windup,
+    ):
         why = f"its control_rate, sim_substeps or anti_windup differ from {first.name}'s"
     if why:
         raise InputError(f"scenario {sc.name} cannot join the batch: {why}")

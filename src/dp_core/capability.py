@@ -61,7 +61,7 @@ class Case:
 
     method: str
     failed: str | None
-    speed: np.ndarray                     # m/s per direction; inf: unbounded (no load along that ray)
+    speed: np.ndarray  # m/s per direction; inf: unbounded (no load along that ray)
     note: str = ""
 
 
@@ -71,7 +71,7 @@ class Capability:
     level: str
     load: str
     cases: tuple[Case, ...]
-    current_speed: float = 0.0            # the fixed current with wind (m/s)
+    current_speed: float = 0.0  # the fixed current with wind (m/s)
     settings: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
@@ -83,9 +83,12 @@ class Capability:
             "current_speed_m_s": self.current_speed if self.load == "wind" else None,
             "settings": self.settings,
             "results": [
-                {"method": c.method, "failed": c.failed,
-                 "speed_m_s": [None if not math.isfinite(v) else round(float(v), 6) for v in c.speed],
-                 **({"note": c.note} if c.note else {})}
+                {
+                    "method": c.method,
+                    "failed": c.failed,
+                    "speed_m_s": [None if not math.isfinite(v) else round(float(v), 6) for v in c.speed],
+                    **({"note": c.note} if c.note else {}),
+                }
                 for c in self.cases
             ],
         }
@@ -119,7 +122,7 @@ def check_methods(vehicle: VehicleConfig, methods) -> list[str]:
     if not methods:
         raise ConfigError("no allocation method given", key="--methods")
     for name in methods:
-        cls = strategy_class(name)   # ConfigError for an unknown name
+        cls = strategy_class(name)  # ConfigError for an unknown name
         cls.check_thrusters(vehicle.thrusters)
     return methods
 
@@ -145,7 +148,9 @@ def _any_method(vehicle: VehicleConfig) -> str:
     return vehicle.method if vehicle.method in accepted else accepted[0]
 
 
-def load_vectors(vehicle: VehicleConfig, load: str, angles: np.ndarray, current_speed: float) -> tuple[np.ndarray, np.ndarray]:
+def load_vectors(
+    vehicle: VehicleConfig, load: str, angles: np.ndarray, current_speed: float
+) -> tuple[np.ndarray, np.ndarray]:
     """``(tau_c, w)``, each ``(d, 3)``: the thrust that holds station is ``tau_c + s w``.
 
     ``s = V`` for current (``tau_c = 0``), ``s = V^2`` for wind (``tau_c`` from
@@ -166,15 +171,22 @@ def load_vectors(vehicle: VehicleConfig, load: str, angles: np.ndarray, current_
     tau_c = current_speed * np.stack([d[0] * c, d[1] * s, zero], axis=1)
     half_rho = 0.5 * RHO_AIR
     # -tau_wind / V^2 at psi = 0, gamma = the direction the wind comes from.
-    w = half_rho * np.stack([wind.c_x * wind.area_frontal * c, wind.c_y * wind.area_lateral * s,
-                             wind.c_n * wind.area_lateral * wind.length * np.sin(2.0 * angles)], axis=1)
+    w = half_rho * np.stack(
+        [
+            wind.c_x * wind.area_frontal * c,
+            wind.c_y * wind.area_lateral * s,
+            wind.c_n * wind.area_lateral * wind.length * np.sin(2.0 * angles),
+        ],
+        axis=1,
+    )
     return tau_c, w
 
 
-def largest_scale(A: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau_c: np.ndarray, w: np.ndarray,
-                  tol: float = 1e-12) -> np.ndarray:
+def largest_scale(
+    A: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau_c: np.ndarray, w: np.ndarray, tol: float = 1e-12
+) -> np.ndarray:
     """Per row, the largest ``t >= 0`` with ``lo <= A (tau_c + t w) <= hi``; 0 when ``tau_c`` is outside, inf if unbounded."""
-    a = tau_c @ A.T                      # (d, m)
+    a = tau_c @ A.T  # (d, m)
     a = np.where(np.abs(a) <= 1e-12 * np.linalg.norm(tau_c, axis=1)[:, None] * np.linalg.norm(A, axis=1), 0.0, a)
     b = w @ A.T
     # Round-off of a zero projection (a one-way jet that the ray does not use): zero, not a
@@ -188,8 +200,9 @@ def largest_scale(A: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau_c: np.ndarr
     return np.where(inside, t, 0.0)
 
 
-def static_speeds(vehicle: VehicleConfig, method: str, healthy, load: str, angles: np.ndarray,
-                  current_speed: float) -> np.ndarray:
+def static_speeds(
+    vehicle: VehicleConfig, method: str, healthy, load: str, angles: np.ndarray, current_speed: float
+) -> np.ndarray:
     """The static capability (m/s) of one method and health mask along ``angles`` (rad)."""
     cfg = vehicle.allocator(method).configuration_for(healthy=healthy)
     slabs = cfg.pinv_box if METHOD_SET[method] == "pinv_box" else cfg.ams.slabs
@@ -198,8 +211,9 @@ def static_speeds(vehicle: VehicleConfig, method: str, healthy, load: str, angle
     return t if load == "current" else np.sqrt(t)
 
 
-def static_capability(vehicle: VehicleConfig, methods, load: str, step_deg: float = 10.0,
-                      current_speed: float = 0.5) -> Capability:
+def static_capability(
+    vehicle: VehicleConfig, methods, load: str, step_deg: float = 10.0, current_speed: float = 0.5
+) -> Capability:
     """Every method x (intact, each single failure) x direction, in closed form."""
     methods = check_methods(vehicle, methods)
     dirs = directions(step_deg)
@@ -222,35 +236,47 @@ def _check_current(load: str, current_speed: float) -> None:
 
 # ============================================================================ dynamic
 
+
 @dataclass(frozen=True)
 class DynamicSettings:
     """What the time-domain check holds the vehicle to, and how the run is made."""
 
-    duration: float = 120.0            # s held after the environment comes on at t = 0
-    position_tol: float = 1.0          # m, largest horizontal distance from the set-point
-    heading_tol: float = math.radians(5.0)   # rad, largest heading error
-    control_rate: float = 20.0         # Hz (the paper scenarios')
-    sim_substeps: int = 10             # RK4 steps per control step (the paper scenarios')
-    iterations: int = 10               # bisection halvings of [0, upper]: 1.5 / 2^10 = 0.15 % of the static speed
-    upper_factor: float = 1.5          # the bisection's upper end: this times the static speed
+    duration: float = 120.0  # s held after the environment comes on at t = 0
+    position_tol: float = 1.0  # m, largest horizontal distance from the set-point
+    heading_tol: float = math.radians(5.0)  # rad, largest heading error
+    control_rate: float = 20.0  # Hz (the paper scenarios')
+    sim_substeps: int = 10  # RK4 steps per control step (the paper scenarios')
+    iterations: int = 10  # bisection halvings of [0, upper]: 1.5 / 2^10 = 0.15 % of the static speed
+    upper_factor: float = 1.5  # the bisection's upper end: this times the static speed
 
     def __post_init__(self):
-        checks = (("duration", self.duration > 0.0), ("position_tol", self.position_tol > 0.0),
-                  ("heading_tol", self.heading_tol > 0.0), ("control_rate", self.control_rate > 0.0),
-                  ("upper_factor", self.upper_factor > 1.0))
+        checks = (
+            ("duration", self.duration > 0.0),
+            ("position_tol", self.position_tol > 0.0),
+            ("heading_tol", self.heading_tol > 0.0),
+            ("control_rate", self.control_rate > 0.0),
+            ("upper_factor", self.upper_factor > 1.0),
+        )
         for name, ok in checks:
             if not (math.isfinite(getattr(self, name)) and ok):
-                raise InputError(f"{name} must be finite and > {1 if name == 'upper_factor' else 0}, got {getattr(self, name)}")
+                raise InputError(
+                    f"{name} must be finite and > {1 if name == 'upper_factor' else 0}, got {getattr(self, name)}"
+                )
         if int(self.sim_substeps) != self.sim_substeps or self.sim_substeps < 1:
             raise InputError(f"sim_substeps must be a positive integer, got {self.sim_substeps}")
         if int(self.iterations) != self.iterations or self.iterations < 1:
             raise InputError(f"iterations must be a positive integer, got {self.iterations}")
 
     def as_dict(self) -> dict:
-        return {"duration_s": self.duration, "position_tol_m": self.position_tol,
-                "heading_tol_deg": math.degrees(self.heading_tol), "control_rate_hz": self.control_rate,
-                "sim_substeps": self.sim_substeps, "bisection_iterations": self.iterations,
-                "bisection_upper_factor": self.upper_factor}
+        return {
+            "duration_s": self.duration,
+            "position_tol_m": self.position_tol,
+            "heading_tol_deg": math.degrees(self.heading_tol),
+            "control_rate_hz": self.control_rate,
+            "sim_substeps": self.sim_substeps,
+            "bisection_iterations": self.iterations,
+            "bisection_upper_factor": self.upper_factor,
+        }
 
 
 @dataclass(frozen=True)
@@ -267,13 +293,22 @@ class DynamicJob:
     load: str
     angles: tuple[float, ...]
     masks: tuple[tuple[bool, ...], ...]
-    upper: tuple[tuple[float, ...], ...]      # per mask, per direction: the bisection's upper end (m/s)
+    upper: tuple[tuple[float, ...], ...]  # per mask, per direction: the bisection's upper end (m/s)
     current_speed: float
     settings: DynamicSettings
 
 
-def holds(vehicle: VehicleConfig, gains: ControllerGains, method: str, load: str, angles, masks, speeds,
-          current_speed: float, settings: DynamicSettings) -> np.ndarray:
+def holds(
+    vehicle: VehicleConfig,
+    gains: ControllerGains,
+    method: str,
+    load: str,
+    angles,
+    masks,
+    speeds,
+    current_speed: float,
+    settings: DynamicSettings,
+) -> np.ndarray:
     """Per row (angle, mask, speed): does the closed loop stay within the tolerances for the duration?"""
     from .batch import BatchLoop
     from .vehicle import Wind, WindLoad
@@ -290,11 +325,21 @@ def holds(vehicle: VehicleConfig, gains: ControllerGains, method: str, load: str
         vc = -current_speed * np.stack([np.cos(angles), np.sin(angles)], axis=1)
         wind = np.array([WindLoad(vehicle.wind, Wind(float(v), float(g))).terms for v, g in zip(speeds, angles)])
     failed = ~masks
-    loop = BatchLoop(vehicle, gains, settings.control_rate, settings.sim_substeps, current_ned=vc,
-                     eta0=np.zeros((K, 3)), wind_terms=wind, failed=failed, known=failed, method=method)
+    loop = BatchLoop(
+        vehicle,
+        gains,
+        settings.control_rate,
+        settings.sim_substeps,
+        current_ned=vc,
+        eta0=np.zeros((K, 3)),
+        wind_terms=wind,
+        failed=failed,
+        known=failed,
+        method=method,
+    )
     ok = np.ones(K, dtype=bool)
     steps = round(settings.duration * settings.control_rate)
-    tol2 = settings.position_tol ** 2
+    tol2 = settings.position_tol**2
     for _ in range(steps):
         loop.step()
         x = loop.x
@@ -303,7 +348,7 @@ def holds(vehicle: VehicleConfig, gains: ControllerGains, method: str, load: str
             ok[loop.rows[bad]] = False
             if bad.all():
                 break
-            loop.keep(~bad)   # a row that has left the circle has its answer: stop simulating it
+            loop.keep(~bad)  # a row that has left the circle has its answer: stop simulating it
     return ok
 
 
@@ -327,11 +372,19 @@ def run_dynamic_job(job: DynamicJob) -> list[np.ndarray]:
         ok[todo] = holds(*args, angles[todo], masks[todo], mid[todo], job.current_speed, job.settings)
         lo = np.where(todo & ok, mid, lo)
         hi = np.where(todo & ~ok, mid, hi)
-    return [lo[i * n_dir:(i + 1) * n_dir] for i in range(len(job.masks))]
+    return [lo[i * n_dir : (i + 1) * n_dir] for i in range(len(job.masks))]
 
 
-def dynamic_jobs(vehicle: VehicleConfig, gains: ControllerGains, methods, load: str, step_deg: float,
-                 current_speed: float, settings: DynamicSettings, static: Capability | None = None):
+def dynamic_jobs(
+    vehicle: VehicleConfig,
+    gains: ControllerGains,
+    methods,
+    load: str,
+    step_deg: float,
+    current_speed: float,
+    settings: DynamicSettings,
+    static: Capability | None = None,
+):
     """The sweep as independent jobs (one per method) and how to assemble their answers into a :class:`Capability`.
 
     Returns ``(jobs, assemble)``; ``assemble(results)`` takes the jobs' results in order.
@@ -349,9 +402,14 @@ def dynamic_jobs(vehicle: VehicleConfig, gains: ControllerGains, methods, load: 
         for failed, _ in usable:
             speed = next(c.speed for c in static.cases if c.method == method and c.failed == failed)
             # A small floor so that a direction with no static capability is still tried near zero.
-            upper.append(tuple(np.maximum(settings.upper_factor * np.where(np.isfinite(speed), speed, 0.0), 1e-3).tolist()))
-        jobs.append(DynamicJob(vehicle, gains, method, load, angles, tuple(m for _, m in usable), tuple(upper),
-                               current_speed, settings))
+            upper.append(
+                tuple(np.maximum(settings.upper_factor * np.where(np.isfinite(speed), speed, 0.0), 1e-3).tolist())
+            )
+        jobs.append(
+            DynamicJob(
+                vehicle, gains, method, load, angles, tuple(m for _, m in usable), tuple(upper), current_speed, settings
+            )
+        )
 
     def assemble(results) -> Capability:
         out = []

@@ -18,7 +18,9 @@ def tune_main(argv: list[str] | None = None) -> int:
     """``dp-tune --Tv T --Kv K [--beta B] [--rho R] [--json]``: rules (22)-(25) for one DOF."""
     parser = argparse.ArgumentParser(prog="dp-tune", description="Controller gains from the tuning rules (22)-(25).")
     parser.add_argument("--Tv", type=float, required=True, help="open-loop velocity time constant T_v (s)")
-    parser.add_argument("--Kv", type=float, required=True, help="open-loop velocity gain K_v ((m/s)/N or (rad/s)/(N m))")
+    parser.add_argument(
+        "--Kv", type=float, required=True, help="open-loop velocity gain K_v ((m/s)/N or (rad/s)/(N m))"
+    )
     parser.add_argument("--beta", type=float, default=0.2, help="rule (23): T_I = beta T_v (default 0.2)")
     parser.add_argument("--rho", type=float, default=0.99, help="rule (25): P = rho / T_v (default 0.99)")
     parser.add_argument("--json", action="store_true", help='print one JSON object {"Kp": ..., "TI": ..., "P": ...}')
@@ -40,7 +42,9 @@ def tune_main(argv: list[str] | None = None) -> int:
 
 def reference_main(argv: list[str] | None = None) -> int:
     """``dp-reference SCENARIO.yaml [--json]``: run the in-process reference loop and print its summary."""
-    parser = argparse.ArgumentParser(prog="dp-reference", description="Run a scenario in-process (no ROS) and print its metrics.")
+    parser = argparse.ArgumentParser(
+        prog="dp-reference", description="Run a scenario in-process (no ROS) and print its metrics."
+    )
     parser.add_argument("scenario", nargs="+", help="scenario YAML file(s)")
     parser.add_argument("--json", action="store_true", help="print one JSON object per scenario")
     args = parser.parse_args(argv)

@@ -21,8 +21,8 @@ from .errors import ConfigError, TuningError, UnderactuatedError
 from .kinematics import as_transmitted
 from .open_loop import ForceStep, OpenLoopSchedule
 from .plant import FAULT_KINDS, Feedback, ThrusterFault
-from .timing import step_at
 from .thrusters import Thruster, ThrusterConfig
+from .timing import step_at
 from .tuning import check_conditions, tune
 from .vehicle import DOF, Current, VehicleModel, Wind, WindCoefficients, WindLoad
 
@@ -112,7 +112,9 @@ class _Section:
             return default
         return self.data[name]
 
-    def number(self, name: str, default: Any = _MISSING, *, positive: bool = False, minimum: float | None = None) -> float:
+    def number(
+        self, name: str, default: Any = _MISSING, *, positive: bool = False, minimum: float | None = None
+    ) -> float:
         value = self.raw(name, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(name, f"must be a number, got {value!r}")
@@ -234,7 +236,10 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
             K_v = dof_sec.number("K_v", positive=True)
             values[dof] = {"mass": T_v / K_v, "damping": 1.0 / K_v}
         else:
-            values[dof] = {"mass": dof_sec.number("mass", positive=True), "damping": dof_sec.number("damping", positive=True)}
+            values[dof] = {
+                "mass": dof_sec.number("mass", positive=True),
+                "damping": dof_sec.number("damping", positive=True),
+            }
         dof_sec.done()
     model_sec.done()
     model = VehicleModel(tuple(values[d]["mass"] for d in DOF), tuple(values[d]["damping"] for d in DOF))
@@ -267,13 +272,24 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
     qp = _qp_settings(alloc)
     alloc.done()
     fb = root.section("feedback", {})
-    feedback = Feedback(fb.boolean("present", True), fb.number("noise_std", 0.0, minimum=0.0), fb.integer("seed", 0, minimum=0))
+    feedback = Feedback(
+        fb.boolean("present", True), fb.number("noise_std", 0.0, minimum=0.0), fb.integer("seed", 0, minimum=0)
+    )
     fb.done()
     wind = _wind_coefficients(root.section("wind")) if "wind" in root.data else None
     root.seen.add("wind")
     root.done()
-    vehicle = VehicleConfig(model, config, tuple(float(w) for w in weights), max_condition, str(root.file),
-                            method=method, qp=qp, feedback=feedback, wind=wind)
+    vehicle = VehicleConfig(
+        model,
+        config,
+        tuple(float(w) for w in weights),
+        max_condition,
+        str(root.file),
+        method=method,
+        qp=qp,
+        feedback=feedback,
+        wind=wind,
+    )
     try:
         vehicle.allocator()
     except UnderactuatedError as exc:
@@ -307,8 +323,10 @@ def _qp_settings(alloc: _Section) -> QPSettings:
         return QPSettings()
     sec = alloc.section("qp")
     Q = sec.raw("Q", [1.0, 1.0, 1.0])
-    if not isinstance(Q, list) or len(Q) != 3 or not all(
-        isinstance(q, (int, float)) and not isinstance(q, bool) and math.isfinite(q) and q > 0 for q in Q
+    if (
+        not isinstance(Q, list)
+        or len(Q) != 3
+        or not all(isinstance(q, (int, float)) and not isinstance(q, bool) and math.isfinite(q) and q > 0 for q in Q)
     ):
         raise sec.error("Q", f"must be 3 finite numbers > 0 (surge, sway, yaw weights of |B u - tau|^2), got {Q!r}")
     epsilon = sec.number("epsilon", QPSettings().epsilon, positive=True)
@@ -350,8 +368,13 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
     if "designed_for" in root.data:
         design = root.section("designed_for")
         values = design.raw("T_v")
-        if (not isinstance(values, list) or len(values) != 3
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in values)):
+        if (
+            not isinstance(values, list)
+            or len(values) != 3
+            or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in values
+            )
+        ):
             raise design.error("T_v", f"must be a list of 3 finite numbers > 0 (s, surge, sway, yaw), got {values!r}")
         design.done()
         design_T_v = tuple(float(v) for v in values)
@@ -360,7 +383,11 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
     per_dof = {}
     for dof in DOF:
         dof_sec = gains_sec.section(dof)
-        per_dof[dof] = (dof_sec.number("K_p", positive=True), dof_sec.number("T_I", positive=True), dof_sec.number("P", positive=True))
+        per_dof[dof] = (
+            dof_sec.number("K_p", positive=True),
+            dof_sec.number("T_I", positive=True),
+            dof_sec.number("P", positive=True),
+        )
         dof_sec.done()
     gains_sec.done()
     root.done()
@@ -513,7 +540,9 @@ def load_scenario(path: Path | str) -> Scenario:
     root.seen.add("open_loop")
 
     setpoints = []
-    for item in root.items("setpoints", [{"t": 0.0, **dict(zip(("n", "e"), initial[:2])), "psi_deg": math.degrees(initial[2])}]):
+    for item in root.items(
+        "setpoints", [{"t": 0.0, **dict(zip(("n", "e"), initial[:2])), "psi_deg": math.degrees(initial[2])}]
+    ):
         # The heading as the controller will receive it (a quaternion): see as_transmitted.
         eta_ref = (item.number("n"), item.number("e"), as_transmitted(math.radians(item.number("psi_deg"))))
         sp = Setpoint(item.number("t", minimum=0.0), eta_ref)
@@ -529,7 +558,9 @@ def load_scenario(path: Path | str) -> Scenario:
     vehicle_path = _relative(path, root.raw("vehicle", None), DEFAULT_VEHICLE, root, "vehicle")
     vehicle = load_vehicle(vehicle_path)
     if wind is not None and vehicle.wind is None:
-        raise root.error("wind", f"the vehicle file {vehicle.source} has no wind: section (areas, length, coefficients)")
+        raise root.error(
+            "wind", f"the vehicle file {vehicle.source} has no wind: section (areas, length, coefficients)"
+        )
     controller_path = _relative(path, root.raw("controller", None), DEFAULT_CONTROLLER, root, "controller")
     method = root.raw("allocation", None)
     if method is not None:
@@ -542,7 +573,9 @@ def load_scenario(path: Path | str) -> Scenario:
     faults = []
     for item in root.items("faults", []):
         t = item.number("t", minimum=0.0)
-        thruster = item.string("thruster") if not isinstance(item.data.get("thruster"), int) else str(item.raw("thruster"))
+        thruster = (
+            item.string("thruster") if not isinstance(item.data.get("thruster"), int) else str(item.raw("thruster"))
+        )
         try:
             index = vehicle.thrusters.index(thruster)
         except KeyError as exc:
@@ -597,7 +630,9 @@ def _fault(item: _Section, t: float, thruster: str, index: int) -> Fault:
     if kind == "degraded":
         efficiency = item.number("efficiency")
         if not 0.0 < efficiency < 1.0:
-            raise item.error("efficiency", f"must lie in (0, 1) (fraction of the commanded force given), got {efficiency}")
+            raise item.error(
+                "efficiency", f"must lie in (0, 1) (fraction of the commanded force given), got {efficiency}"
+            )
     elif "efficiency" in item.data:
         raise item.error("efficiency", f"only a degraded thruster has an efficiency; this fault is {kind}")
     return Fault(t, thruster, index, accommodate, failed, kind, force, efficiency)

@@ -67,7 +67,7 @@ Inputs that are NaN, of the wrong length or missing are skipped and counted
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -135,12 +135,25 @@ class DetectorParams:
 
     #: (low, high) of every numeric parameter, inclusive; the node declares the same ranges.
     RANGES = {
-        "feedback_std": (1e-6, 1e4), "cusum_drift": (0.0, 100.0), "cusum_threshold": (0.1, 1e4),
-        "confirm_margin": (1.0, 1e6), "min_samples": (1, 10000), "failed_efficiency": (0.0, 0.5), "failed_bound": (0.5, 10.0),
-        "stuck_min_force": (0.0, 1e4), "max_degraded_efficiency": (0.5, 1.0), "efficiency_std": (1e-4, 0.5),
-        "forgetting": (0.5, 1.0), "window": (10, 100000), "delay_steps": (1, 1000),
-        "motion_force_std": (1e-6, 1e5), "motion_moment_std": (1e-6, 1e5), "motion_threshold": (0.1, 1e6),
-        "motion_margin": (0.0, 1e6), "current_time_constant": (0.1, 1e5), "motion_warmup": (0.0, 1e4),
+        "feedback_std": (1e-6, 1e4),
+        "cusum_drift": (0.0, 100.0),
+        "cusum_threshold": (0.1, 1e4),
+        "confirm_margin": (1.0, 1e6),
+        "min_samples": (1, 10000),
+        "failed_efficiency": (0.0, 0.5),
+        "failed_bound": (0.5, 10.0),
+        "stuck_min_force": (0.0, 1e4),
+        "max_degraded_efficiency": (0.5, 1.0),
+        "efficiency_std": (1e-4, 0.5),
+        "forgetting": (0.5, 1.0),
+        "window": (10, 100000),
+        "delay_steps": (1, 1000),
+        "motion_force_std": (1e-6, 1e5),
+        "motion_moment_std": (1e-6, 1e5),
+        "motion_threshold": (0.1, 1e6),
+        "motion_margin": (0.0, 1e6),
+        "current_time_constant": (0.1, 1e5),
+        "motion_warmup": (0.0, 1e4),
     }
 
     def __post_init__(self):
@@ -149,7 +162,12 @@ class DetectorParams:
     def check(self) -> None:
         for name, (low, high) in self.RANGES.items():
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not low <= value <= high:
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not math.isfinite(value)
+                or not low <= value <= high
+            ):
                 raise ConfigError(f"must lie in [{low}, {high}], got {value!r}", key=name)
         if isinstance(self.min_samples, float) or isinstance(self.window, float) or isinstance(self.delay_steps, float):
             raise ConfigError("min_samples, window and delay_steps must be integers", key="min_samples")
@@ -200,8 +218,14 @@ class ThrusterStatus:
 class FaultDetector:
     """Both channels over ``n`` thrusters; call :meth:`step` once per control step, in order."""
 
-    def __init__(self, thrusters: ThrusterConfig, model: VehicleModel, dt: float,
-                 params: DetectorParams = DetectorParams(), feedback_present: bool = True):
+    def __init__(
+        self,
+        thrusters: ThrusterConfig,
+        model: VehicleModel,
+        dt: float,
+        params: DetectorParams = DetectorParams(),
+        feedback_present: bool = True,
+    ):
         self.params = p = params
         self.n = n = len(thrusters)
         self.names = thrusters.names
@@ -214,7 +238,7 @@ class FaultDetector:
         # Channel 1 state.
         self.g_pos = np.zeros(n)
         self.g_neg = np.zeros(n)
-        self.zero_pos = np.zeros(n, dtype=np.int64)   # first step after the sum was last 0
+        self.zero_pos = np.zeros(n, dtype=np.int64)  # first step after the sum was last 0
         self.zero_neg = np.zeros(n, dtype=np.int64)
         self.hist_x = np.zeros((p.window, n))
         self.hist_y = np.zeros((p.window, n))
@@ -252,7 +276,9 @@ class FaultDetector:
         eff = self.efficiency_estimate()
         stat = np.maximum(np.maximum(self.g_pos, self.g_neg), 0.0) if self.use_feedback else self.S
         return [
-            ThrusterStatus(self.state[i], self.kind[i], self.changed[i], float(self.residual[i]), float(eff[i]), float(stat[i]))
+            ThrusterStatus(
+                self.state[i], self.kind[i], self.changed[i], float(self.residual[i]), float(eff[i]), float(stat[i])
+            )
             for i in range(self.n)
         ]
 
@@ -333,7 +359,7 @@ class FaultDetector:
             if not allow_nan or np.isinf(arr).any():
                 self._reject(f"{name}: not finite")
                 raise InputError(f"{name} must be finite")
-            self._reject(f"{name}: NaN")   # those entries are skipped, the others used
+            self._reject(f"{name}: NaN")  # those entries are skipped, the others used
         return arr
 
     def _reject(self, reason: str) -> None:
@@ -407,7 +433,7 @@ class FaultDetector:
         n = len(xs)
         if n == 0:
             return None
-        s2 = p.feedback_std ** 2
+        s2 = p.feedback_std**2
         Sxx = float(xs @ xs)
         Sxy = float(xs @ ys)
         Syy = float(ys @ ys)
@@ -423,7 +449,7 @@ class FaultDetector:
         self.rls_xy[i] = Sxy
         se_e = p.feedback_std / math.sqrt(Sxx) if Sxx > 0.0 else math.inf
         se_F = p.feedback_std / math.sqrt(n)
-        fits = n + 6.0 * math.sqrt(2.0 * n) + 10.0   # a chi-square bound far in the tail
+        fits = n + 6.0 * math.sqrt(2.0 * n) + 10.0  # a chi-square bound far in the tail
         best = min(sse_f, sse_s, sse_d)
         if best > fits:
             # No kind fits from this onset: it was too early (a healthy sample included); move it on.
@@ -432,26 +458,47 @@ class FaultDetector:
         if n < p.min_samples or sse_h - best < p.confirm_margin:
             return None
         kind = None
-        if abs(e) + p.failed_bound * se_e <= p.failed_efficiency and abs(F) + 3.0 * se_F <= p.stuck_min_force and sse_f <= fits:
+        if (
+            abs(e) + p.failed_bound * se_e <= p.failed_efficiency
+            and abs(F) + 3.0 * se_F <= p.stuck_min_force
+            and sse_f <= fits
+        ):
             kind, e, F = "failed", 0.0, 0.0
-        elif sse_d - sse_s >= p.confirm_margin and sse_f - sse_s >= p.confirm_margin and abs(F) - 3.0 * se_F > p.stuck_min_force:
+        elif (
+            sse_d - sse_s >= p.confirm_margin
+            and sse_f - sse_s >= p.confirm_margin
+            and abs(F) - 3.0 * se_F > p.stuck_min_force
+        ):
             kind, e = "stuck", 0.0
-        elif (sse_s - sse_d >= p.confirm_margin and sse_f - sse_d >= p.confirm_margin and se_e <= p.efficiency_std
-              and e - 3.0 * se_e > p.failed_efficiency and e + 3.0 * se_e < p.max_degraded_efficiency):
+        elif (
+            sse_s - sse_d >= p.confirm_margin
+            and sse_f - sse_d >= p.confirm_margin
+            and se_e <= p.efficiency_std
+            and e - 3.0 * se_e > p.failed_efficiency
+            and e + 3.0 * se_e < p.max_degraded_efficiency
+        ):
             kind, F = "degraded", 0.0
         if kind is None:
             return None
         return self._confirm(i, k, kind, e, F, FEEDBACK)
 
     def _confirm(self, i: int, k: int, kind: str, e: float, F: float, channel: str) -> Detection:
-        detection = Detection(k, i, kind, float(e), float(F), int(self.onset[i]) if self.onset[i] >= 0 else k,
-                              k + self.params.delay_steps, channel)
+        detection = Detection(
+            k,
+            i,
+            kind,
+            float(e),
+            float(F),
+            int(self.onset[i]) if self.onset[i] >= 0 else k,
+            k + self.params.delay_steps,
+            channel,
+        )
         self.kind[i] = kind
         self.eff_known[i] = e if kind == "degraded" else 0.0
         self.force_known[i] = F if kind == "stuck" else 0.0
         self._set_state(i, CONFIRMED)
         self.onset[i] = -1
-        self.S[:] = 0.0   # the motion model changes: every hypothesis starts afresh
+        self.S[:] = 0.0  # the motion model changes: every hypothesis starts afresh
         self.detections.append(detection)
         return detection
 
@@ -468,10 +515,12 @@ class FaultDetector:
             a = rho[0] / du
             b = rho[1] / dv
             self.theta = np.array([c * a - s * b, s * a + c * b, rho[2]])
-        pred = np.array([du * (c * self.theta[0] + s * self.theta[1]), dv * (-s * self.theta[0] + c * self.theta[1]), self.theta[2]])
+        pred = np.array(
+            [du * (c * self.theta[0] + s * self.theta[1]), dv * (-s * self.theta[0] + c * self.theta[1]), self.theta[2]]
+        )
         eps = rho - pred
         self.motion_innovation = eps
-        sig = -self.B * f_exp              # columns: s_i = -b_i f_exp,i
+        sig = -self.B * f_exp  # columns: s_i = -b_i f_exp,i
         Ws = sig * self.W[:, None]
         inc = eps @ Ws - 0.5 * np.einsum("ij,ij->j", sig, Ws)
         active = np.array([kd == "" for kd in self.kind])

@@ -23,10 +23,16 @@ def hull_outline(positions) -> np.ndarray:
     half_beam = max(0.2, 1.25 * float(np.max(np.abs(p[:, 1])))) if len(p) else 0.4
     half_length = max(1.2 * half_beam, 1.3 * float(np.max(np.abs(p[:, 0])))) if len(p) else 0.5
     bow = half_length + 0.6 * half_beam
-    return np.array([
-        (bow, 0.0), (half_length, half_beam), (-half_length, half_beam),
-        (-half_length, -half_beam), (half_length, -half_beam), (bow, 0.0),
-    ])
+    return np.array(
+        [
+            (bow, 0.0),
+            (half_length, half_beam),
+            (-half_length, half_beam),
+            (-half_length, -half_beam),
+            (half_length, -half_beam),
+            (bow, 0.0),
+        ]
+    )
 
 
 def body_to_world(points, eta) -> np.ndarray:

@@ -36,7 +36,15 @@ from .vehicle import DOF
 Z95 = 1.959963984540054
 
 
-__all__ = ["FirstOrderFit", "Identification", "IdentificationError", "Manoeuvre", "design_manoeuvre", "fit_first_order", "identify"]
+__all__ = [
+    "FirstOrderFit",
+    "Identification",
+    "IdentificationError",
+    "Manoeuvre",
+    "design_manoeuvre",
+    "fit_first_order",
+    "identify",
+]
 
 
 @dataclass(frozen=True)
@@ -81,7 +89,7 @@ def _simulate(theta: np.ndarray, tau: np.ndarray, Z: np.ndarray):
     ja = jb = 0.0
     jx = 1.0
     for k, t in enumerate(tau.tolist()):
-        ja = yk + a * ja          # d y[k+1] / d a, using y[k] before it is replaced
+        ja = yk + a * ja  # d y[k+1] / d a, using y[k] before it is replaced
         jb = t + a * jb
         jx = a * jx
         yk = a * yk + b * t + offset[k]
@@ -96,7 +104,7 @@ def _simulate(theta: np.ndarray, tau: np.ndarray, Z: np.ndarray):
         for k in range(N):
             acc = Z[k] + a * acc
             Jc[k + 1] = acc
-        J[:, 2:2 + p] = Jc
+        J[:, 2 : 2 + p] = Jc
     return y, J
 
 
@@ -113,13 +121,17 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", offsets=None, max_it
     if not (math.isfinite(dt) and dt > 0.0):
         raise InputError(f"dt must be finite and > 0, got {dt}")
     if len(nu) != len(tau) + 1:
-        raise InputError(f"{dof}: nu needs one sample more than tau (k = 0..N against 0..N-1), got {len(nu)} and {len(tau)}")
+        raise InputError(
+            f"{dof}: nu needs one sample more than tau (k = 0..N against 0..N-1), got {len(nu)} and {len(tau)}"
+        )
     if len(tau) < 20:
         raise IdentificationError(f"{dof}: {len(tau)} steps are too few to fit (22); at least 20 are needed")
     if not (np.all(np.isfinite(nu)) and np.all(np.isfinite(tau))):
         raise InputError(f"{dof}: the velocities and forces must be finite")
     if np.ptp(tau) <= 1e-12 * max(1.0, np.abs(tau).max()):
-        raise IdentificationError(f"{dof}: the force is constant ({tau[0]:.6g}) over the record: no excitation to fit (22) to")
+        raise IdentificationError(
+            f"{dof}: the force is constant ({tau[0]:.6g}) over the record: no excitation to fit (22) to"
+        )
 
     # ARX (equation error) start: nu[k+1] = a nu[k] + b tau[k] + c . z[k].
     Phi = np.column_stack([nu[:-1], tau, Z])
@@ -156,8 +168,11 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", offsets=None, max_it
             lam *= 10.0
         if not improved:
             break
-        converged = (cost_t <= floor or cost - cost_t <= 1e-10 * cost
-                     or bool(np.all(np.abs(step) <= 1e-12 * (np.abs(theta) + 1e-12))))
+        converged = (
+            cost_t <= floor
+            or cost - cost_t <= 1e-10 * cost
+            or bool(np.all(np.abs(step) <= 1e-12 * (np.abs(theta) + 1e-12)))
+        )
         theta, y, J, r, cost = trial, y_t, J_t, r_t, cost_t
         lam = max(lam / 10.0, 1e-12)
         if converged:
@@ -179,7 +194,9 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", offsets=None, max_it
     T_v = -dt / la
     K_v = b / (1.0 - a)
     if not K_v > 0.0:
-        raise IdentificationError(f"{dof}: the identified gain K_v = {K_v:.6g} is not > 0 (force and velocity disagree in sign)")
+        raise IdentificationError(
+            f"{dof}: the identified gain K_v = {K_v:.6g} is not > 0 (force and velocity disagree in sign)"
+        )
     m, d = T_v / K_v, 1.0 / K_v
     grads = {
         "T_v": np.array([dt / (a * la * la), 0.0]),
@@ -193,8 +210,21 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", offsets=None, max_it
     ss_tot = float(np.sum((nu - nu.mean()) ** 2))
     r2 = 1.0 - cost / ss_tot if ss_tot > 0.0 else 0.0
     offset = c / (1.0 - a)  # the steady velocity offset per unit regressor
-    return FirstOrderFit(dof, T_v, K_v, m, d, float(np.mean(Z @ offset)), ci95, std, float(r2), y, r, iterations,
-                         tuple(float(v) for v in offset))
+    return FirstOrderFit(
+        dof,
+        T_v,
+        K_v,
+        m,
+        d,
+        float(np.mean(Z @ offset)),
+        ci95,
+        std,
+        float(r2),
+        y,
+        r,
+        iterations,
+        tuple(float(v) for v in offset),
+    )
 
 
 @dataclass(frozen=True)
@@ -270,6 +300,7 @@ def identify(nu, tau, dt: float, psi=None) -> Identification:
 
 
 # ---------------------------------------------------------------- the manoeuvre
+
 
 @dataclass(frozen=True)
 class Manoeuvre:

@@ -89,8 +89,9 @@ def clamp_estimates(forces, L, U, what: str, tolerance: float = ESTIMATE_TOLERAN
         f = float(f)
         slack = tolerance * (hi - lo)
         if not (math.isfinite(f) and lo - slack <= f <= hi + slack):
-            raise InputError(f"{what}[{i}] = {f} N is outside the thruster's limits [{lo:g}, {hi:g}] N "
-                             f"(by more than {slack:g} N)")
+            raise InputError(
+                f"{what}[{i}] = {f} N is outside the thruster's limits [{lo:g}, {hi:g}] N (by more than {slack:g} N)"
+            )
         out.append(min(max(f, lo), hi))
     return out
 

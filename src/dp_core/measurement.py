@@ -27,8 +27,16 @@ class MeasurementNoise:
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(f"must be finite and >= 0, got {value}", key=name)
         self._rng = np.random.default_rng(self.seed)
-        self._std = np.array([self.position_std, self.position_std, self.heading_std,
-                              self.velocity_std, self.velocity_std, self.yaw_rate_std])
+        self._std = np.array(
+            [
+                self.position_std,
+                self.position_std,
+                self.heading_std,
+                self.velocity_std,
+                self.velocity_std,
+                self.yaw_rate_std,
+            ]
+        )
 
     @property
     def enabled(self) -> bool:

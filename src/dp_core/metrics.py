@@ -76,7 +76,8 @@ def summary(run: RunData) -> dict:
         "allocation": run.method,
         "min_alpha": float(run.alpha.min(initial=1.0)),
         "max_direction_error_deg": float(np.degrees(np.nanmax(run.direction_error, initial=0.0)))
-        if run.direction_error is not None else 0.0,
+        if run.direction_error is not None
+        else 0.0,
         "saturated_fraction": float(np.mean(run.alpha < 1.0)) if run.steps else 0.0,
         "limited_time": float(limited_steps(run).sum() * run.dt),
     }

@@ -18,8 +18,6 @@ from .errors import ConfigError
 from .timing import step_at  # the one step rule of the scenario and the nodes
 
 
-
-
 @dataclass(frozen=True)
 class ForceStep:
     """The demand ``tau = (X, Y, N)`` (N, N, N m) from time ``t`` (s) on."""
@@ -52,14 +50,20 @@ class OpenLoopSchedule:
         """From the four equal-length arrays of the node parameters ``open_loop.t/X/Y/N``."""
         t, X, Y, N = (list(map(float, a)) for a in (t, X, Y, N))
         if not len(t) == len(X) == len(Y) == len(N):
-            raise ConfigError(f"open_loop.t, .X, .Y and .N must have the same length, got "
-                              f"{len(t)}, {len(X)}, {len(Y)}, {len(N)}", key="open_loop")
+            raise ConfigError(
+                f"open_loop.t, .X, .Y and .N must have the same length, got {len(t)}, {len(X)}, {len(Y)}, {len(N)}",
+                key="open_loop",
+            )
         return cls(tuple(ForceStep(ti, (x, y, n)) for ti, x, y, n in zip(t, X, Y, N)))
 
     def arrays(self) -> dict[str, list[float]]:
         """``{"t": [...], "X": [...], "Y": [...], "N": [...]}``: the node parameters."""
-        return {"t": [s.t for s in self.steps], "X": [s.tau[0] for s in self.steps],
-                "Y": [s.tau[1] for s in self.steps], "N": [s.tau[2] for s in self.steps]}
+        return {
+            "t": [s.t for s in self.steps],
+            "X": [s.tau[0] for s in self.steps],
+            "Y": [s.tau[1] for s in self.steps],
+            "N": [s.tau[2] for s in self.steps],
+        }
 
     def indexed(self, rate: float) -> OpenLoopDemand:
         """The schedule on the control steps of ``rate`` (Hz)."""

@@ -70,9 +70,16 @@ class Plant:
     cannot exceed its limits, whatever the allocator asked for.
     """
 
-    def __init__(self, vehicle: VehicleModel, thrusters: ThrusterConfig, current: Current = Current(),
-                 eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0), feedback: Feedback = Feedback(),
-                 wind: WindLoad | None = None):
+    def __init__(
+        self,
+        vehicle: VehicleModel,
+        thrusters: ThrusterConfig,
+        current: Current = Current(),
+        eta=(0.0, 0.0, 0.0),
+        nu=(0.0, 0.0, 0.0),
+        feedback: Feedback = Feedback(),
+        wind: WindLoad | None = None,
+    ):
         self.vehicle = vehicle
         self.thrusters = thrusters
         self.current = current
@@ -86,7 +93,7 @@ class Plant:
         self._U = tuple(thrusters.U.tolist())
         n = len(thrusters)
         self.faults: list[ThrusterFault | None] = [None] * n
-        self._stuck: list[float] = [0.0] * n       # the held force of each stuck thruster
+        self._stuck: list[float] = [0.0] * n  # the held force of each stuck thruster
         self.last_applied: tuple[float, ...] = (0.0,) * n  # the forces of the last step
         self.feedback = feedback
         self._rng = np.random.default_rng(feedback.seed)
@@ -120,8 +127,10 @@ class Plant:
         if fault is not None and fault.kind == "stuck" and fault.force is not None:
             lo, hi = self._L[index], self._U[index]
             if not lo <= fault.force <= hi:
-                raise ConfigError(f"a stuck force must lie within the thruster's limits [{lo:g}, {hi:g}] N, got {fault.force}",
-                                  key="stuck_force")
+                raise ConfigError(
+                    f"a stuck force must lie within the thruster's limits [{lo:g}, {hi:g}] N, got {fault.force}",
+                    key="stuck_force",
+                )
 
     def set_fault(self, index: int, fault: ThrusterFault | None) -> None:
         """Apply a physical fault from the next step; ``None`` restores the thruster; ConfigError changes nothing."""

@@ -19,19 +19,19 @@ class RunData:
     scenario: str
     dt: float
     names: tuple[str, ...]
-    L: np.ndarray            # (n,) lower force limits, N
-    U: np.ndarray            # (n,) upper force limits, N
-    t: np.ndarray            # (N+1,) s
-    eta: np.ndarray          # (N+1, 3) n, e (m), psi (rad)
-    nu: np.ndarray           # (N+1, 3) u, v (m/s), r (rad/s)
-    eta_ref: np.ndarray      # (N, 3) set-point active at t_k
-    nu_ref: np.ndarray       # (N, 3) P e_p, eq. (6)
-    tau_uc: np.ndarray       # (N, 3) unconstrained demand, N and N m
-    tau_d: np.ndarray        # (N, 3) scaled demand alpha tau_uc
-    alpha: np.ndarray        # (N,)
-    u_cmd: np.ndarray        # (N, n) commanded thruster forces, N
-    u_applied: np.ndarray    # (N, n) forces that acted (clipped, failed = 0), N
-    healthy: np.ndarray      # (N, n) bool, the allocator's mask at step k
+    L: np.ndarray  # (n,) lower force limits, N
+    U: np.ndarray  # (n,) upper force limits, N
+    t: np.ndarray  # (N+1,) s
+    eta: np.ndarray  # (N+1, 3) n, e (m), psi (rad)
+    nu: np.ndarray  # (N+1, 3) u, v (m/s), r (rad/s)
+    eta_ref: np.ndarray  # (N, 3) set-point active at t_k
+    nu_ref: np.ndarray  # (N, 3) P e_p, eq. (6)
+    tau_uc: np.ndarray  # (N, 3) unconstrained demand, N and N m
+    tau_d: np.ndarray  # (N, 3) scaled demand alpha tau_uc
+    alpha: np.ndarray  # (N,)
+    u_cmd: np.ndarray  # (N, n) commanded thruster forces, N
+    u_applied: np.ndarray  # (N, n) forces that acted (clipped, failed = 0), N
+    healthy: np.ndarray  # (N, n) bool, the allocator's mask at step k
     #: (N,) angle between tau_d and tau_uc (rad), authority-normalised; 0 for scaled and direct.
     direction_error: np.ndarray | None = None
     #: The allocation method of the run.

@@ -27,7 +27,7 @@ from .allocation import Allocator
 from .config import Fault, Scenario
 from .controller import MotionController
 from .errors import UnderactuatedError
-from .fdi import DetectorParams, Detection, FaultDetector
+from .fdi import Detection, DetectorParams, FaultDetector
 from .kinematics import as_transmitted
 from .plant import Plant
 from .rundata import RunData
@@ -36,12 +36,19 @@ from .rundata import RunData
 class ClosedLoop:
     """One scenario's loop, stepped explicitly, so that callers can observe or stop it."""
 
-    def __init__(self, scenario: Scenario, detector_params: DetectorParams | None = None,
-                 fault_detection: bool | None = None):
+    def __init__(
+        self, scenario: Scenario, detector_params: DetectorParams | None = None, fault_detection: bool | None = None
+    ):
         self.scenario = scenario
         vehicle = scenario.vehicle
-        self.plant = Plant(vehicle.model, vehicle.thrusters, scenario.current, scenario.initial,
-                           feedback=scenario.feedback, wind=scenario.wind_load)
+        self.plant = Plant(
+            vehicle.model,
+            vehicle.thrusters,
+            scenario.current,
+            scenario.initial,
+            feedback=scenario.feedback,
+            wind=scenario.wind_load,
+        )
         self.controller = MotionController(scenario.controller.gains, scenario.dt)
         self.allocator: Allocator = vehicle.allocator()
         self.accommodation = Accommodation(self.allocator)
@@ -56,8 +63,13 @@ class ClosedLoop:
         enabled = scenario.fault_detection if fault_detection is None else fault_detection
         self.detector: FaultDetector | None = None
         if enabled:
-            self.detector = FaultDetector(vehicle.thrusters, vehicle.model, scenario.dt,
-                                          detector_params or DetectorParams(), scenario.feedback.present)
+            self.detector = FaultDetector(
+                vehicle.thrusters,
+                vehicle.model,
+                scenario.dt,
+                detector_params or DetectorParams(),
+                scenario.feedback.present,
+            )
         self._pending: dict[int, list[Detection]] = {}
         #: Detections accommodated (or refused: ``refused`` holds the reason), in order.
         self.accommodated: list[Detection] = []
@@ -73,12 +85,12 @@ class ClosedLoop:
             if fault.accommodate:
                 self._accommodate_announced(fault)
             if fault.accommodate and not fault.failed and self.detector is not None:
-                self.detector.reset(fault.index)   # an announced repair: the detector starts afresh on it
+                self.detector.reset(fault.index)  # an announced repair: the detector starts afresh on it
         for detection in self._pending.pop(k, ()):
             try:
                 self.accommodation.set(detection.index, detection.effectiveness, detection.force)
             except UnderactuatedError as exc:
-                self.refused.append((detection, str(exc)))   # reported, not applied (as the fault manager does)
+                self.refused.append((detection, str(exc)))  # reported, not applied (as the fault manager does)
             else:
                 self.accommodated.append(detection)
 

@@ -124,6 +124,4 @@ def x_configuration(l1: float = 0.6, l2: float = 0.4, limit: float = 150.0) -> T
         ("stern_port", (-l2, -l1), (-r, -r)),
         ("stern_starboard", (-l2, l1), (-r, r)),
     )
-    return ThrusterConfig(
-        tuple(Thruster(name, pos, d, -limit, limit) for name, pos, d in layout)
-    )
+    return ThrusterConfig(tuple(Thruster(name, pos, d, -limit, limit) for name, pos, d in layout))

@@ -87,15 +87,23 @@ def check_conditions(vehicle: VehicleModel, gains: ControllerGains, design_T_v=N
         if not T_I > 0.0:
             raise TuningError("(20)", f"{dof}: T_I = {T_I:.6g} s must be > 0")
         if math.isclose(T_I, T_v, rel_tol=rtol):
-            raise TuningError("(20)", f"{dof}: T_I = {T_I:.6g} s equals T_v{designed} = {T_v:.6g} s (pole-zero cancellation)")
+            raise TuningError(
+                "(20)", f"{dof}: T_I = {T_I:.6g} s equals T_v{designed} = {T_v:.6g} s (pole-zero cancellation)"
+            )
         if not 0.0 < P < 1.0 / T_v or math.isclose(P, 1.0 / T_v, rel_tol=rtol):
             raise TuningError("(21)", f"{dof}: P = {P:.6g} 1/s must lie in (0, 1/T_v{designed} = {1.0 / T_v:.6g})")
         if math.isclose(1.0 / T_I, d / m, rel_tol=rtol):
-            raise TuningError("(29)", f"{dof}: 1/T_I = {1.0 / T_I:.6g} 1/s equals d/m = {d / m:.6g} 1/s of the plant "
-                                      f"(m = {m:.6g}, d = {d:.6g}): (A, B) of (27) is not controllable")
+            raise TuningError(
+                "(29)",
+                f"{dof}: 1/T_I = {1.0 / T_I:.6g} 1/s equals d/m = {d / m:.6g} 1/s of the plant "
+                f"(m = {m:.6g}, d = {d:.6g}): (A, B) of (27) is not controllable",
+            )
         if not 0.0 < P < d / m or math.isclose(P, d / m, rel_tol=rtol):
-            raise TuningError("(29)", f"{dof}: P = {P:.6g} 1/s must lie in (0, d/m = {d / m:.6g} 1/s) of the plant "
-                                      f"(m = {m:.6g}, d = {d:.6g})")
+            raise TuningError(
+                "(29)",
+                f"{dof}: P = {P:.6g} 1/s must lie in (0, d/m = {d / m:.6g} 1/s) of the plant "
+                f"(m = {m:.6g}, d = {d:.6g})",
+            )
         result = positive_realness(LureSystem.for_dof(m, d, K_p, T_I, P))
         if not result.positive_real:
             raise TuningError("(27)/(28)", f"{dof}: G_T is not strictly positive real: {result.reason}")
@@ -234,7 +242,9 @@ def positive_realness(system: LureSystem, rtol: float = 1e-10) -> PositiveRealne
     on_axis = np.abs(poles.real) <= 1e-12 * scale_A
 
     def fail(reason, min_re=math.nan, omega=math.nan, crossings=(), residue=math.nan):
-        return PositiveRealness(False, reason, float(min_re), float(omega), tuple(float(c) for c in crossings), float(residue))
+        return PositiveRealness(
+            False, reason, float(min_re), float(omega), tuple(float(c) for c in crossings), float(residue)
+        )
 
     unstable = poles[(poles.real > 0) & ~on_axis]
     if len(unstable):
@@ -274,11 +284,20 @@ def positive_realness(system: LureSystem, rtol: float = 1e-10) -> PositiveRealne
         return fail(
             f"Re G_T(j omega) -> {re_0:.6g} as omega -> 0+ (must be > 0; zero to rounding is {tol_0:.2g})"
             + (f", and < 0 for 0 < omega < {crossings[0]:.6g} rad/s" if len(crossings) and re_0 < -tol_0 else ""),
-            min_re, omega_min, crossings, residue,
+            min_re,
+            omega_min,
+            crossings,
+            residue,
         )
     if min_re <= tol_0:
-        return fail(f"Re G_T(j omega) = {min_re:.6g} at omega = {omega_min:.6g} rad/s (zero at omega = "
-                    f"{', '.join(f'{c:.6g}' for c in crossings)} rad/s)", min_re, omega_min, crossings, residue)
+        return fail(
+            f"Re G_T(j omega) = {min_re:.6g} at omega = {omega_min:.6g} rad/s (zero at omega = "
+            f"{', '.join(f'{c:.6g}' for c in crossings)} rad/s)",
+            min_re,
+            omega_min,
+            crossings,
+            residue,
+        )
     return PositiveRealness(True, "", float(min_re), float(omega_min), tuple(float(c) for c in crossings), residue)
 
 

@@ -115,9 +115,14 @@ class WindLoad:
         """``(k_X, k_Y, k_N, cos beta_w, sin beta_w)``: the load is
         ``[k_X cos gamma, k_Y sin gamma, k_N sin 2 gamma]``, the form the integrator uses."""
         c = self.coefficients
-        q = 0.5 * RHO_AIR * self.wind.speed ** 2
-        return (-q * c.c_x * c.area_frontal, -q * c.c_y * c.area_lateral, -q * c.c_n * c.area_lateral * c.length,
-                math.cos(self.wind.direction), math.sin(self.wind.direction))
+        q = 0.5 * RHO_AIR * self.wind.speed**2
+        return (
+            -q * c.c_x * c.area_frontal,
+            -q * c.c_y * c.area_lateral,
+            -q * c.c_n * c.area_lateral * c.length,
+            math.cos(self.wind.direction),
+            math.sin(self.wind.direction),
+        )
 
     def tau(self, psi) -> np.ndarray:
         """``tau_wind`` (N, N, N m) at heading(s) ``psi`` (rad); shape ``(3,)`` or ``(..., 3)``."""
@@ -182,7 +187,9 @@ class VehicleModel:
         """Open-loop velocity gains ``1 / d``, eq. (22)."""
         return 1.0 / np.array(self.damping)
 
-    def derivative(self, eta, nu, tau, current: Current = Current(), wind: WindLoad | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def derivative(
+        self, eta, nu, tau, current: Current = Current(), wind: WindLoad | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``(eta_dot, nu_dot)`` of eqs. (1) and (5): ``M nu_dot + D (nu - nu_c) = tau (+ tau_wind(psi))``."""
         eta = _validate.vector("eta", eta, 3)
         nu = _validate.vector("nu", nu, 3)
@@ -214,7 +221,9 @@ class VehicleModel:
             (tau[2] - d_r * r) / m_r,
         )
 
-    def step(self, eta, nu, tau, dt: float, substeps: int = 1, current: Current = Current(), wind: WindLoad | None = None):
+    def step(
+        self, eta, nu, tau, dt: float, substeps: int = 1, current: Current = Current(), wind: WindLoad | None = None
+    ):
         """Integrate eqs. (1) and (5) over ``dt`` with ``substeps`` fixed RK4 steps.
 
         ``tau`` is held constant over the interval (zero-order hold); the
@@ -228,8 +237,9 @@ class VehicleModel:
             raise ValueError(f"dt must be finite and > 0, got {dt}")
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps}")
-        x = self.integrate(tuple(eta) + tuple(nu), tuple(tau), dt, int(substeps), current.ned,
-                           None if wind is None else wind.terms)
+        x = self.integrate(
+            tuple(eta) + tuple(nu), tuple(tau), dt, int(substeps), current.ned, None if wind is None else wind.terms
+        )
         return np.array(x[:3]), np.array(x[3:])
 
     def integrate(self, x, tau, dt, substeps, vc, wind=None):

@@ -20,11 +20,11 @@ TOL = 1e-9
 
 finite = dict(allow_nan=False, allow_infinity=False)
 thruster_st = st.tuples(
-    st.floats(-2.0, 2.0, **finite),            # x
-    st.floats(-2.0, 2.0, **finite),            # y
-    st.floats(-math.pi, math.pi, **finite),    # direction angle
-    st.floats(-500.0, -0.5, **finite),         # L < 0
-    st.floats(0.5, 500.0, **finite),           # U > 0
+    st.floats(-2.0, 2.0, **finite),  # x
+    st.floats(-2.0, 2.0, **finite),  # y
+    st.floats(-math.pi, math.pi, **finite),  # direction angle
+    st.floats(-500.0, -0.5, **finite),  # L < 0
+    st.floats(0.5, 500.0, **finite),  # U > 0
 )
 component_st = st.one_of(st.floats(-5000.0, 5000.0, **finite), st.floats(-50.0, 50.0, **finite))
 tau_st = st.tuples(component_st, component_st, component_st)
@@ -63,7 +63,7 @@ def test_alpha_and_allocation_properties_for_every_fully_actuated_subset(layout,
         B, B_pinv = active.B, active.B_pinv
         # B B† = I to round-off: the forward error of the 3 x 3 inverse grows as cond(B)^2 eps,
         # and sets up to cond(B) = 1e4 (DEFAULT_MAX_CONDITION) are accepted.
-        np.testing.assert_allclose(B @ B_pinv, np.eye(3), rtol=0, atol=1e-9 + 1e-14 * active.condition_number ** 2)
+        np.testing.assert_allclose(B @ B_pinv, np.eye(3), rtol=0, atol=1e-9 + 1e-14 * active.condition_number**2)
         failed = [i for i in range(n) if not mask[i]]
         assert np.all(B[:, failed] == 0.0) and np.all(B_pinv[failed, :] == 0.0)
         for tau in taus:

@@ -61,8 +61,10 @@ def _lp_ams_scale(B, L, U, tau_c, w):
     return alpha * T
 
 
-@pytest.mark.parametrize("vehicle_file,load", [(CONFIG_DIR / "vehicle.yaml", "current"), (SIX, "wind"), (WORKBOAT, "wind"),
-                                               (WORKBOAT, "current")])
+@pytest.mark.parametrize(
+    "vehicle_file,load",
+    [(CONFIG_DIR / "vehicle.yaml", "current"), (SIX, "wind"), (WORKBOAT, "wind"), (WORKBOAT, "current")],
+)
 def test_static_matches_an_lp_over_the_box(vehicle_file, load):
     vehicle = load_vehicle(vehicle_file)
     result = cap.static_capability(vehicle, cap.accepted_methods(vehicle), load, 15.0, 0.5)
@@ -79,7 +81,11 @@ def test_static_matches_an_lp_over_the_box(vehicle_file, load):
             else:
                 t = _lp_ams_scale(cfg.B, cfg.L, cfg.U, tau_c[i], w[i])
             expect = t if load == "current" else math.sqrt(max(t, 0.0))
-            assert case.speed[i] == pytest.approx(expect, rel=1e-6, abs=1e-6), (case.method, case.failed, result.directions_deg[i])
+            assert case.speed[i] == pytest.approx(expect, rel=1e-6, abs=1e-6), (
+                case.method,
+                case.failed,
+                result.directions_deg[i],
+            )
 
 
 def test_paper_vehicle_scaled_equals_direct_under_current():
@@ -114,28 +120,35 @@ def test_dynamic_is_at_most_static_plus_one_percent():
     for d, s in zip(dynamic.cases, static.cases):
         assert (d.method, d.failed) == (s.method, s.failed)
         assert np.all(d.speed <= s.speed * 1.01), (d.method, d.failed, d.speed / s.speed)
-        assert np.all(d.speed >= 0.5 * s.speed)   # and not trivially small: the loop holds most of it
+        assert np.all(d.speed >= 0.5 * s.speed)  # and not trivially small: the loop holds most of it
 
 
 # ---------------------------------------------------------------- batch = single runs
+
 
 def _scenarios(method, seed, wind=False):
     base = load_scenario(CONFIG_DIR / "scenarios" / "paper-3-fault-aw.yaml")
     vehicle = base.vehicle
     if wind:
         vehicle = load_vehicle(SIX if method != "scaled" else WORKBOAT)
-        base = dataclasses.replace(base, vehicle=vehicle, controller=load_controller(CONFIG_DIR / "controller_auto.yaml", vehicle),
-                                   faults=())
+        base = dataclasses.replace(
+            base, vehicle=vehicle, controller=load_controller(CONFIG_DIR / "controller_auto.yaml", vehicle), faults=()
+        )
     rng = np.random.default_rng(seed)
     out = []
     for i in range(3):
         sp = tuple(float(v) for v in rng.uniform(-5, 5, 2)) + (float(rng.uniform(-3, 3)),)
         setpoints = (base.setpoints[0], dataclasses.replace(base.setpoints[1], eta=sp))
-        sc = dataclasses.replace(base, name=f"r{i}", duration=25.0, setpoints=setpoints,
-                                 current=Current(float(rng.uniform(0, 0.8)), float(rng.uniform(-3, 3))),
-                                 wind=Wind(float(rng.uniform(0, 12)), float(rng.uniform(-3, 3))) if wind else None,
-                                 initial=tuple(float(v) for v in rng.uniform(-1, 1, 3)),
-                                 vehicle=with_method(vehicle, method))
+        sc = dataclasses.replace(
+            base,
+            name=f"r{i}",
+            duration=25.0,
+            setpoints=setpoints,
+            current=Current(float(rng.uniform(0, 0.8)), float(rng.uniform(-3, 3))),
+            wind=Wind(float(rng.uniform(0, 12)), float(rng.uniform(-3, 3))) if wind else None,
+            initial=tuple(float(v) for v in rng.uniform(-1, 1, 3)),
+            vehicle=with_method(vehicle, method),
+        )
         out.append(sc)
     return out
 
@@ -149,7 +162,7 @@ def test_batch_equals_single_runs(method, wind):
     for _ in range(scenarios[0].steps):
         batch.step()
         traj.append(batch.x.T.copy())
-    traj = np.array(traj)     # (N + 1, K, 6)
+    traj = np.array(traj)  # (N + 1, K, 6)
     for i, sc in enumerate(scenarios):
         run = simulate(sc)
         single = np.concatenate([run.eta, run.nu], axis=1)

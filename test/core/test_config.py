@@ -385,16 +385,29 @@ def test_config_objects_are_frozen(paper1):
 
 # ---------------------------------------------------------------- allocation strategies
 
+
 def test_unknown_allocation_method(tmp_path, vehicle_data):
     vehicle_data["allocation"]["method"] = "pseudo"
-    expect_error(load_vehicle, write_yaml(tmp_path / "v.yaml", vehicle_data), "allocation.method",
-                 "unknown allocation method 'pseudo'", "scaled, clipped, qp, direct")
+    expect_error(
+        load_vehicle,
+        write_yaml(tmp_path / "v.yaml", vehicle_data),
+        "allocation.method",
+        "unknown allocation method 'pseudo'",
+        "scaled, clipped, qp, direct",
+    )
 
 
 def test_scaled_refuses_a_one_way_thruster_by_name(tmp_path, vehicle_data):
     vehicle_data["thrusters"][1]["lower"] = 0.0
-    msg = expect_error(load_vehicle, write_yaml(tmp_path / "v.yaml", vehicle_data), "thrusters[1]",
-                       "bow_starboard", "L = 0 N", "U = 150 N", "origin")
+    msg = expect_error(
+        load_vehicle,
+        write_yaml(tmp_path / "v.yaml", vehicle_data),
+        "thrusters[1]",
+        "bow_starboard",
+        "L = 0 N",
+        "U = 150 N",
+        "origin",
+    )
     assert "allocation.method = scaled" in msg
     # the same thruster is fine for the methods that accept one-way limits
     for method in ("clipped", "qp", "direct"):
@@ -421,7 +434,9 @@ def test_scenario_allocation_override(tmp_path, scenario_data):
     scenario = load_scenario(write_yaml(tmp_path / "s.yaml", scenario_data))
     assert scenario.vehicle.method == "direct" and scenario.vehicle.allocator().method == "direct"
     scenario_data["allocation"] = "lp"
-    expect_error(load_scenario, write_yaml(tmp_path / "s2.yaml", scenario_data), "allocation", "unknown allocation method")
+    expect_error(
+        load_scenario, write_yaml(tmp_path / "s2.yaml", scenario_data), "allocation", "unknown allocation method"
+    )
     # scaled on a vehicle with one-way jets: the scenario file and the thruster are named
     scenario_data["allocation"] = "scaled"
     scenario_data["vehicle"] = str(CONFIG / "vehicle_six.yaml")

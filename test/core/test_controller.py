@@ -103,12 +103,12 @@ def test_demand_composition():
 @pytest.mark.parametrize(
     "psi_deg, d_ne, body",
     [
-        (90.0, (1.0, 0.0), (0.0, -1.0)),   # north error seen heading east: to port (negative sway)
-        (90.0, (0.0, 1.0), (1.0, 0.0)),    # east error seen heading east: ahead
+        (90.0, (1.0, 0.0), (0.0, -1.0)),  # north error seen heading east: to port (negative sway)
+        (90.0, (0.0, 1.0), (1.0, 0.0)),  # east error seen heading east: ahead
         (0.0, (1.0, 0.0), (1.0, 0.0)),
-        (0.0, (0.0, 1.0), (0.0, 1.0)),     # east is starboard when heading north
+        (0.0, (0.0, 1.0), (0.0, 1.0)),  # east is starboard when heading north
         (180.0, (1.0, 0.0), (-1.0, 0.0)),  # north error heading south: astern
-        (-90.0, (1.0, 0.0), (0.0, 1.0)),   # north error heading west: starboard
+        (-90.0, (1.0, 0.0), (0.0, 1.0)),  # north error heading west: starboard
     ],
 )
 def test_position_error_is_rotated_into_the_body_frame(psi_deg, d_ne, body):
@@ -136,8 +136,16 @@ def test_yaw_error_is_wrapped():
 
 @pytest.mark.parametrize(
     "angle, want",
-    [(0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi, math.pi), (-3 * math.pi, math.pi),
-     (2 * math.pi, 0.0), (math.radians(358.0), math.radians(-2.0)), (math.radians(-190.0), math.radians(170.0))],
+    [
+        (0.0, 0.0),
+        (math.pi, math.pi),
+        (-math.pi, math.pi),
+        (3 * math.pi, math.pi),
+        (-3 * math.pi, math.pi),
+        (2 * math.pi, 0.0),
+        (math.radians(358.0), math.radians(-2.0)),
+        (math.radians(-190.0), math.radians(170.0)),
+    ],
 )
 def test_wrap_angle_range(angle, want):
     got = wrap_angle(angle)

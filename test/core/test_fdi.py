@@ -11,13 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dp_core.accommodation import Accommodation
-from dp_core.config import Fault, load_scenario, load_vehicle
+from dp_core.config import CONFIG_DIR, Fault, load_scenario, load_vehicle
 from dp_core.errors import ConfigError
 from dp_core.fdi import CONFIRMED, OK, DetectorParams, FaultDetector
 from dp_core.plant import Feedback
 from dp_core.simulation import ClosedLoop
-
-from dp_core.config import CONFIG_DIR
 
 VEHICLE = load_vehicle()
 DT = 0.05
@@ -51,9 +49,13 @@ def test_noise_free_step_failure_is_confirmed_at_the_predicted_step():
     assert 50.0 / p.feedback_std - p.cusum_drift > p.cusum_threshold
     # Confirmed as failed with the fewest samples n >= min_samples whose bounds on e (failed_bound
     # sigma) and F (3 sigma) lie inside failed_efficiency and stuck_min_force.
-    n = next(n for n in range(1, 100) if n >= p.min_samples
-             and p.failed_bound * p.feedback_std / math.sqrt(n * 50.0 ** 2) <= p.failed_efficiency
-             and 3 * p.feedback_std / math.sqrt(n) <= p.stuck_min_force)
+    n = next(
+        n
+        for n in range(1, 100)
+        if n >= p.min_samples
+        and p.failed_bound * p.feedback_std / math.sqrt(n * 50.0**2) <= p.failed_efficiency
+        and 3 * p.feedback_std / math.sqrt(n) <= p.stuck_min_force
+    )
     assert len(found) == 1
     d = found[0]
     assert (d.index, d.kind, d.onset) == (2, "failed", k_fault)
@@ -119,7 +121,7 @@ def test_stuck_thruster_is_told_from_a_degraded_one():
 
 
 @settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 2 ** 31 - 1), sigma=st.floats(0.0, 2.0), scale=st.floats(0.0, 150.0))
+@given(seed=st.integers(0, 2**31 - 1), sigma=st.floats(0.0, 2.0), scale=st.floats(0.0, 150.0))
 def test_no_detection_in_random_fault_free_feedback(seed, sigma, scale):
     """Random-walk commands (saturating often) with feedback noise up to the assumed 2 N: no alarm."""
     rng = np.random.default_rng(seed)
@@ -137,14 +139,23 @@ def test_bad_input_never_detects_and_is_counted():
     det = detector()
     u = np.array([40.0, -30.0, 50.0, 20.0])
     bad = [
-        (u, [math.nan] * N), (u, [0.0] * 3), (u, [math.inf, 0, 0, 0]), ([math.nan] * N, u), (u[:3], u),
+        (u, [math.nan] * N),
+        (u, [0.0] * 3),
+        (u, [math.inf, 0, 0, 0]),
+        ([math.nan] * N, u),
+        (u[:3], u),
         (u, np.zeros(N) + math.nan),
     ]
     for k in range(300):
         cmd, f = bad[k % len(bad)]
         assert det.step(cmd, f, (0, 0, 0), (math.nan, 0, 0), 0.0, 0.0) == []
     assert det.rejected >= 300
-    assert set(det.rejected_reasons) >= {"f_meas: NaN", "f_meas: wrong length", "f_meas: not finite", "u_cmd: wrong length"}
+    assert set(det.rejected_reasons) >= {
+        "f_meas: NaN",
+        "f_meas: wrong length",
+        "f_meas: not finite",
+        "u_cmd: wrong length",
+    }
     assert all(s.state == OK for s in det.status())
 
 
@@ -163,8 +174,14 @@ BASE = load_scenario(CONFIG_DIR / "scenarios" / "paper-1-nominal-aw.yaml")
 
 
 def scenario(faults=(), noise=2.0, present=True, duration=60.0, detection=True, **kw):
-    return dataclasses.replace(BASE, duration=duration, faults=tuple(faults), feedback=Feedback(present, noise, 7),
-                               fault_detection=detection, **kw)
+    return dataclasses.replace(
+        BASE,
+        duration=duration,
+        faults=tuple(faults),
+        feedback=Feedback(present, noise, 7),
+        fault_detection=detection,
+        **kw,
+    )
 
 
 def fault(kind="failed", index=2, t=25.0, **kw):
@@ -189,8 +206,8 @@ def test_unannounced_failure_is_found_accommodated_and_the_vehicle_holds(present
     assert (d.step - k_fault) * sc.dt < (1.0 if present else 5.0)
     # From the effective step on, the allocator commands the failed thruster 0 N; before, it did not.
     u_cmd = np.array([r[0].u for r in rows])
-    assert np.all(u_cmd[d.effective_step:, 2] == 0.0)
-    assert np.any(u_cmd[k_fault:d.effective_step, 2] != 0.0)
+    assert np.all(u_cmd[d.effective_step :, 2] == 0.0)
+    assert np.any(u_cmd[k_fault : d.effective_step, 2] != 0.0)
     healthy = np.array([r[2] for r in rows])
     assert healthy[d.effective_step - 1, 2] and not healthy[d.effective_step, 2]
     # ... and it holds its set-point afterwards.
@@ -207,7 +224,7 @@ def test_stuck_accommodation_subtracts_the_held_force():
     # After the swap the others' forces plus the estimated stuck one give tau_d: the held force
     # is counted, not lost (what acts differs from tau_d only by the estimate's error).
     B = VEHICLE.thrusters.B
-    for alloc, u_applied, _ in rows[d.effective_step:]:
+    for alloc, u_applied, _ in rows[d.effective_step :]:
         assert alloc.u[1] == 0.0 and u_applied[1] == 60.0
         believed = np.array(u_applied)
         believed[1] = d.force
@@ -236,7 +253,11 @@ def test_fault_free_closed_loop_with_noise_and_set_point_steps_never_alarms():
 
     setpoints = [Setpoint(0.0, (0.0, 0.0, 0.0))]
     for t in range(15, 600, 15):
-        setpoints.append(Setpoint(float(t), (rng.uniform(-20, 20), rng.uniform(-20, 20), as_transmitted(rng.uniform(-math.pi, math.pi)))))
+        setpoints.append(
+            Setpoint(
+                float(t), (rng.uniform(-20, 20), rng.uniform(-20, 20), as_transmitted(rng.uniform(-math.pi, math.pi)))
+            )
+        )
     sc = scenario(noise=2.0, duration=600.0, setpoints=tuple(setpoints))
     loop, _ = run(sc)
     assert loop.detector.detections == []
@@ -249,4 +270,4 @@ def test_accommodation_allocates_around_a_stuck_force():
     B = VEHICLE.thrusters.B
     assert a.u[2] == 0.0
     np.testing.assert_allclose(B @ np.array(a.u) + B[:, 2] * 40.0, a.tau_d, atol=1e-9)
-    np.testing.assert_allclose(a.tau_d, a.tau_uc, atol=1e-9)   # small enough: nothing scaled
+    np.testing.assert_allclose(a.tau_d, a.tau_uc, atol=1e-9)  # small enough: nothing scaled

@@ -13,11 +13,11 @@ from dp_core.identification import IdentificationError, design_manoeuvre, fit_fi
 from dp_core.measurement import MeasurementNoise
 from dp_core.simulation import simulate
 
-from .conftest import CONFIG, PAPER_1, REPO, write_yaml
+from .conftest import CONFIG, REPO, write_yaml
 
 VEHICLES = {
-    "paper": CONFIG / "vehicle.yaml",                               # T_v 3.04, 3.54, 1.26 s
-    "workboat": REPO / "test" / "data" / "vehicles" / "workboat.yaml",   # T_v 8, 10, 5 s, heavy
+    "paper": CONFIG / "vehicle.yaml",  # T_v 3.04, 3.54, 1.26 s
+    "workboat": REPO / "test" / "data" / "vehicles" / "workboat.yaml",  # T_v 8, 10, 5 s, heavy
     "small_rov": REPO / "test" / "data" / "vehicles" / "small_rov.yaml",  # 1.5, 2.2, 0.7 s, 3 thrusters
 }
 #: dp-identify's --nav-noise (dp_sim.identify.NAV_NOISE), in SI units.
@@ -35,8 +35,8 @@ def discrete_response(T_v, K_v, tau, dt, bias=0.0, nu0=0.0):
 
 def steps(n, amplitude, hold):
     tau = np.zeros(n)
-    tau[hold // 10:hold] = amplitude
-    tau[hold:2 * hold] = -amplitude
+    tau[hold // 10 : hold] = amplitude
+    tau[hold : 2 * hold] = -amplitude
     return tau
 
 
@@ -57,9 +57,13 @@ def _open_loop_run(vehicle_file, tmp_path, seed=None):
     vehicle = load_vehicle(vehicle_file)
     manoeuvre = design_manoeuvre(vehicle)
     data = {
-        "name": "identify", "duration": manoeuvre.duration, "control_rate": 20.0, "sim_substeps": 10,
+        "name": "identify",
+        "duration": manoeuvre.duration,
+        "control_rate": 20.0,
+        "sim_substeps": 10,
         "open_loop": [{"t": s.t, "X": s.tau[0], "Y": s.tau[1], "N": s.tau[2]} for s in manoeuvre.schedule.steps],
-        "vehicle": str(vehicle_file), "controller": str(CONFIG / "controller_auto.yaml"),
+        "vehicle": str(vehicle_file),
+        "controller": str(CONFIG / "controller_auto.yaml"),
     }
     scenario = load_scenario(write_yaml(tmp_path / "identify.yaml", data))
     run = simulate(scenario)
@@ -173,12 +177,20 @@ def test_bad_data_is_refused_with_a_reason():
 
 
 def test_open_loop_scenario_key_is_checked(tmp_path):
-    base = {"name": "ol", "duration": 10.0, "control_rate": 20.0, "open_loop": [{"t": 0.0, "X": 10.0, "Y": 0.0, "N": 0.0}]}
+    base = {
+        "name": "ol",
+        "duration": 10.0,
+        "control_rate": 20.0,
+        "open_loop": [{"t": 0.0, "X": 10.0, "Y": 0.0, "N": 0.0}],
+    }
     s = load_scenario(write_yaml(tmp_path / "a.yaml", base))
     assert s.open_loop.indexed(20.0).at(0) == (10.0, 0.0, 0.0)
     cases = [
         ({"setpoints": [{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}]}, "setpoints"),
-        ({"open_loop": [{"t": 1.0, "X": 1.0, "Y": 0.0, "N": 0.0}, {"t": 1.0, "X": 2.0, "Y": 0.0, "N": 0.0}]}, "open_loop[1].t"),
+        (
+            {"open_loop": [{"t": 1.0, "X": 1.0, "Y": 0.0, "N": 0.0}, {"t": 1.0, "X": 2.0, "Y": 0.0, "N": 0.0}]},
+            "open_loop[1].t",
+        ),
         ({"open_loop": [{"t": 11.0, "X": 1.0, "Y": 0.0, "N": 0.0}]}, "open_loop[0].t"),
         ({"open_loop": [{"t": 1.0, "X": 1.0, "Y": 0.0}]}, "open_loop[0].N"),
         ({"open_loop": [{"t": 1.0, "X": 1.0, "Y": 0.0, "N": 0.0, "Z": 3.0}]}, "open_loop[0].Z"),
@@ -191,8 +203,12 @@ def test_open_loop_scenario_key_is_checked(tmp_path):
 
 
 def test_open_loop_reference_run_follows_the_schedule(tmp_path):
-    data = {"name": "ol", "duration": 6.0, "control_rate": 20.0,
-            "open_loop": [{"t": 1.0, "X": 100.0, "Y": 0.0, "N": 0.0}, {"t": 3.02, "X": 0.0, "Y": -50.0, "N": 10.0}]}
+    data = {
+        "name": "ol",
+        "duration": 6.0,
+        "control_rate": 20.0,
+        "open_loop": [{"t": 1.0, "X": 100.0, "Y": 0.0, "N": 0.0}, {"t": 3.02, "X": 0.0, "Y": -50.0, "N": 10.0}],
+    }
     run = simulate(load_scenario(write_yaml(tmp_path / "ol.yaml", data)))
     assert np.all(run.tau_uc[:20] == 0.0)
     assert np.all(run.tau_uc[20:61] == (100.0, 0.0, 0.0))  # step 61 is the first with t_k >= 3.02

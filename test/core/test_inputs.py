@@ -29,7 +29,11 @@ def test_every_method_keeps_a_demand_at_the_limit_within_the_thrusters(method):
     from dp_core.config import with_method
 
     allocator = with_method(VEHICLE, method).allocator()
-    for tau in ((inputs.DEMAND_LIMIT, -inputs.DEMAND_LIMIT, 0.0), (-inputs.DEMAND_LIMIT, 0.0, inputs.DEMAND_LIMIT), (5e-324,) * 3):
+    for tau in (
+        (inputs.DEMAND_LIMIT, -inputs.DEMAND_LIMIT, 0.0),
+        (-inputs.DEMAND_LIMIT, 0.0, inputs.DEMAND_LIMIT),
+        (5e-324,) * 3,
+    ):
         u = allocator.allocate(tau).u
         assert all(math.isfinite(f) and -150.0 - 1e-9 <= f <= 150.0 + 1e-9 for f in u), (tau, u)
 

@@ -48,16 +48,16 @@ def run() -> RunData:
         eta=[
             (0.0, 0.0, 0.0),
             (1.0, 0.0, 0.2),
-            (2.5, -1.2, 0.6),   # past the set-point in every DOF
+            (2.5, -1.2, 0.6),  # past the set-point in every DOF
             (2.1, -0.9, 0.5),
             (2.3, -1.0, 0.45),  # final state t_N: excluded from IAE, used for the final error
         ],
         alpha=[1.0, 0.5, 0.8, 1.0],
         u_cmd=[
             (0.0, 0.0),
-            (10.0, 5.0 + 1e-10),      # within the 1e-9 tolerance: not a violation
-            (10.1, -6.0),             # two violations
-            (-10.0 - 2e-9, 0.0),      # one violation
+            (10.0, 5.0 + 1e-10),  # within the 1e-9 tolerance: not a violation
+            (10.1, -6.0),  # two violations
+            (-10.0 - 2e-9, 0.0),  # one violation
         ],
     )
 
@@ -90,8 +90,12 @@ def test_summary_fields(run):
 
 
 def test_no_overshoot_without_a_step():
-    r = make_run([(1.0, 1.0, 0.0)] * 3, [(0.0, 0.0, 0.0), (2.0, 2.0, 1.0), (1.0, 1.0, 0.0), (1.0, 1.0, 0.0)],
-                 [1.0] * 3, [(0.0, 0.0)] * 3)
+    r = make_run(
+        [(1.0, 1.0, 0.0)] * 3,
+        [(0.0, 0.0, 0.0), (2.0, 2.0, 1.0), (1.0, 1.0, 0.0), (1.0, 1.0, 0.0)],
+        [1.0] * 3,
+        [(0.0, 0.0)] * 3,
+    )
     np.testing.assert_array_equal(max_overshoot(r), [0.0, 0.0, 0.0])
     np.testing.assert_allclose(iae(r), [0.5 * (1 + 1 + 0), 0.5 * (1 + 1 + 0), 0.5 * (0 + 1 + 0)])
     s = summary(r)
@@ -118,7 +122,8 @@ def test_yaw_error_wraps_across_180_degrees():
 
 
 @pytest.mark.parametrize(
-    "ref_deg, psi_deg, want_deg", [(179.0, -179.0, -2.0), (-179.0, 179.0, 2.0), (180.0, 0.0, 180.0), (0.0, 180.0, 180.0)]
+    "ref_deg, psi_deg, want_deg",
+    [(179.0, -179.0, -2.0), (-179.0, 179.0, 2.0), (180.0, 0.0, 180.0), (0.0, 180.0, 180.0)],
 )
 def test_tracking_error_wraps_yaw(ref_deg, psi_deg, want_deg):
     e = tracking_error(np.array([1.0, 2.0, math.radians(ref_deg)]), np.array([0.5, 3.0, math.radians(psi_deg)]))

@@ -12,8 +12,8 @@ from dp_core.config import Fault
 from dp_core.metrics import final_error, iae, summary
 from dp_core.simulation import ClosedLoop, simulate
 
-POS_TOL = 0.05                 # m
-YAW_TOL = math.radians(0.5)    # rad
+POS_TOL = 0.05  # m
+YAW_TOL = math.radians(0.5)  # rad
 LIMIT = 150.0
 SP = 2  # index of stern_port
 
@@ -107,9 +107,9 @@ def test_healthy_mask_matches_the_allocation_of_each_step(paper1):
 def test_physical_fault_without_accommodation(paper3):
     scenario = dataclasses.replace(paper3, faults=(Fault(0.0, "stern_port", SP, accommodate=False),))
     run = simulate(scenario)
-    assert np.any(run.u_cmd[:, SP] != 0.0)        # the allocator still commands it ...
-    assert np.all(run.u_applied[:, SP] == 0.0)    # ... but it gives nothing
-    assert run.healthy.all()                      # the allocator was never told
+    assert np.any(run.u_cmd[:, SP] != 0.0)  # the allocator still commands it ...
+    assert np.all(run.u_applied[:, SP] == 0.0)  # ... but it gives nothing
+    assert run.healthy.all()  # the allocator was never told
     others = [0, 1, 3]
     np.testing.assert_array_equal(run.u_applied[:, others], np.clip(run.u_cmd[:, others], -LIMIT, LIMIT))
 

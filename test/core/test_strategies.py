@@ -28,12 +28,12 @@ FEW = HYPOTHESIS.__class__(parent=HYPOTHESIS, max_examples=20)
 FAST_FAIL = HYPOTHESIS.__class__(parent=FEW, phases=[Phase.explicit, Phase.reuse, Phase.generate])
 
 thruster_st = st.tuples(
-    st.floats(-3.0, 3.0, **finite),                       # x (m)
-    st.floats(-3.0, 3.0, **finite),                       # y (m)
-    st.floats(-math.pi, math.pi, **finite),               # direction (rad)
+    st.floats(-3.0, 3.0, **finite),  # x (m)
+    st.floats(-3.0, 3.0, **finite),  # y (m)
+    st.floats(-math.pi, math.pi, **finite),  # direction (rad)
     st.one_of(st.just(0.0), st.floats(-400.0, -5.0, **finite)),  # L: one-way (0) or two-way
-    st.floats(5.0, 400.0, **finite),                      # U
-    st.booleans(),                                        # add an antiparallel one-way twin
+    st.floats(5.0, 400.0, **finite),  # U
+    st.booleans(),  # add an antiparallel one-way twin
 )
 tau_st = st.tuples(*(st.floats(-1500.0, 1500.0, **finite),) * 2, st.floats(-600.0, 600.0, **finite))
 
@@ -133,6 +133,7 @@ def test_direct_inside_the_ams_is_the_minimum_norm_feasible_force(layout, taus):
         # the same problem through quadprog: min u'Wu, B u = tau, L <= u <= U (equality as two tight bounds)
         n = len(u)
         import quadprog
+
         G = 2.0 * np.asarray(cfg.W) + 1e-12 * np.eye(n)
         C = np.hstack([cfg.B.T, np.eye(n), -np.eye(n)])
         b = np.r_[np.asarray(tau, dtype=float), cfg.L, -cfg.U]
@@ -197,6 +198,7 @@ def test_anti_windup_off_is_the_unconstrained_pseudo_inverse_for_every_method():
 
 # ---------------------------------------------------------------- the AMS's known answers
 
+
 def test_paper_layout_scaled_set_is_two_thirds_of_the_ams_and_direct_gains_one_and_a_half():
     """NOTES §3: 2/3 of the volume, 1.5x in the worst direction; with one failure the sets coincide."""
     allocator = Allocator(x_configuration(), method="direct")
@@ -222,11 +224,13 @@ def test_zonotope_volume_formula_agrees_with_its_facets():
 
 def test_one_way_thrusters_that_do_not_span_are_not_fully_actuated():
     # three thrusters that can only push forward-ish: rank 3, but no force astern
-    thrusters = ThrusterConfig((
-        Thruster("a", (0.0, 1.0), (1.0, 0.0), 0.0, 100.0),
-        Thruster("b", (0.0, -1.0), (1.0, 0.0), 0.0, 100.0),
-        Thruster("c", (1.0, 0.0), (0.0, 1.0), -100.0, 100.0),
-    ))
+    thrusters = ThrusterConfig(
+        (
+            Thruster("a", (0.0, 1.0), (1.0, 0.0), 0.0, 100.0),
+            Thruster("b", (0.0, -1.0), (1.0, 0.0), 0.0, 100.0),
+            Thruster("c", (1.0, 0.0), (0.0, 1.0), -100.0, 100.0),
+        )
+    )
     with pytest.raises(UnderactuatedError, match="cannot produce any force"):
         Allocator(thrusters, method="direct")
 
@@ -261,7 +265,8 @@ def test_degraded_effectiveness_scales_the_columns():
     # a derated thruster shrinks the AMS, and removing one is effectiveness 0
     assert cfg.ams.volume() < allocator.configuration_for((True,) * 4).ams.volume()
     assert allocator.configuration_for(effectiveness=(1.0, 0.0, 1.0, 1.0)) is allocator.configuration_for(
-        (True, False, True, True))
+        (True, False, True, True)
+    )
     with pytest.raises(ValueError):
         allocator.set_effectiveness((1.0, 1.5, 1.0, 1.0))
     assert allocator.effectiveness == e  # unchanged by the refusal

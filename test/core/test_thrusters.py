@@ -135,7 +135,9 @@ def test_bad_limits_raise_config_error(lower, upper):
     assert "thrusters.t" in str(info.value)
 
 
-@pytest.mark.parametrize("lower, upper", [(0.0, 150.0), (-150.0, 0.0), (-80.0, 200.0)], ids=["L==0", "U==0", "asymmetric"])
+@pytest.mark.parametrize(
+    "lower, upper", [(0.0, 150.0), (-150.0, 0.0), (-80.0, 200.0)], ids=["L==0", "U==0", "asymmetric"]
+)
 def test_one_way_and_asymmetric_limits_are_thrusters(lower, upper):
     t = Thruster("t", (0.0, 0.0), (1.0, 0.0), lower, upper)
     assert (t.lower, t.upper) == (lower, upper)
@@ -151,7 +153,9 @@ def test_non_unit_direction_raises_config_error(direction):
 @pytest.mark.parametrize("field", ["position", "direction", "lower", "upper"])
 def test_non_finite_values_raise_config_error(field):
     kwargs = dict(name="t", position=(0.0, 0.0), direction=(1.0, 0.0), lower=-1.0, upper=1.0)
-    kwargs[field] = (math.nan, 0.0) if field in ("position", "direction") else math.inf * (1 if field == "upper" else -1)
+    kwargs[field] = (
+        (math.nan, 0.0) if field in ("position", "direction") else math.inf * (1 if field == "upper" else -1)
+    )
     with pytest.raises(ConfigError):
         Thruster(**kwargs)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from dp_core.geometry import body_to_world, hull_outline, thrust_arrows
 from dp_core.thrusters import x_configuration
@@ -30,8 +31,10 @@ def test_scenario_uses_the_same_rule(tmp_path):
     from dp_core.config import load_scenario
 
     path = tmp_path / "s.yaml"
-    path.write_text("name: s\nduration: 10.0\ncontrol_rate: 3.0\nsim_substeps: 1\nanti_windup: true\n"
-                    "current: {speed: 0.0, direction_deg: 0.0}\ninitial: {n: 0.0, e: 0.0, psi_deg: 0.0}\n")
+    path.write_text(
+        "name: s\nduration: 10.0\ncontrol_rate: 3.0\nsim_substeps: 1\nanti_windup: true\n"
+        "current: {speed: 0.0, direction_deg: 0.0}\ninitial: {n: 0.0, e: 0.0, psi_deg: 0.0}\n"
+    )
     s = load_scenario(path)
     for t in (0.0, 1 / 3, 0.34, 2.0, 7.0 / 3.0, 9.99):
         assert s.step_of(t) == step_at(t, 3.0) == step_of_ns(round(t * 1e9), 3.0)

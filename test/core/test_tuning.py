@@ -239,7 +239,7 @@ def test_real_part_formula_equals_the_complex_evaluation(vehicle):
 
 
 # Gains that break positive realness, each chosen by hand for a stated reason.
-M_U, D_U = 3.0384 / 0.0105, 1.0 / 0.0105       # the paper's surge: d/m = 1/T_v = 0.3291 1/s
+M_U, D_U = 3.0384 / 0.0105, 1.0 / 0.0105  # the paper's surge: d/m = 1/T_v = 0.3291 1/s
 KP_U, TI_U = 17.944 / 0.0105, 0.2 * 3.0384
 BREAKING = {
     # As in test_appendix_b_violating_21_gives_negative_real_part: the position loop
@@ -268,7 +268,11 @@ def test_exact_check_finds_the_band_and_its_edge():
     p = BREAKING["P=3/T_v"][0]
     result = positive_realness(LureSystem.for_dof(**p))
     a = p["d"] / p["m"]
-    coeffs = [p["m"] * p["T_I"] ** 2, p["T_I"] ** 2 * (p["m"] * a * a + p["K_p"] * (a - p["P"])), p["K_p"] * (a - p["P"])]
+    coeffs = [
+        p["m"] * p["T_I"] ** 2,
+        p["T_I"] ** 2 * (p["m"] * a * a + p["K_p"] * (a - p["P"])),
+        p["K_p"] * (a - p["P"]),
+    ]
     x_star = max(r.real for r in np.roots(coeffs) if abs(r.imag) < 1e-12)
     assert result.crossings == pytest.approx((math.sqrt(x_star),), rel=1e-9)
     assert result.min_real_part == pytest.approx(p["K_p"] * (a - p["P"]) / (p["m"] * a * a), rel=1e-9)
@@ -290,8 +294,11 @@ def test_exact_check_finds_a_band_a_frequency_grid_misses():
 
 @HYPOTHESIS
 @given(
-    T_v=st.floats(0.2, 50.0), K_v=st.floats(1e-4, 1.0), beta=st.floats(0.05, 0.95),
-    k=st.floats(0.1, 10.0), rho=st.floats(0.01, 3.0),
+    T_v=st.floats(0.2, 50.0),
+    K_v=st.floats(1e-4, 1.0),
+    beta=st.floats(0.05, 0.95),
+    k=st.floats(0.1, 10.0),
+    rho=st.floats(0.01, 3.0),
 )
 def test_exact_check_agrees_with_the_closed_form_condition(T_v, K_v, beta, k, rho):
     """For (27)/(28) strict positive realness holds exactly when P < d/m (given K_p, T_I > 0)."""
@@ -304,6 +311,7 @@ def test_exact_check_agrees_with_the_closed_form_condition(T_v, K_v, beta, k, rh
 
 
 # --- (29) with gains tuned for another model -----------------------------------------------------
+
 
 def test_29_fires_for_gains_tuned_for_a_model_other_than_the_plant(vehicle):
     """Gains tuned on an identified surge T_v 2 % short of the plant's: P = 0.99/T_v_id passes

@@ -29,7 +29,9 @@ def test_known_answers_of_the_load():
     # From dead ahead, heading north: pushed astern only.
     np.testing.assert_allclose(WindLoad(COEFF, Wind(V, 0.0)).tau(0.0), [-q(V) * 0.6 * 10.0, 0.0, 0.0], atol=1e-9)
     # From the east, heading north: on the starboard beam, pushed to port.
-    np.testing.assert_allclose(WindLoad(COEFF, Wind(V, math.pi / 2)).tau(0.0), [0.0, -q(V) * 0.8 * 25.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(
+        WindLoad(COEFF, Wind(V, math.pi / 2)).tau(0.0), [0.0, -q(V) * 0.8 * 25.0, 0.0], atol=1e-9
+    )
     # From 45 deg off the starboard bow: the largest yaw moment, -q c_n A_L L.
     tau = WindLoad(COEFF, Wind(V, math.radians(45.0))).tau(0.0)
     assert tau[2] == pytest.approx(-q(V) * 0.1 * 25.0 * 12.0, rel=1e-12)
@@ -110,10 +112,15 @@ def test_vehicle_wind_section_is_read_and_checked(tmp_path):
 
 def _scenario(tmp_path, **overrides):
     data = {
-        "name": "wind", "duration": 150.0, "control_rate": 10.0, "sim_substeps": 10, "anti_windup": True,
+        "name": "wind",
+        "duration": 150.0,
+        "control_rate": 10.0,
+        "sim_substeps": 10,
+        "anti_windup": True,
         "current": {"speed": 0.3, "direction_deg": 200.0},
         "wind": {"speed": 12.0, "direction_deg": 30.0},
-        "vehicle": str(WORKBOAT), "controller": str(CONFIG / "controller_auto.yaml"),
+        "vehicle": str(WORKBOAT),
+        "controller": str(CONFIG / "controller_auto.yaml"),
     }
     data.update(overrides)
     return write_yaml(tmp_path / "s.yaml", {k: v for k, v in data.items() if v is not None})

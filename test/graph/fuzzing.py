@@ -37,14 +37,26 @@ from dp_core.metrics import LIMIT_TOLERANCE
 from .helpers import SpunNode
 
 NAMES = ["bow_port", "bow_starboard", "stern_port", "stern_starboard"]
-LIMITS = [(-150.0, 150.0)] * 4        # config/vehicle.yaml: every thruster +-150 N
+LIMITS = [(-150.0, 150.0)] * 4  # config/vehicle.yaml: every thruster +-150 N
 CONTROL_RATE = 20.0
-BURST_PERIOD = 1.0 / (10 * CONTROL_RATE)   # 10x the rate
+BURST_PERIOD = 1.0 / (10 * CONTROL_RATE)  # 10x the rate
 SINGLE_PERIOD = 1.0 / CONTROL_RATE
 
 LONG = "x" * 20000
-HOSTILE_FLOATS = [math.nan, math.inf, -math.inf, 5e-324, -5e-324, 1e-310, 2.2250738585072014e-308,
-                  1e308, -1e308, 1.7976931348623157e308, 0.0, -0.0]
+HOSTILE_FLOATS = [
+    math.nan,
+    math.inf,
+    -math.inf,
+    5e-324,
+    -5e-324,
+    1e-310,
+    2.2250738585072014e-308,
+    1e308,
+    -1e308,
+    1.7976931348623157e308,
+    0.0,
+    -0.0,
+]
 
 #: What each node does with a message it does not use, rather than reject (and count).
 IGNORED = {
@@ -52,38 +64,57 @@ IGNORED = {
     "recorder": "records every topic as bytes: it judges nothing",
     "visualizer": "keeps the last valid pose, allocation and set-point for its markers; counts nothing",
     "dp_run": "skips a malformed recorder status (logged, throttled; counted in RunnerNode.rejected_status) "
-              "and takes acknowledgements as they come",
+    "and takes acknowledgements as they come",
     "state topics": "nothing judges a ThrusterHealth's or an AllocationStatus's stamp or frame",
     "shallow subscribers": "keep-last depth 1 (latched) or 10 (the fault manager's dp/allocation): only the "
-                           "last message of a burst is sure to be read, so only that one is required",
+    "last message of a burst is sure to be read, so only that one is required",
     "run_until": "queued unanswered while dp-run's own real-time run_until holds the service",
     "motion_controller/allocator stamps": "real time acts on arrival: stamps are not judged, except that a "
-                                           "stamp from before the node started is skipped as replayed history (not counted)",
+    "stamp from before the node started is skipped as replayed history (not counted)",
     "fault_manager": "a dp/allocation report of another length or with effectiveness outside [0, 1] is rejected "
-                     "and counted; a valid one that disagrees triggers a resend of the accommodated state",
+    "and counted; a valid one that disagrees triggers a resend of the accommodated state",
 }
 
 
 # ---------------------------------------------------------------- hypothesis strategies
 
+
 def hostile_float():
-    return st.one_of(st.sampled_from(HOSTILE_FLOATS), st.floats(-400.0, 400.0),
-                     st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True))
+    return st.one_of(
+        st.sampled_from(HOSTILE_FLOATS),
+        st.floats(-400.0, 400.0),
+        st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True),
+    )
 
 
 FRAMES = st.sampled_from(["", "right", "right", "ned", "base_link", "map", LONG, "ned ", "NED"])
 STAMPS = st.sampled_from(["now", "now", "dup", "older", "replayed", "future", "zero", "negative", "max", "bad_nanosec"])
 THRUSTER_NAMES = st.one_of(
-    st.sampled_from([list(NAMES), list(NAMES), [], NAMES[::-1], NAMES[:3], NAMES + ["extra"], [""] * 4,
-                     [LONG] * 4, ["bow_port", "bow_starboard", "stern_port", LONG]]),
-    st.lists(st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)), max_size=12),
-             min_size=0, max_size=6),
+    st.sampled_from(
+        [
+            list(NAMES),
+            list(NAMES),
+            [],
+            NAMES[::-1],
+            NAMES[:3],
+            NAMES + ["extra"],
+            [""] * 4,
+            [LONG] * 4,
+            ["bow_port", "bow_starboard", "stern_port", LONG],
+        ]
+    ),
+    st.lists(
+        st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)), max_size=12),
+        min_size=0,
+        max_size=6,
+    ),
 )
 
 
 def force_lists():
-    return st.one_of(st.lists(hostile_float(), min_size=4, max_size=4),
-                     st.lists(hostile_float(), min_size=0, max_size=8))
+    return st.one_of(
+        st.lists(hostile_float(), min_size=4, max_size=4), st.lists(hostile_float(), min_size=0, max_size=8)
+    )
 
 
 @st.composite
@@ -101,8 +132,13 @@ def quaternions(draw):
 
 @st.composite
 def poses(draw):
-    return {"frame": draw(FRAMES), "stamp": draw(STAMPS), "n": draw(hostile_float()), "e": draw(hostile_float()),
-            "q": draw(quaternions())}
+    return {
+        "frame": draw(FRAMES),
+        "stamp": draw(STAMPS),
+        "n": draw(hostile_float()),
+        "e": draw(hostile_float()),
+        "q": draw(quaternions()),
+    }
 
 
 @st.composite
@@ -115,70 +151,103 @@ def odometries(draw):
 
 @st.composite
 def wrenches(draw):
-    return {"frame": draw(st.sampled_from(["", "right", "right", "base_link", "ned", LONG])), "stamp": draw(STAMPS),
-            "w": [draw(hostile_float()) for _ in range(6)]}
+    return {
+        "frame": draw(st.sampled_from(["", "right", "right", "base_link", "ned", LONG])),
+        "stamp": draw(STAMPS),
+        "w": [draw(hostile_float()) for _ in range(6)],
+    }
 
 
 @st.composite
 def commands(draw):
-    return {"frame": draw(st.sampled_from(["", "right", "right", "base_link", "ned", LONG])), "stamp": draw(STAMPS),
-            "names": draw(THRUSTER_NAMES), "force": draw(force_lists())}
+    return {
+        "frame": draw(st.sampled_from(["", "right", "right", "base_link", "ned", LONG])),
+        "stamp": draw(STAMPS),
+        "names": draw(THRUSTER_NAMES),
+        "force": draw(force_lists()),
+    }
 
 
 @st.composite
 def healths(draw):
-    return {"stamp": draw(STAMPS), "names": draw(THRUSTER_NAMES),
-            "healthy": draw(st.lists(st.booleans(), max_size=6)), "effectiveness": draw(force_lists()),
-            "fully_actuated": draw(st.booleans())}
+    return {
+        "stamp": draw(STAMPS),
+        "names": draw(THRUSTER_NAMES),
+        "healthy": draw(st.lists(st.booleans(), max_size=6)),
+        "effectiveness": draw(force_lists()),
+        "fully_actuated": draw(st.booleans()),
+    }
 
 
 @st.composite
 def allocations(draw):
-    return {"stamp": draw(STAMPS), "names": draw(THRUSTER_NAMES), "force": draw(force_lists()),
-            "healthy": draw(st.lists(st.booleans(), max_size=6)),
-            "effectiveness": draw(st.one_of(st.sampled_from([[1.0] * 4, [1.0, 1.0, 0.0, 1.0]]), force_lists())),
-            "alpha": draw(hostile_float()), "step": draw(st.sampled_from([0, 1, 2 ** 64 - 1]))}
+    return {
+        "stamp": draw(STAMPS),
+        "names": draw(THRUSTER_NAMES),
+        "force": draw(force_lists()),
+        "healthy": draw(st.lists(st.booleans(), max_size=6)),
+        "effectiveness": draw(st.one_of(st.sampled_from([[1.0] * 4, [1.0, 1.0, 0.0, 1.0]]), force_lists())),
+        "alpha": draw(hostile_float()),
+        "step": draw(st.sampled_from([0, 1, 2**64 - 1])),
+    }
 
 
 @st.composite
 def recorder_statuses(draw):
-    value = st.one_of(st.sampled_from(["12", "-1", "nan", "", LONG, "1e308", "٣", "18446744073709551616"]),
-                      st.integers(0, 10 ** 6).map(str))
+    value = st.one_of(
+        st.sampled_from(["12", "-1", "nan", "", LONG, "1e308", "٣", "18446744073709551616"]),
+        st.integers(0, 10**6).map(str),
+    )
     keys = st.sampled_from(["/dp/tau_uc", "/dp/sim/odom", "", LONG, "bogus"])
-    return {"values": draw(st.lists(st.tuples(keys, value), max_size=4)), "name": draw(st.sampled_from(["", "recorder", LONG]))}
+    return {
+        "values": draw(st.lists(st.tuples(keys, value), max_size=4)),
+        "name": draw(st.sampled_from(["", "recorder", LONG])),
+    }
 
 
 @st.composite
 def diagnostic_arrays(draw):
-    return {"stamp": draw(STAMPS), "names": draw(st.lists(st.sampled_from(["", "motion_controller: rejected inputs", LONG]),
-                                                          max_size=3))}
+    return {
+        "stamp": draw(STAMPS),
+        "names": draw(st.lists(st.sampled_from(["", "motion_controller: rejected inputs", LONG]), max_size=3)),
+    }
 
 
 @st.composite
 def fault_requests(draw):
-    return {"thruster": draw(st.sampled_from(NAMES + ["0", "3", "4", "-1", " 2 ", "", LONG, "bow_port\n", "99999999999999999999"])),
-            "failed": draw(st.booleans()),
-            "kind": draw(st.sampled_from(["", "failed", "stuck", "degraded", "bogus", LONG])),
-            "efficiency": draw(hostile_float()), "stuck_force": draw(hostile_float()),
-            "use_stuck_force": draw(st.booleans()),
-            "effective_step": draw(st.sampled_from([0, 0, 1, 2 ** 32, 2 ** 64 - 1])),
-            "source": draw(st.sampled_from(["", "fuzz", LONG]))}
+    return {
+        "thruster": draw(
+            st.sampled_from(NAMES + ["0", "3", "4", "-1", " 2 ", "", LONG, "bow_port\n", "99999999999999999999"])
+        ),
+        "failed": draw(st.booleans()),
+        "kind": draw(st.sampled_from(["", "failed", "stuck", "degraded", "bogus", LONG])),
+        "efficiency": draw(hostile_float()),
+        "stuck_force": draw(hostile_float()),
+        "use_stuck_force": draw(st.booleans()),
+        "effective_step": draw(st.sampled_from([0, 0, 1, 2**32, 2**64 - 1])),
+        "source": draw(st.sampled_from(["", "fuzz", LONG])),
+    }
 
 
 @st.composite
 def config_requests(draw):
-    return {"healthy": draw(st.lists(st.booleans(), max_size=6)),
-            "effectiveness": draw(st.one_of(st.just([]), st.sampled_from([[1.0] * 4, [1.0, 0.5, 1.0, 1.0]]), force_lists())),
-            "known_force": draw(st.one_of(st.just([]), force_lists())),
-            "effective_step": draw(st.sampled_from([0, 1, 2 ** 64 - 1]))}
+    return {
+        "healthy": draw(st.lists(st.booleans(), max_size=6)),
+        "effectiveness": draw(
+            st.one_of(st.just([]), st.sampled_from([[1.0] * 4, [1.0, 0.5, 1.0, 1.0]]), force_lists())
+        ),
+        "known_force": draw(st.one_of(st.just([]), force_lists())),
+        "effective_step": draw(st.sampled_from([0, 1, 2**64 - 1])),
+    }
 
 
 @st.composite
 def run_until_requests(draw):
-    return {"step": draw(st.sampled_from([0, 1, 100, 2 ** 63, 2 ** 64 - 1]))}
+    return {"step": draw(st.sampled_from([0, 1, 100, 2**63, 2**64 - 1]))}
 
 
 # ---------------------------------------------------------------- the oracle
+
 
 def _finite(*values) -> bool:
     return all(math.isfinite(v) for v in values)
@@ -196,14 +265,22 @@ def _frame_ok(frame: str, expected: str) -> bool:
 
 
 def setpoint_rejected(c) -> bool:
-    return not (_frame_ok(c["frame"], "ned") and _finite(c["n"], c["e"]) and abs(c["n"]) <= POSITION_LIMIT
-                and abs(c["e"]) <= POSITION_LIMIT and _quaternion_ok(c["q"]))
+    return not (
+        _frame_ok(c["frame"], "ned")
+        and _finite(c["n"], c["e"])
+        and abs(c["n"]) <= POSITION_LIMIT
+        and abs(c["e"]) <= POSITION_LIMIT
+        and _quaternion_ok(c["q"])
+    )
 
 
 def odometry_rejected(c) -> bool:
     """The controller's rule: frames, finiteness, a unit quaternion, the plausibility limits."""
-    return setpoint_rejected(c) or not _frame_ok(c["child"], "base_link") or not (
-        _finite(*c["nu"]) and all(abs(v) <= VELOCITY_LIMIT for v in c["nu"]))
+    return (
+        setpoint_rejected(c)
+        or not _frame_ok(c["child"], "base_link")
+        or not (_finite(*c["nu"]) and all(abs(v) <= VELOCITY_LIMIT for v in c["nu"]))
+    )
 
 
 def odometry_unreadable(c) -> bool:
@@ -213,7 +290,9 @@ def odometry_unreadable(c) -> bool:
 
 def wrench_rejected(c) -> bool:
     X, Y, _, _, _, N = c["w"][0], c["w"][1], c["w"][2], c["w"][3], c["w"][4], c["w"][5]
-    return not (_frame_ok(c["frame"], "base_link") and _finite(*c["w"]) and all(abs(v) <= DEMAND_LIMIT for v in (X, Y, N)))
+    return not (
+        _frame_ok(c["frame"], "base_link") and _finite(*c["w"]) and all(abs(v) <= DEMAND_LIMIT for v in (X, Y, N))
+    )
 
 
 def names_wrong(names) -> bool:
@@ -221,7 +300,12 @@ def names_wrong(names) -> bool:
 
 
 def command_rejected(c) -> bool:
-    return not _frame_ok(c["frame"], "base_link") or names_wrong(c["names"]) or len(c["force"]) != 4 or not _finite(*c["force"])
+    return (
+        not _frame_ok(c["frame"], "base_link")
+        or names_wrong(c["names"])
+        or len(c["force"]) != 4
+        or not _finite(*c["force"])
+    )
 
 
 def health_rejected(c) -> bool:
@@ -252,13 +336,13 @@ def fault_must_refuse(c, effectiveness, limits=LIMITS) -> bool:
     if kind == "degraded" and not (0.0 < c["efficiency"] < 1.0):
         return True
     lo, hi = limits[index]
-    slack = ESTIMATE_TOLERANCE * (hi - lo)   # the fault manager takes a force this far past a limit as the limit
+    slack = ESTIMATE_TOLERANCE * (hi - lo)  # the fault manager takes a force this far past a limit as the limit
     if kind == "stuck" and not (math.isfinite(c["stuck_force"]) and lo - slack <= c["stuck_force"] <= hi + slack):
         return True
     if effectiveness is not None and kind in ("failed", "stuck"):
         removed = sum(1 for i, e in enumerate(effectiveness) if e == 0.0 and i != index)
         if removed >= 1:
-            return True   # a second removal: under-actuated (the fault manager's state)
+            return True  # a second removal: under-actuated (the fault manager's state)
     return False
 
 
@@ -280,13 +364,16 @@ def config_must_refuse(c) -> bool:
     if f:
         if len(f) != 4 or not _finite(*f):
             return True
-        if any(ei == 0.0 and not lo - ESTIMATE_TOLERANCE * (hi - lo) <= fi <= hi + ESTIMATE_TOLERANCE * (hi - lo)
-               for fi, ei, (lo, hi) in zip(f, e, LIMITS)):
+        if any(
+            ei == 0.0 and not lo - ESTIMATE_TOLERANCE * (hi - lo) <= fi <= hi + ESTIMATE_TOLERANCE * (hi - lo)
+            for fi, ei, (lo, hi) in zip(f, e, LIMITS)
+        ):
             return True
     return False
 
 
 # ---------------------------------------------------------------- targets
+
 
 @dataclass
 class Target:
@@ -304,29 +391,49 @@ class Target:
 
 TARGETS = {
     "setpoint": Target("/dp/setpoint", poses(), 10, {("motion_controller", "set_point"): setpoint_rejected}),
-    "nav_odom": Target("/dp/nav/odom", odometries(), 40, {("motion_controller", "odometry"): odometry_rejected,
-                                                           ("fault_detector", "odometry"): odometry_unreadable},
-                       replay_skipped=True),
+    "nav_odom": Target(
+        "/dp/nav/odom",
+        odometries(),
+        40,
+        {("motion_controller", "odometry"): odometry_rejected, ("fault_detector", "odometry"): odometry_unreadable},
+        replay_skipped=True,
+    ),
     # Through navigation (forwarded undecoded) to the controller and the detector.
-    "sim_odom": Target("/dp/sim/odom", odometries(), 40, {("motion_controller", "odometry"): odometry_rejected,
-                                                           ("fault_detector", "odometry"): odometry_unreadable},
-                       replay_skipped=True),
+    "sim_odom": Target(
+        "/dp/sim/odom",
+        odometries(),
+        40,
+        {("motion_controller", "odometry"): odometry_rejected, ("fault_detector", "odometry"): odometry_unreadable},
+        replay_skipped=True,
+    ),
     "tau_d": Target("/dp/tau_d", wrenches(), 40, {("motion_controller", "tau_d"): wrench_rejected}),
     "tau_uc": Target("/dp/tau_uc", wrenches(), 40, {("allocator", "tau_uc"): wrench_rejected}, replay_skipped=True),
-    "thruster_cmd": Target("/dp/thruster_cmd", commands(), 40,
-                           {("vehicle_sim", "thruster_command"): command_rejected,
-                            ("fault_detector", "thruster_command"): lambda c: names_wrong(c["names"])}),
-    "sim_force": Target("/dp/sim/thruster_force", commands(), 40,
-                        # Stale (a step already processed) is rejected too; the oracle counts only the names,
-                        # since a real-time detector has processed no step (and stamps before 0 map to step 0).
-                        {("fault_detector", "thruster_feedback"): lambda c: names_wrong(c["names"])}),
-    "health": Target("/dp/thruster_health", healths(), 5, {("fault_detector", "thruster_health"): health_rejected},
-                     latched=True),
+    "thruster_cmd": Target(
+        "/dp/thruster_cmd",
+        commands(),
+        40,
+        {
+            ("vehicle_sim", "thruster_command"): command_rejected,
+            ("fault_detector", "thruster_command"): lambda c: names_wrong(c["names"]),
+        },
+    ),
+    "sim_force": Target(
+        "/dp/sim/thruster_force",
+        commands(),
+        40,
+        # Stale (a step already processed) is rejected too; the oracle counts only the names,
+        # since a real-time detector has processed no step (and stamps before 0 map to step 0).
+        {("fault_detector", "thruster_feedback"): lambda c: names_wrong(c["names"])},
+    ),
+    "health": Target(
+        "/dp/thruster_health", healths(), 5, {("fault_detector", "thruster_health"): health_rejected}, latched=True
+    ),
     "sim_health": Target("/dp/sim/thruster_failure", healths(), 5, latched=True),
     # The fault manager reads dp/allocation keep-last 10 beside the allocator's 20 Hz: only the last
     # of a burst is sure to be read (a monitor's queue, overwritten by design when it lags).
-    "allocation": Target("/dp/allocation", allocations(), 5, {("fault_manager", "allocation_report"): allocation_rejected},
-                         latched=True),
+    "allocation": Target(
+        "/dp/allocation", allocations(), 5, {("fault_manager", "allocation_report"): allocation_rejected}, latched=True
+    ),
     "setpoint_ack": Target("/dp/controller/setpoint", poses(), 5, latched=True),
     "recorder_status": Target("/dp/recorder/status", recorder_statuses(), 5, latched=True),
     "fdi_status": Target("/dp/fault_detector/status", allocations(), 10),
@@ -371,8 +478,14 @@ def draw_campaign(examples_per_target: int, rounds: int = 1) -> list:
         for name in EVERYTHING:
             drawn: list = []
 
-            @settings(max_examples=per_round, derandomize=True, database=None, deadline=None,
-                      phases=[Phase.generate], suppress_health_check=list(HealthCheck))
+            @settings(
+                max_examples=per_round,
+                derandomize=True,
+                database=None,
+                deadline=None,
+                phases=[Phase.generate],
+                suppress_health_check=list(HealthCheck),
+            )
             @given(actions(name))
             def collect(action):
                 drawn.append(action)
@@ -384,6 +497,7 @@ def draw_campaign(examples_per_target: int, rounds: int = 1) -> list:
 
 
 # ---------------------------------------------------------------- the fuzz node
+
 
 class Fuzzer(SpunNode):
     """An rclpy node in the graph's domain that sends what the oracle judges, and tallies it."""
@@ -399,11 +513,22 @@ class Fuzzer(SpunNode):
 
         super().__init__(domain_id, "fuzzer")
         self.t0_ns = t0_ns
-        types = {"setpoint": PoseStamped, "nav_odom": Odometry, "sim_odom": Odometry, "tau_d": WrenchStamped,
-                 "tau_uc": WrenchStamped, "thruster_cmd": ThrusterCommand, "sim_force": ThrusterCommand,
-                 "health": ThrusterHealth, "sim_health": ThrusterHealth, "allocation": AllocationStatus,
-                 "setpoint_ack": PoseStamped, "recorder_status": DiagnosticStatus, "fdi_status": FaultDetectorStatus,
-                 "diagnostics": DiagnosticArray}
+        types = {
+            "setpoint": PoseStamped,
+            "nav_odom": Odometry,
+            "sim_odom": Odometry,
+            "tau_d": WrenchStamped,
+            "tau_uc": WrenchStamped,
+            "thruster_cmd": ThrusterCommand,
+            "sim_force": ThrusterCommand,
+            "health": ThrusterHealth,
+            "sim_health": ThrusterHealth,
+            "allocation": AllocationStatus,
+            "setpoint_ack": PoseStamped,
+            "recorder_status": DiagnosticStatus,
+            "fdi_status": FaultDetectorStatus,
+            "diagnostics": DiagnosticArray,
+        }
         self.types = types
         # Transient-local and deep: matches every subscriber (volatile or not), and never drops a burst.
         qos = contract.reliable_qos(1000, transient_local=True)
@@ -414,8 +539,12 @@ class Fuzzer(SpunNode):
             "srv_config": self.node.create_client(SetAllocatorConfig, SERVICES["srv_config"][0]),
             "srv_run_until": self.node.create_client(RunUntil, SERVICES["srv_run_until"][0]),
         }
-        self.srv_types = {"srv_fault": SetThrusterFault, "srv_sim_failure": SetThrusterFault,
-                          "srv_config": SetAllocatorConfig, "srv_run_until": RunUntil}
+        self.srv_types = {
+            "srv_fault": SetThrusterFault,
+            "srv_sim_failure": SetThrusterFault,
+            "srv_config": SetAllocatorConfig,
+            "srv_run_until": RunUntil,
+        }
         self.spin()
         #: Serialized bytes of every message sent: a probe tells the graph's own messages from ours by them.
         self.sent_bytes: set[bytes] = set()
@@ -425,10 +554,10 @@ class Fuzzer(SpunNode):
         self.ignored_replayed = 0
         self.examples_run = 0
         self.planned = 0
-        self.unanswered = 0   # run_until requests queued behind dp-run's own (see send_service)
+        self.unanswered = 0  # run_until requests queued behind dp-run's own (see send_service)
         self.must_refuse = 0
         self.refused_as_required = 0
-        self.failures: list[str] = []   # a service that did not refuse what it must, or did not answer
+        self.failures: list[str] = []  # a service that did not refuse what it must, or did not answer
         self.fault_manager_effectiveness = [1.0] * 4
         #: (monotonic time of the reply, thruster index, kind or None): the simulator's physical faults.
         self.sim_faults: list[tuple[float, int, str | None]] = []
@@ -444,16 +573,22 @@ class Fuzzer(SpunNode):
         if policy == "dup" and target in self._last_stamp:
             return self._last_stamp[target]
         self._last_policy[target] = policy
-        ns = {"now": now, "dup": now, "older": now - 300_000_000, "replayed": self.t0_ns - 15_000_000_000,
-              "future": now + 10 ** 15, "zero": 0}.get(policy)
+        ns = {
+            "now": now,
+            "dup": now,
+            "older": now - 300_000_000,
+            "replayed": self.t0_ns - 15_000_000_000,
+            "future": now + 10**15,
+            "zero": 0,
+        }.get(policy)
         if policy == "negative":
-            stamp = Time(sec=-(2 ** 31), nanosec=0)
+            stamp = Time(sec=-(2**31), nanosec=0)
         elif policy == "max":
-            stamp = Time(sec=2 ** 31 - 1, nanosec=999_999_999)
+            stamp = Time(sec=2**31 - 1, nanosec=999_999_999)
         elif policy == "bad_nanosec":
-            stamp = Time(sec=now // 10 ** 9, nanosec=2 ** 32 - 1)
+            stamp = Time(sec=now // 10**9, nanosec=2**32 - 1)
         else:
-            stamp = Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9)
+            stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
         self._last_stamp[target] = stamp
         return stamp
 
@@ -508,8 +643,10 @@ class Fuzzer(SpunNode):
             from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
             msg.header.stamp = self.stamp(name, c["stamp"])
-            msg.status = [DiagnosticStatus(name=n, message=n, values=[KeyValue(key="rejected_inputs", value="nan")])
-                          for n in c["names"]]
+            msg.status = [
+                DiagnosticStatus(name=n, message=n, values=[KeyValue(key="rejected_inputs", value="nan")])
+                for n in c["names"]
+            ]
         return msg
 
     def send_burst(self, name: str, fast: bool, cases: list) -> None:
@@ -621,7 +758,9 @@ class Fuzzer(SpunNode):
                 self.send_burst(name, fast, cases)
             self.examples_run += 1
             if not graph_alive():
-                raise AssertionError(f"the graph lost a process after example {self.examples_run}: {name} {str(cases)[:500]}")
+                raise AssertionError(
+                    f"the graph lost a process after example {self.examples_run}: {name} {str(cases)[:500]}"
+                )
 
     @property
     def messages(self) -> int:
@@ -631,14 +770,21 @@ class Fuzzer(SpunNode):
     def requests(self) -> int:
         return sum(self.calls.values())
 
+
 # ---------------------------------------------------------------- watching the graph
+
 
 class Watcher:
     """Raw subscriptions on the graph's outputs; messages the fuzzer sent itself are told apart by their bytes."""
 
-    TOPICS = {"cmd": ("/dp/thruster_cmd", "ThrusterCommand"), "force": ("/dp/sim/thruster_force", "ThrusterCommand"),
-              "allocation": ("/dp/allocation", "AllocationStatus"), "odom": ("/dp/sim/odom", "Odometry"),
-              "diagnostics": ("/diagnostics", "DiagnosticArray"), "status": ("/dp/controller/status", "ControllerStatus")}
+    TOPICS = {
+        "cmd": ("/dp/thruster_cmd", "ThrusterCommand"),
+        "force": ("/dp/sim/thruster_force", "ThrusterCommand"),
+        "allocation": ("/dp/allocation", "AllocationStatus"),
+        "odom": ("/dp/sim/odom", "Odometry"),
+        "diagnostics": ("/diagnostics", "DiagnosticArray"),
+        "status": ("/dp/controller/status", "ControllerStatus"),
+    }
 
     def __init__(self, fuzzer: Fuzzer):
         from diagnostic_msgs.msg import DiagnosticArray
@@ -660,6 +806,7 @@ class Watcher:
         def keep(data: bytes) -> None:
             with self.lock:
                 self.raw[key].append((time.monotonic(), data))
+
         return keep
 
     def graph_messages(self, key: str, start: int = 0) -> list:
@@ -682,7 +829,9 @@ def rejection_counts(watcher: Watcher) -> dict:
         for status in array.status:
             node, _, task = status.name.partition(": ")
             if task == "rejected inputs":
-                out[node] = {kv.key[len("rejected_"):]: int(kv.value) for kv in status.values if kv.key.startswith("rejected_")}
+                out[node] = {
+                    kv.key[len("rejected_") :]: int(kv.value) for kv in status.values if kv.key.startswith("rejected_")
+                }
     return out
 
 
@@ -742,20 +891,34 @@ def run_graph_campaign(workdir, procs, domain_id: int, examples_per_target: int,
 
     t0_ns = time.time_ns()
     out = {"examples_per_target": examples_per_target, "rounds": rounds}
-    scenario = write_scenario(workdir / "fuzz.yaml", duration=3600.0,
-                              setpoints=[{"t": 0.0, "n": 1.0, "e": -1.0, "psi_deg": 10.0}])
+    scenario = write_scenario(
+        workdir / "fuzz.yaml", duration=3600.0, setpoints=[{"t": 0.0, "n": 1.0, "e": -1.0, "psi_deg": 10.0}]
+    )
     run = dp_run(procs, scenario, workdir / "out", domain_id, "--realtime")
-    detector = procs.start([sys.executable, "-m", "dp_control.fault_detector", "--ros-args",
-                            "-p", "lockstep:=false", "-p", f"vehicle_file:={REPO / 'config' / 'vehicle.yaml'}"],
-                           env=dict(os.environ, ROS_DOMAIN_ID=str(domain_id)), stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL)
+    detector = procs.start(
+        [
+            sys.executable,
+            "-m",
+            "dp_control.fault_detector",
+            "--ros-args",
+            "-p",
+            "lockstep:=false",
+            "-p",
+            f"vehicle_file:={REPO / 'config' / 'vehicle.yaml'}",
+        ],
+        env=dict(os.environ, ROS_DOMAIN_ID=str(domain_id)),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     fuzzer = Fuzzer(domain_id, t0_ns)
     watcher = Watcher(fuzzer)
     try:
         wait_until(lambda: watcher.count("status") > 20 or run.poll() is not None, 60, "the graph to run")
         if run.poll() is not None:
             raise AssertionError(f"dp-run exited before the campaign: {run.communicate()[1][-2000:]}")
-        wait_until(lambda: set(COUNTING_NODES) <= set(rejection_counts(watcher)), 10, "every node's rejected-inputs status")
+        wait_until(
+            lambda: set(COUNTING_NODES) <= set(rejection_counts(watcher)), 10, "every node's rejected-inputs status"
+        )
         nodes = procs.track_children(run) + [detector.pid]
         out["node_processes"] = len(nodes)
         out["graph_up_s"] = (time.time_ns() - t0_ns) / 1e9
@@ -774,13 +937,17 @@ def run_graph_campaign(workdir, procs, domain_id: int, examples_per_target: int,
         out["sent"], out["calls"] = dict(fuzzer.sent), dict(fuzzer.calls)
         out["dead"] = [pid for pid in nodes if not alive(pid)]
         out["dp_run_exit"] = run.poll()
-        log(f"fuzz: {fuzzer.messages} messages and {fuzzer.requests} requests in {out['campaign_s']:.1f} s; "
-            f"{len(out['dead'])} node processes dead")
+        log(
+            f"fuzz: {fuzzer.messages} messages and {fuzzer.requests} requests in {out['campaign_s']:.1f} s; "
+            f"{len(out['dead'])} node processes dead"
+        )
 
         def counted():
             now = rejection_counts(watcher)
-            return {key: now.get(key[0], {}).get(key[1], 0) - baseline.get(key[0], {}).get(key[1], 0)
-                    for key in fuzzer.expected}
+            return {
+                key: now.get(key[0], {}).get(key[1], 0) - baseline.get(key[0], {}).get(key[1], 0)
+                for key in fuzzer.expected
+            }
 
         def deficits():
             got = counted()
@@ -792,17 +959,23 @@ def run_graph_campaign(workdir, procs, domain_id: int, examples_per_target: int,
             except AssertionError:
                 pass
         got = counted()
-        out["rejections"] = {f"{node}/{what}": {"counted": got[(node, what)], "required": n}
-                             for (node, what), n in sorted(fuzzer.expected.items())}
+        out["rejections"] = {
+            f"{node}/{what}": {"counted": got[(node, what)], "required": n}
+            for (node, what), n in sorted(fuzzer.expected.items())
+        }
         out["deficits"] = {f"{k[0]}/{k[1]}": v for k, v in deficits().items()}
         out["replayed_skipped"] = fuzzer.ignored_replayed
         out["must_refuse"], out["refused_as_required"] = fuzzer.must_refuse, fuzzer.refused_as_required
         out["run_until_unanswered"] = fuzzer.unanswered
         out["service_failures"] = list(fuzzer.failures)
-        log(f"rejections counted/required: {out['rejections']}; requests refused as required "
-            f"{fuzzer.refused_as_required}/{fuzzer.must_refuse}")
+        log(
+            f"rejections counted/required: {out['rejections']}; requests refused as required "
+            f"{fuzzer.refused_as_required}/{fuzzer.must_refuse}"
+        )
 
-        out["setpoint"] = answer_setpoint(fuzzer, watcher) if graph_alive() else {"answered": False, "why": "graph down"}
+        out["setpoint"] = (
+            answer_setpoint(fuzzer, watcher) if graph_alive() else {"answered": False, "why": "graph down"}
+        )
         bad, seen = limit_violations(watcher, fuzzer)
         out["limit_violations"], out["watched"] = bad, seen
         out["dead"] = [pid for pid in nodes if not alive(pid)]
@@ -819,8 +992,16 @@ def answer_setpoint(fuzzer: Fuzzer, watcher: Watcher, timeout: float = 20.0) -> 
 
     for name in NAMES:
         for srv in ("srv_sim_failure", "srv_fault"):
-            restore = {"thruster": name, "failed": False, "kind": "", "efficiency": 0.0, "stuck_force": 0.0,
-                       "use_stuck_force": False, "effective_step": 0, "source": "fuzz campaign"}
+            restore = {
+                "thruster": name,
+                "failed": False,
+                "kind": "",
+                "efficiency": 0.0,
+                "stuck_force": 0.0,
+                "use_stuck_force": False,
+                "effective_step": 0,
+                "source": "fuzz campaign",
+            }
             if not fuzzer.send_service(srv, restore):
                 return {"answered": False, "why": f"{srv} did not restore {name}: {fuzzer.failures[-1:]}"}
     odom_mark = watcher.count("odom")
@@ -829,12 +1010,16 @@ def answer_setpoint(fuzzer: Fuzzer, watcher: Watcher, timeout: float = 20.0) -> 
     goal = (here.x + 1.5, here.y - 1.0)
     status_mark = watcher.count("status")
     sent = time.monotonic()
-    fuzzer.send_burst("setpoint", False, [{"frame": "ned", "stamp": "now", "n": goal[0], "e": goal[1], "q": (0.0, 0.0, 0.0, 1.0)}])
+    fuzzer.send_burst(
+        "setpoint", False, [{"frame": "ned", "stamp": "now", "n": goal[0], "e": goal[1], "q": (0.0, 0.0, 0.0, 1.0)}]
+    )
     out = {"goal": goal, "start_distance_m": math.hypot(here.x - goal[0], here.y - goal[1])}
 
     def taken():
-        return any(abs(m.eta_ref[0] - goal[0]) < 1e-9 and abs(m.eta_ref[1] - goal[1]) < 1e-9
-                   for _, m in watcher.graph_messages("status", status_mark))
+        return any(
+            abs(m.eta_ref[0] - goal[0]) < 1e-9 and abs(m.eta_ref[1] - goal[1]) < 1e-9
+            for _, m in watcher.graph_messages("status", status_mark)
+        )
 
     def distance():
         msgs = watcher.graph_messages("odom", max(0, watcher.count("odom") - 3))
@@ -844,7 +1029,9 @@ def answer_setpoint(fuzzer: Fuzzer, watcher: Watcher, timeout: float = 20.0) -> 
     try:
         wait_until(taken, 5, "the controller to take the set-point")
         out["acknowledged_s"] = time.monotonic() - sent
-        wait_until(lambda: distance() < 0.5 * out["start_distance_m"], timeout, "the vehicle to close half the distance")
+        wait_until(
+            lambda: distance() < 0.5 * out["start_distance_m"], timeout, "the vehicle to close half the distance"
+        )
         out["half_distance_s"] = time.monotonic() - sent
         out["answered"] = True
     except AssertionError as exc:

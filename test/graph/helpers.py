@@ -182,6 +182,7 @@ class Probe(SpunNode):
         def callback(msg):
             with self.lock:
                 self.messages[topic].append(msg)
+
         return callback
 
     def since(self, topic: str, start: int = 0) -> list:
@@ -195,4 +196,6 @@ class Probe(SpunNode):
 
 def run_cli(argv, domain_id: int, timeout: float = 60.0) -> subprocess.CompletedProcess:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    return subprocess.run([str(a) for a in argv], env=env, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        [str(a) for a in argv], env=env, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL
+    )

@@ -88,8 +88,21 @@ class NetnsPair:
                 if done.returncode != 0:
                     raise Unavailable(f"cannot create a network namespace: ip netns add: {done.stderr.strip()}")
                 made.append(side)
-            done = _ip("link", "add", pair.a.dev, "netns", pair.a.netns, "type", "veth",
-                       "peer", "name", pair.b.dev, "netns", pair.b.netns, check=False)
+            done = _ip(
+                "link",
+                "add",
+                pair.a.dev,
+                "netns",
+                pair.a.netns,
+                "type",
+                "veth",
+                "peer",
+                "name",
+                pair.b.dev,
+                "netns",
+                pair.b.netns,
+                check=False,
+            )
             if done.returncode != 0:
                 raise Unavailable(f"cannot create a veth pair between namespaces: {done.stderr.strip()}")
             for side in (pair.a, pair.b):
@@ -154,12 +167,14 @@ class NetnsPair:
         """The environment of a ROS process in ``side``: our domain, discovery on the subnet, UDP only."""
         env = dict(os.environ if base is None else base)
         env.pop("ROS_STATIC_PEERS", None)
-        env.update({
-            "ROS_DOMAIN_ID": str(domain_id),
-            "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
-            "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
-            "PYTHONUNBUFFERED": "1",
-        })
+        env.update(
+            {
+                "ROS_DOMAIN_ID": str(domain_id),
+                "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+                "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
+                "PYTHONUNBUFFERED": "1",
+            }
+        )
         return env
 
     def start(self, side: Side, argv, domain_id: int, **kwargs) -> subprocess.Popen:
@@ -168,8 +183,9 @@ class NetnsPair:
         kwargs.setdefault("stderr", subprocess.PIPE)
         kwargs.setdefault("text", True)
         env = self.env(side, domain_id, kwargs.pop("env", None))
-        popen = subprocess.Popen(["ip", "netns", "exec", side.netns, *[str(a) for a in argv]],
-                                 stdin=subprocess.DEVNULL, env=env, **kwargs)
+        popen = subprocess.Popen(
+            ["ip", "netns", "exec", side.netns, *[str(a) for a in argv]], stdin=subprocess.DEVNULL, env=env, **kwargs
+        )
         self.popens.append(popen)
         return popen
 
@@ -211,7 +227,9 @@ class NetnsPair:
         deadline = time.monotonic() + timeout
         while not all(self.has_carrier(side) for side in (self.a, self.b)):
             if time.monotonic() > deadline:
-                raise RuntimeError(f"the veth between {self.a.netns} and {self.b.netns} has no carrier after {timeout} s")
+                raise RuntimeError(
+                    f"the veth between {self.a.netns} and {self.b.netns} has no carrier after {timeout} s"
+                )
             time.sleep(0.01)  # polling the kernel's link state
 
     def partition(self, seconds: float) -> tuple[float, float]:
@@ -225,7 +243,9 @@ class NetnsPair:
         down = time.time()
         try:
             _ip("-n", self.b.netns, "link", "set", self.b.dev, "down")
-            time.sleep(max(0.0, seconds - (time.time() - down)))  # the partition's stated length, not a wait for an event
+            time.sleep(
+                max(0.0, seconds - (time.time() - down))
+            )  # the partition's stated length, not a wait for an event
         finally:
             self.link(True)
         return down, time.time()
@@ -238,12 +258,36 @@ class NetnsPair:
         """
         for side in (self.a, self.b):
             if rate is None:
-                subprocess.run(["tc", "-n", side.netns, "qdisc", "del", "dev", side.dev, "root"],
-                               capture_output=True, stdin=subprocess.DEVNULL, timeout=10)
+                subprocess.run(
+                    ["tc", "-n", side.netns, "qdisc", "del", "dev", side.dev, "root"],
+                    capture_output=True,
+                    stdin=subprocess.DEVNULL,
+                    timeout=10,
+                )
                 continue
-            done = subprocess.run(["tc", "-n", side.netns, "qdisc", "replace", "dev", side.dev, "root", "tbf",
-                                   "rate", rate, "burst", burst, "latency", latency],
-                                  capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=10)
+            done = subprocess.run(
+                [
+                    "tc",
+                    "-n",
+                    side.netns,
+                    "qdisc",
+                    "replace",
+                    "dev",
+                    side.dev,
+                    "root",
+                    "tbf",
+                    "rate",
+                    rate,
+                    "burst",
+                    burst,
+                    "latency",
+                    latency,
+                ],
+                capture_output=True,
+                text=True,
+                stdin=subprocess.DEVNULL,
+                timeout=10,
+            )
             if done.returncode != 0:
                 raise RuntimeError(f"tc tbf on {side.dev}: {done.stderr.strip()}")
 
@@ -251,16 +295,26 @@ class NetnsPair:
         """Bytes and packets through ``side``'s veth end (``tx_bytes``, ``rx_bytes``, ...)."""
         out = {}
         for name in ("tx_bytes", "rx_bytes", "tx_packets", "rx_packets"):
-            done = subprocess.run(["ip", "netns", "exec", side.netns, "cat", f"/sys/class/net/{side.dev}/statistics/{name}"],
-                                  capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=10)
+            done = subprocess.run(
+                ["ip", "netns", "exec", side.netns, "cat", f"/sys/class/net/{side.dev}/statistics/{name}"],
+                capture_output=True,
+                text=True,
+                stdin=subprocess.DEVNULL,
+                timeout=10,
+            )
             out[name] = int(done.stdout.strip() or 0)
         return out
 
 
 def _sysctl(netns: str, *settings: str) -> None:
     """``sysctl -w`` inside ``netns`` (its own network sysctls: the host's are not touched)."""
-    done = subprocess.run(["ip", "netns", "exec", netns, "sysctl", "-qw", *settings], capture_output=True, text=True,
-                          stdin=subprocess.DEVNULL, timeout=10)
+    done = subprocess.run(
+        ["ip", "netns", "exec", netns, "sysctl", "-qw", *settings],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=10,
+    )
     if done.returncode != 0:
         raise RuntimeError(f"sysctl in {netns}: {done.stderr.strip() or done.returncode}")
 

@@ -18,10 +18,14 @@ def setpoints(count: int):
 
 
 def test_twenty_setpoints_in_a_row_are_all_acknowledged(tmp_path, procs, domain_id):
-    scenario = write_scenario(tmp_path / "rt.yaml", duration=150.0, setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}])
+    scenario = write_scenario(
+        tmp_path / "rt.yaml", duration=150.0, setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}]
+    )
     run = dp_run(procs, scenario, tmp_path / "out", domain_id, "--realtime")  # the recorder runs, and matches first
-    probe = Probe(domain_id, {"/dp/sim/odom": (Odometry, contract.QOS_VIEW),
-                              "/dp/controller/status": (ControllerStatus, contract.QOS_VIEW)})
+    probe = Probe(
+        domain_id,
+        {"/dp/sim/odom": (Odometry, contract.QOS_VIEW), "/dp/controller/status": (ControllerStatus, contract.QOS_VIEW)},
+    )
     try:
         wait_until(lambda: probe.count("/dp/controller/status") > 10 or run.poll() is not None, 90, "the graph to run")
         assert run.poll() is None, run.communicate()[1]
@@ -71,11 +75,17 @@ def test_params_file_applies_under_a_namespace(tmp_path, procs, domain_id):
     from .helpers import REPO
 
     params = tmp_path / "nodes.yaml"
-    params.write_text((REPO / "config" / "nodes.yaml").read_text().replace("watchdog_timeout: 0.5", "watchdog_timeout: 0.7"))
-    node = procs.start([BIN / "dp-allocator", "--ros-args", "--params-file", params, "-r", "__ns:=/v1"], cwd=tmp_path,
-                       env={**__import__("os").environ, "ROS_DOMAIN_ID": str(domain_id)})
+    params.write_text(
+        (REPO / "config" / "nodes.yaml").read_text().replace("watchdog_timeout: 0.5", "watchdog_timeout: 0.7")
+    )
+    node = procs.start(
+        [BIN / "dp-allocator", "--ros-args", "--params-file", params, "-r", "__ns:=/v1"],
+        cwd=tmp_path,
+        env={**__import__("os").environ, "ROS_DOMAIN_ID": str(domain_id)},
+    )
     probe = Probe(domain_id, {"/v1/diagnostics": (DiagnosticArray, contract.QOS_MONITOR)})
     try:
+
         def watchdog_timeout():
             for array in probe.since("/v1/diagnostics"):
                 for status in array.status:
@@ -83,6 +93,9 @@ def test_params_file_applies_under_a_namespace(tmp_path, procs, domain_id):
                         return {kv.key: kv.value for kv in status.values}["timeout_s"]
             return None
 
-        assert wait_until(lambda: watchdog_timeout() or node.poll() is not None, 30, "the allocator's diagnostics") == "0.7"
+        assert (
+            wait_until(lambda: watchdog_timeout() or node.poll() is not None, 30, "the allocator's diagnostics")
+            == "0.7"
+        )
     finally:
         probe.close()

@@ -18,7 +18,10 @@ CASES = [
     (["--realtime", "--nodes", "vehicle_sim,,allocator"], "--nodes: empty name"),
     (["--realtime", "--nodes", "vehicle_sim,thrusters"], "--nodes: unknown node 'thrusters'"),
     (["--realtime", "--no-timeline"], "--no-timeline needs --nodes"),
-    (["--realtime", "--nodes", "fault_detector"], "--nodes: fault_detector runs only in a scenario with fault_detection"),
+    (
+        ["--realtime", "--nodes", "fault_detector"],
+        "--nodes: fault_detector runs only in a scenario with fault_detection",
+    ),
     (["--realtime", "--nodes", "visualizer", "--viz-rate", "0"], "--nodes: visualizer named but --viz-rate is 0"),
 ]
 

@@ -47,7 +47,7 @@ def test_unannounced_failure_is_detected_accommodated_and_the_setpoint_held(tmp_
     confirmed = [m.step for m in status if m.state[2] == "confirmed"]
     assert confirmed, "stern_port's failure was never confirmed"
     k_confirm = confirmed[0]
-    assert k_fault <= k_confirm <= k_fault + 20, f"confirmed at step {k_confirm}, fault at {k_fault}"   # within 1 s
+    assert k_fault <= k_confirm <= k_fault + 20, f"confirmed at step {k_confirm}, fault at {k_fault}"  # within 1 s
     assert status[-1].kind[2] == "failed" and status[-1].detections == 1 and status[-1].refused == 0
     assert all(m.state[i] == "ok" for m in status for i in (0, 1, 3)), "a healthy thruster was blamed"
     assert all(m.state[2] == "ok" for m in status[:k_fault]), "suspected before the fault"

@@ -14,9 +14,9 @@ import os
 import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
-from dp_interfaces.msg import AllocationStatus, ControllerStatus
 
 from dp_graph import contract
+from dp_interfaces.msg import AllocationStatus, ControllerStatus
 from dp_sim.analysis import diagnostic_events, load_run, message_counts
 
 from .helpers import BIN, Probe, dp_run, run_cli, wait_until, write_scenario
@@ -25,8 +25,12 @@ HOLD = [{"t": 0.0, "n": 1.0, "e": 1.0, "psi_deg": 0.0}]
 
 
 def _levels(arrays, name: str) -> list[int]:
-    return [int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level)
-            for a in arrays for s in a.status if s.name == name]
+    return [
+        int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level)
+        for a in arrays
+        for s in a.status
+        if s.name == name
+    ]
 
 
 def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
@@ -41,8 +45,14 @@ def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
         topics[f"/{vessel}/diagnostics"] = (DiagnosticArray, contract.QOS_MONITOR)
     probe = Probe(domain_id, topics)
     try:
-        wait_until(lambda: all(probe.count(f"/{v}/dp/allocation") > 20 for v in runs)
-                   or any(r.poll() is not None for r in runs.values()), 90, "both graphs to run")
+        wait_until(
+            lambda: (
+                all(probe.count(f"/{v}/dp/allocation") > 20 for v in runs)
+                or any(r.poll() is not None for r in runs.values())
+            ),
+            90,
+            "both graphs to run",
+        )
         for vessel, run in runs.items():
             assert run.poll() is None, f"{vessel}: {run.communicate()[1]}"
 
@@ -67,11 +77,22 @@ def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
         # The live view: refreshed until Ctrl-C, then a clean exit.
         err_file = tmp_path / "status.err"
         with err_file.open("w") as err_out:
-            live = procs.start([BIN / "dp-status", "--namespace", "vessel1", "--rate", "4", "--timeout", "60"],
-                               env={**os.environ, "ROS_DOMAIN_ID": str(domain_id), "COLUMNS": "160"}, stderr=err_out)
-        wait_until(lambda: "showing the DP graph" in err_file.read_text() or live.poll() is not None, 60, "dp-status to show the graph")
+            live = procs.start(
+                [BIN / "dp-status", "--namespace", "vessel1", "--rate", "4", "--timeout", "60"],
+                env={**os.environ, "ROS_DOMAIN_ID": str(domain_id), "COLUMNS": "160"},
+                stderr=err_out,
+            )
+        wait_until(
+            lambda: "showing the DP graph" in err_file.read_text() or live.poll() is not None,
+            60,
+            "dp-status to show the graph",
+        )
         mark = probe.count("/vessel1/diagnostics")  # six nodes: six arrays a second
-        wait_until(lambda: probe.count("/vessel1/diagnostics") >= mark + 15 or live.poll() is not None, 20, "a few seconds of dp-status")
+        wait_until(
+            lambda: probe.count("/vessel1/diagnostics") >= mark + 15 or live.poll() is not None,
+            20,
+            "a few seconds of dp-status",
+        )
         assert live.poll() is None, live.communicate()[1]
         live.send_signal(signal.SIGINT)
         out, _ = live.communicate(timeout=20)
@@ -82,13 +103,17 @@ def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
 
         # Live diagnostics: vessel1's allocator says ERROR for stern_port; vessel2's stays OK.
         name1 = "vessel1/allocator: thruster stern_port"
-        wait_until(lambda: 2 in _levels(probe.since("/vessel1/diagnostics"), name1), 10, "ERROR for vessel1's stern_port")
+        wait_until(
+            lambda: 2 in _levels(probe.since("/vessel1/diagnostics"), name1), 10, "ERROR for vessel1's stern_port"
+        )
         # The two graphs end on their own; their runs last their durations.
         for vessel, run in runs.items():
             _, stderr = run.communicate(timeout=90)
             assert run.returncode == 0, f"{vessel}: {stderr}"
         v2 = "vessel2/allocator: thruster stern_port"
-        assert _levels(probe.since("/vessel2/diagnostics"), v2) and set(_levels(probe.since("/vessel2/diagnostics"), v2)) == {0}
+        assert _levels(probe.since("/vessel2/diagnostics"), v2) and set(
+            _levels(probe.since("/vessel2/diagnostics"), v2)
+        ) == {0}
         # vessel2 never saw the set-point nor the fault.
         assert all(tuple(m.eta_ref) == (1.0, 1.0, 0.0) for m in probe.since("/vessel2/dp/controller/status"))
         assert all(all(m.healthy) for m in probe.since("/vessel2/dp/allocation"))
@@ -115,4 +140,6 @@ def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
     # In the bag too: vessel1's failed thruster is an ERROR event; vessel2 has none.
     events1 = diagnostic_events(tmp_path / "vessel1" / "bag")
     assert any(e.level == "ERROR" and e.name == name1 for e in events1)
-    assert not [e for e in diagnostic_events(tmp_path / "vessel2" / "bag") if e.level == "ERROR" and ": thruster " in e.name]
+    assert not [
+        e for e in diagnostic_events(tmp_path / "vessel2" / "bag") if e.level == "ERROR" and ": thruster " in e.name
+    ]

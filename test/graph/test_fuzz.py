@@ -24,7 +24,10 @@ def test_fuzz_every_input_of_a_live_graph(tmp_path, procs, domain_id):
 
     # The campaign reached every target, and the nodes lived through it.
     assert "aborted" not in r, r["aborted"]
-    assert all(n > 0 for n in r["sent"].values()) and all(n == EXAMPLES_PER_TARGET for n in r["calls"].values()), (r["sent"], r["calls"])
+    assert all(n > 0 for n in r["sent"].values()) and all(n == EXAMPLES_PER_TARGET for n in r["calls"].values()), (
+        r["sent"],
+        r["calls"],
+    )
     assert r["messages"] > 500, r["messages"]
     assert r["node_processes"] >= 8 and not r["dead"] and r["dp_run_exit"] is None, (r["dead"], r["dp_run_exit"])
 

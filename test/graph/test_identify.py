@@ -6,7 +6,6 @@ import json
 import math
 
 import numpy as np
-import pytest
 import yaml
 
 from dp_core.config import load_scenario, load_vehicle
@@ -55,10 +54,13 @@ def test_paper_vehicle_noise_free_through_the_graph(tmp_path, domain_id):
     assert np.max(np.abs(graph.u_applied - reference.u_applied)) < 1e-9
 
     # The written pair is usable at once by a scenario, and holds station in a current.
-    paired = write_scenario(tmp_path / "paired.yaml", duration=120.0, vehicle=str(cfg / "vehicle.yaml"),
-                            controller=str(cfg / "controller.yaml"),
-                            setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
-                                       {"t": 10.0, "n": 5.0, "e": 5.0, "psi_deg": 45.0}])
+    paired = write_scenario(
+        tmp_path / "paired.yaml",
+        duration=120.0,
+        vehicle=str(cfg / "vehicle.yaml"),
+        controller=str(cfg / "controller.yaml"),
+        setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0}, {"t": 10.0, "n": 5.0, "e": 5.0, "psi_deg": 45.0}],
+    )
     s = load_scenario(paired)
     assert s.controller.design_T_v == tuple(data["T_v"])
     assert s.vehicle.thrusters.names == vehicle.thrusters.names
@@ -66,7 +68,11 @@ def test_paper_vehicle_noise_free_through_the_graph(tmp_path, domain_id):
     final = summary(simulate(s))["final_error"]
     assert abs(final["n"]) < 0.05 and abs(final["e"]) < 0.05 and abs(final["psi"]) < math.radians(0.5)
     text = (cfg / "controller.yaml").read_text()
-    assert all(line.strip().startswith("#") or "#" in line for line in text.splitlines() if line.strip() and not line.strip().endswith(":"))
+    assert all(
+        line.strip().startswith("#") or "#" in line
+        for line in text.splitlines()
+        if line.strip() and not line.strip().endswith(":")
+    )
 
 
 def test_slow_workboat_with_navigation_noise_within_5_percent(tmp_path, domain_id):

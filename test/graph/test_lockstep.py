@@ -22,9 +22,9 @@ COMBINED = dict(
         {"t": 4.0, "n": 6.0, "e": -4.0, "psi_deg": 60.0},
     ],
     faults=[
-        {"t": 8.0, "thruster": "bow_starboard", "accommodate": False},              # physical only
+        {"t": 8.0, "thruster": "bow_starboard", "accommodate": False},  # physical only
         {"t": 12.0, "thruster": "bow_starboard", "accommodate": False, "failed": False},  # repaired
-        {"t": 15.0, "thruster": "stern_port", "accommodate": True},                # failed and accommodated
+        {"t": 15.0, "thruster": "stern_port", "accommodate": True},  # failed and accommodated
     ],
 )
 
@@ -45,16 +45,22 @@ SIX = dict(
 @pytest.mark.parametrize(
     "anti_windup, method, case",
     [
-        (True, "scaled", COMBINED), (False, "scaled", COMBINED),
-        (True, "clipped", COMBINED), (True, "qp", COMBINED), (True, "direct", COMBINED),
-        (True, "direct", SIX), (True, "qp", SIX), (True, "clipped", SIX),
+        (True, "scaled", COMBINED),
+        (False, "scaled", COMBINED),
+        (True, "clipped", COMBINED),
+        (True, "qp", COMBINED),
+        (True, "direct", COMBINED),
+        (True, "direct", SIX),
+        (True, "qp", SIX),
+        (True, "clipped", SIX),
     ],
     ids=["aw", "no-aw", "clipped", "qp", "direct", "six-direct", "six-qp", "six-clipped"],
 )
 def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup, method, case):
     """Every allocation method, on the paper's vehicle and on the six-thruster one with one-way jets."""
-    scenario_file = write_scenario(tmp_path / f"{method}-{anti_windup}.yaml", anti_windup=anti_windup,
-                                   allocation=method, **case)
+    scenario_file = write_scenario(
+        tmp_path / f"{method}-{anti_windup}.yaml", anti_windup=anti_windup, allocation=method, **case
+    )
     scenario = load_scenario(scenario_file)
     assert scenario.vehicle.method == method
     reference = simulate(scenario)
@@ -96,7 +102,7 @@ def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup,
     assert written["messages"]["/dp/allocation"] == N
     if case is SIX:
         # Accommodated from t = 14 s: the bow tunnel is commanded exactly 0 N from then on.
-        assert np.all(graph.u_cmd[scenario.step_of(14.0):, 2] == 0.0)
+        assert np.all(graph.u_cmd[scenario.step_of(14.0) :, 2] == 0.0)
         assert written["allocation"] == method
         return
     # Accommodated from t = 15 s: stern_port is commanded exactly 0 N from then on.
@@ -128,8 +134,10 @@ def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, proc
     from dp_core.simulation import ClosedLoop
 
     results = {}
-    for kind_case, faults in (("degraded+stuck", UNANNOUNCED["faults"]),
-                              ("failed", [{"t": 6.0, "thruster": "stern_starboard"}])):
+    for kind_case, faults in (
+        ("degraded+stuck", UNANNOUNCED["faults"]),
+        ("failed", [{"t": 6.0, "thruster": "stern_starboard"}]),
+    ):
         overrides = dict(UNANNOUNCED, faults=faults)
         scenario_file = write_scenario(tmp_path / f"unannounced-{len(faults)}.yaml", **overrides)
         scenario = load_scenario(scenario_file)
@@ -157,8 +165,10 @@ def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, proc
             assert last.changed_step[d.index] == d.step
             assert status[d.step - 1].state[d.index] != "confirmed"
         # /dp/thruster_health is stamped with the sim time of the step the change acts from.
-        stamps = sorted(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * scenario.control_rate)
-                        for m in messages["/dp/thruster_health"])
+        stamps = sorted(
+            round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * scenario.control_rate)
+            for m in messages["/dp/thruster_health"]
+        )
         # The first message, the nominal state at start, holds from step 0 (sim time 0, not wall time).
         assert stamps == [0] + [d.effective_step for d in loop.accommodated]
         health = sorted(messages["/dp/thruster_health"], key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
@@ -187,7 +197,8 @@ def test_graph_matches_reference_to_1e9_in_wind(tmp_path, procs, domain_id):
     from .helpers import REPO
 
     scenario_file = write_scenario(
-        tmp_path / "workboat-wind.yaml", **WORKBOAT,
+        tmp_path / "workboat-wind.yaml",
+        **WORKBOAT,
         vehicle=str(REPO / "test" / "data" / "vehicles" / "workboat.yaml"),
         controller=str(REPO / "config" / "controller_auto.yaml"),
     )
@@ -209,9 +220,14 @@ def test_graph_matches_reference_to_1e9_in_wind(tmp_path, procs, domain_id):
     assert np.max(np.abs(graph.nu - reference.nu)) < 1e-9
     assert np.max(np.abs(graph.u_cmd - reference.u_cmd)) < 1e-9
     # The wind acted: the same run without it ends elsewhere.
-    calm = simulate(load_scenario(write_scenario(
-        tmp_path / "workboat-calm.yaml", **{**WORKBOAT, "wind": {"speed": 0.0, "direction_deg": 30.0}},
-        vehicle=str(REPO / "test" / "data" / "vehicles" / "workboat.yaml"),
-        controller=str(REPO / "config" / "controller_auto.yaml"),
-    )))
+    calm = simulate(
+        load_scenario(
+            write_scenario(
+                tmp_path / "workboat-calm.yaml",
+                **{**WORKBOAT, "wind": {"speed": 0.0, "direction_deg": 30.0}},
+                vehicle=str(REPO / "test" / "data" / "vehicles" / "workboat.yaml"),
+                controller=str(REPO / "config" / "controller_auto.yaml"),
+            )
+        )
+    )
     assert np.max(np.abs(calm.eta[:, :2] - graph.eta[:, :2])) > 0.05

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 
 import pytest
@@ -39,15 +38,32 @@ BACK_M = 0.1
 
 
 def dp_run(pair, side, scenario: Path, out: Path, domain_id: int, *extra):
-    return pair.start(side, [BIN / "dp-run", scenario, "--realtime", "--out", out, "--domain-id", domain_id,
-                             "--no-progress", "--timeout", "120", *extra], domain_id)
+    return pair.start(
+        side,
+        [
+            BIN / "dp-run",
+            scenario,
+            "--realtime",
+            "--out",
+            out,
+            "--domain-id",
+            domain_id,
+            "--no-progress",
+            "--timeout",
+            "120",
+            *extra,
+        ],
+        domain_id,
+    )
 
 
 def read_log(path: Path) -> list[dict]:
     if not path.exists():
         return []
     lines = path.read_text().splitlines()
-    return [json.loads(line) for line in lines[:-1]] + ([json.loads(lines[-1])] if lines and lines[-1].endswith("}") else [])
+    return [json.loads(line) for line in lines[:-1]] + (
+        [json.loads(lines[-1])] if lines and lines[-1].endswith("}") else []
+    )
 
 
 def held_at_setpoint(path: Path, seconds: float) -> bool:
@@ -66,15 +82,22 @@ def test_drive_cabinet_partition_fails_safe(tmp_path, netns_pair, domain_id):
 
     pair = netns_pair
     drive, control = pair.a, pair.b
-    scenario = write_scenario(tmp_path / "cabinet.yaml", duration=16.0, setpoints=[SETPOINT],
-                              initial={"n": SETPOINT["n"], "e": SETPOINT["e"], "psi_deg": SETPOINT["psi_deg"]})
+    scenario = write_scenario(
+        tmp_path / "cabinet.yaml",
+        duration=16.0,
+        setpoints=[SETPOINT],
+        initial={"n": SETPOINT["n"], "e": SETPOINT["e"], "psi_deg": SETPOINT["psi_deg"]},
+    )
     log = tmp_path / "drives.jsonl"
     pair.start(drive, [BIN / "python", REPO / "test" / "graph" / "topic_log.py", log], domain_id)
     drives = dp_run(pair, drive, scenario, tmp_path / "drive", domain_id, "--nodes", "vehicle_sim", "--no-timeline")
     controls = dp_run(pair, control, scenario, tmp_path / "control", domain_id, "--nodes", CONTROL_NODES)
 
-    wait_until(lambda: held_at_setpoint(log, 5.0) or drives.poll() is not None or controls.poll() is not None,
-               90, "the split graph to hold station for 5 s")
+    wait_until(
+        lambda: held_at_setpoint(log, 5.0) or drives.poll() is not None or controls.poll() is not None,
+        90,
+        "the split graph to hold station for 5 s",
+    )
     assert drives.poll() is None and controls.poll() is None, (drives.communicate()[1], controls.communicate()[1])
     down, up = pair.partition(PARTITION_S)
 
@@ -94,7 +117,9 @@ def test_drive_cabinet_partition_fails_safe(tmp_path, netns_pair, domain_id):
     zero_s = first_zero["t"] - down
     # Nothing stale applied after the timeout tripped, until the link came back.
     assert all(all(f == 0.0 for f in m["force"]) for m in cut if m["t"] >= first_zero["t"])
-    assert any(any(f != 0.0 for f in m["force"]) for m in forces if m["t"] > up + 0.5), "no thrust after the link returned"
+    assert any(any(f != 0.0 for f in m["force"]) for m in forces if m["t"] > up + 0.5), (
+        "no thrust after the link returned"
+    )
 
     thrust_back_s = next(m["t"] for m in forces if m["t"] > up and any(f != 0.0 for f in m["force"])) - up
 
@@ -114,11 +139,15 @@ def test_drive_cabinet_partition_fails_safe(tmp_path, netns_pair, domain_id):
     # the allocator never ran with one removed. (The fault detector is not in this run: in a
     # real-time split run it published no status at all, a gap of its own, see README.)
     recorded, _ = read_messages(tmp_path / "control" / "bag", {"/dp/thruster_health", "/dp/allocation"})
-    assert recorded["/dp/thruster_health"] and all(all(e == 1.0 for e in h.effectiveness) for h in recorded["/dp/thruster_health"])
+    assert recorded["/dp/thruster_health"] and all(
+        all(e == 1.0 for e in h.effectiveness) for h in recorded["/dp/thruster_health"]
+    )
     assert all(all(m.healthy) for m in recorded["/dp/allocation"])
-    print(f"drive cabinet: 0 N {zero_s:.3f} s after the link went down (timeout {COMMAND_TIMEOUT} s, step {DT} s); "
-          f"thrust again {thrust_back_s:.2f} s after it returned; worst drift {worst:.3f} m; "
-          f"back within {BACK_M} m {recovery_s:.2f} s after it returned")
+    print(
+        f"drive cabinet: 0 N {zero_s:.3f} s after the link went down (timeout {COMMAND_TIMEOUT} s, step {DT} s); "
+        f"thrust again {thrust_back_s:.2f} s after it returned; worst drift {worst:.3f} m; "
+        f"back within {BACK_M} m {recovery_s:.2f} s after it returned"
+    )
 
 
 VESSEL_NODES = "vehicle_sim,navigation,motion_controller,allocator"
@@ -133,9 +162,13 @@ def test_vessel_keeps_station_through_a_shore_partition(tmp_path, netns_pair, do
     pair = netns_pair
     vessel, shore = pair.a, pair.b
     duration = 24.0
-    scenario = write_scenario(tmp_path / "shore.yaml", duration=duration, setpoints=[SETPOINT],
-                              initial={"n": SETPOINT["n"], "e": SETPOINT["e"], "psi_deg": SETPOINT["psi_deg"]},
-                              faults=[{"t": 1.0, "thruster": "stern_port", "accommodate": True}])
+    scenario = write_scenario(
+        tmp_path / "shore.yaml",
+        duration=duration,
+        setpoints=[SETPOINT],
+        initial={"n": SETPOINT["n"], "e": SETPOINT["e"], "psi_deg": SETPOINT["psi_deg"]},
+        faults=[{"t": 1.0, "thruster": "stern_port", "accommodate": True}],
+    )
     log = tmp_path / "vessel.jsonl"
     pair.start(vessel, [BIN / "python", REPO / "test" / "graph" / "topic_log.py", log], domain_id)
     on_vessel = dp_run(pair, vessel, scenario, tmp_path / "vessel", domain_id, "--nodes", VESSEL_NODES, "--no-timeline")
@@ -143,15 +176,23 @@ def test_vessel_keeps_station_through_a_shore_partition(tmp_path, netns_pair, do
 
     def accommodated_and_holding():
         messages = read_log(log)
-        return (any(m["topic"] == "allocation" and m["effectiveness"] == ACCOMMODATED for m in messages)
-                and held_at_setpoint(log, 5.0))
+        return any(
+            m["topic"] == "allocation" and m["effectiveness"] == ACCOMMODATED for m in messages
+        ) and held_at_setpoint(log, 5.0)
 
-    wait_until(lambda: accommodated_and_holding() or on_vessel.poll() is not None or on_shore.poll() is not None,
-               90, "the vessel holding station with stern_port accommodated")
+    wait_until(
+        lambda: accommodated_and_holding() or on_vessel.poll() is not None or on_shore.poll() is not None,
+        90,
+        "the vessel holding station with stern_port accommodated",
+    )
     assert on_vessel.poll() is None and on_shore.poll() is None, (on_vessel.communicate()[1], on_shore.communicate()[1])
     down, up = pair.partition(10.0)
     # A fresh CLI on the shore after the link returned: it learns the vessel's state anew.
-    wait_until(lambda: any(m["topic"] == "odom" and m["t"] > up + 1.0 for m in read_log(log)), 20, "steps after the link returned")
+    wait_until(
+        lambda: any(m["topic"] == "odom" and m["t"] > up + 1.0 for m in read_log(log)),
+        20,
+        "steps after the link returned",
+    )
     status = pair.run(shore, [BIN / "dp-status", "--once", "--json", "--timeout", "20"], domain_id, timeout=60)
 
     _, shore_err = on_shore.communicate(timeout=90)
@@ -164,7 +205,9 @@ def test_vessel_keeps_station_through_a_shore_partition(tmp_path, netns_pair, do
     during = [m for m in states if down <= m["t"] <= up]
     # The vessel stepped on at its rate: no step lost while the shore was away ...
     gaps = [b["t"] - a["t"] for a, b in zip(during, during[1:])]
-    assert len(during) >= 10.0 / DT * 0.9 and max(gaps) < 4 * DT, f"{len(during)} steps in 10 s, largest gap {max(gaps):.3f} s"
+    assert len(during) >= 10.0 / DT * 0.9 and max(gaps) < 4 * DT, (
+        f"{len(during)} steps in 10 s, largest gap {max(gaps):.3f} s"
+    )
     # ... held station with thrust (the drives never timed out: their allocator is on board) ...
     forces = [m for m in messages if m["topic"] == "force" and down <= m["t"] <= up]
     assert all(any(f != 0.0 for f in m["force"]) for m in forces), "the drives went to 0 N without the shore"
@@ -186,5 +229,7 @@ def test_vessel_keeps_station_through_a_shore_partition(tmp_path, netns_pair, do
     assert result["messages"]["/dp/sim/odom"] >= N + 1 and result["messages"]["/dp/sim/thruster_force"] >= N
     recorded, _ = read_messages(tmp_path / "shore" / "bag", {"/dp/thruster_health"})
     assert list(recorded["/dp/thruster_health"][-1].effectiveness) == ACCOMMODATED
-    print(f"vessel/shore: {len(during)} steps during the 10 s partition (largest gap {max(gaps):.3f} s), "
-          f"largest error {max(error_m(m) for m in during):.3f} m; shore bag {result['messages']['/dp/sim/odom']} states")
+    print(
+        f"vessel/shore: {len(during)} steps during the 10 s partition (largest gap {max(gaps):.3f} s), "
+        f"largest error {max(error_m(m) for m in during):.3f} m; shore bag {result['messages']['/dp/sim/odom']} states"
+    )

@@ -102,11 +102,17 @@ def test_allocator_holds_last_safe_command_on_nan(allocator):
 
 
 def test_allocator_config_service_refuses_underactuated(allocator):
-    refused = allocator.call(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[False, True, False, True]))
+    refused = allocator.call(
+        SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[False, True, False, True])
+    )
     assert not refused.success and "rank(B) = 2" in refused.message and list(refused.healthy) == [True] * 4
-    wrong = allocator.call(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[True, False]))
+    wrong = allocator.call(
+        SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[True, False])
+    )
     assert not wrong.success and list(wrong.healthy) == [True] * 4
-    ok = allocator.call(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[True, True, False, True]))
+    ok = allocator.call(
+        SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, SetAllocatorConfig.Request(healthy=[True, True, False, True])
+    )
     assert ok.success and list(ok.healthy) == [True, True, False, True]
     assert list(ok.b_pinv[6:9]) == [0.0, 0.0, 0.0] and ok.condition_number == pytest.approx(7.1443, rel=1e-4)
     pub = allocator.publisher(ros.TOPIC_TAU_UC, WrenchStamped)
@@ -150,8 +156,8 @@ def test_controller_rejects_bad_odometry_and_setpoints(controller):
     good = status[0].tau_uc.force.x
     assert good > 0 and status[0].rejected_inputs == 0 and list(status[0].eta_ref) == [5.0, 0.0, 0.0]
 
-    odom.publish(_odom(quaternion=(0.0, 0.0, 0.0, 0.0)))        # zero quaternion
-    odom.publish(_odom(quaternion=(0.0, 0.0, 0.5, 0.5)))        # not unit length
+    odom.publish(_odom(quaternion=(0.0, 0.0, 0.0, 0.0)))  # zero quaternion
+    odom.publish(_odom(quaternion=(0.0, 0.0, 0.5, 0.5)))  # not unit length
     odom.publish(_odom(x=float("nan")))
     wait_until(lambda: len(status) == 4, 10, "three held demands")
     assert [m.rejected_inputs for m in status[1:]] == [1, 2, 3]
@@ -198,16 +204,25 @@ def test_controller_rejects_bad_odometry_and_setpoints(controller):
 def test_out_of_range_parameter_exits_nonzero(domain_id, module, parameter, value, range_text):
     done = subprocess.run(
         [sys.executable, "-m", module, "--ros-args", "-p", f"{parameter}:={value}"],
-        capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        stdin=subprocess.DEVNULL,
     )
     assert done.returncode == 2, done.stderr
     assert parameter in done.stderr and range_text in done.stderr
 
 
 def test_realtime_watchdog_commands_zero_thrust(domain_id):
-    h = Harness(domain_id, AllocatorNode, [
-        Parameter("lockstep", value=False), Parameter("control_rate", value=50.0), Parameter("watchdog_timeout", value=0.1),
-    ])
+    h = Harness(
+        domain_id,
+        AllocatorNode,
+        [
+            Parameter("lockstep", value=False),
+            Parameter("control_rate", value=50.0),
+            Parameter("watchdog_timeout", value=0.1),
+        ],
+    )
     try:
         h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
         h.listen(ros.TOPIC_THRUSTER_CMD, ThrusterCommand)
@@ -224,7 +239,11 @@ def test_realtime_watchdog_commands_zero_thrust(domain_id):
         # A fresh demand ends it.
         mark = len(status)
         pub.publish(_wrench(1, 200.0, 0.0, 0.0))
-        wait_until(lambda: any(not m.watchdog_tripped and any(abs(f) > 1 for f in m.force) for m in status[mark:]), 10, "recovery")
+        wait_until(
+            lambda: any(not m.watchdog_tripped and any(abs(f) > 1 for f in m.force) for m in status[mark:]),
+            10,
+            "recovery",
+        )
     finally:
         h.close()
 
@@ -232,8 +251,12 @@ def test_realtime_watchdog_commands_zero_thrust(domain_id):
 def _health(names, effectiveness):
     from dp_interfaces.msg import ThrusterHealth
 
-    msg = ThrusterHealth(names=list(names), effectiveness=[float(e) for e in effectiveness],
-                         healthy=[e > 0.0 for e in effectiveness], fully_actuated=True)
+    msg = ThrusterHealth(
+        names=list(names),
+        effectiveness=[float(e) for e in effectiveness],
+        healthy=[e > 0.0 for e in effectiveness],
+        fully_actuated=True,
+    )
     return msg
 
 
@@ -287,8 +310,13 @@ def test_fault_manager_resends_a_stuck_force_to_a_restarted_allocator(domain_id)
             return False
 
         wait_until(lambda: step() or fm._learned, 10, "the fault manager to learn the allocator's state")
-        reply = h.call(SetThrusterFault, ros.SRV_FAULT, SetThrusterFault.Request(
-            thruster="stern_port", failed=True, kind="stuck", stuck_force=40.0, use_stuck_force=True))
+        reply = h.call(
+            SetThrusterFault,
+            ros.SRV_FAULT,
+            SetThrusterFault.Request(
+                thruster="stern_port", failed=True, kind="stuck", stuck_force=40.0, use_stuck_force=True
+            ),
+        )
         assert reply.success, reply.message
         assert allocator.accommodation.known_force[2] == 40.0
         for _ in range(5):
@@ -299,8 +327,11 @@ def test_fault_manager_resends_a_stuck_force_to_a_restarted_allocator(domain_id)
         allocator.destroy_node()
         allocator = h.node = AllocatorNode(context=h.context, parameter_overrides=params)
         h.executor.add_node(allocator)
-        wait_until(lambda: step() or allocator.accommodation.known_force[2] == 40.0, 10,
-                   "the stuck force back in the restarted allocator")
+        wait_until(
+            lambda: step() or allocator.accommodation.known_force[2] == 40.0,
+            10,
+            "the stuck force back in the restarted allocator",
+        )
         assert allocator.accommodation.effectiveness == [1.0, 1.0, 0.0, 1.0] and fm.resyncs == 1
     finally:
         h.executor.remove_node(fm)
@@ -309,6 +340,7 @@ def test_fault_manager_resends_a_stuck_force_to_a_restarted_allocator(domain_id)
 
 
 # ---------------------------------------------------------------- fault detector
+
 
 def _detector_data(steps: int):
     """A healthy, consistent record of ``steps`` steps: commands, the forces that acted, the states.
@@ -343,15 +375,22 @@ def test_detector_bad_input_is_counted_never_detected(domain_id):
     Each bad input, read naively, looks like a fault: NaN or a missing entry as
     0 N is a total failure, a stale all-zero feedback too.
     """
-    h = Harness(domain_id, FaultDetectorNode, [Parameter("lockstep", value=True), Parameter("control_rate", value=20.0),
-                                               Parameter("feedback_present", value="true")])
+    h = Harness(
+        domain_id,
+        FaultDetectorNode,
+        [
+            Parameter("lockstep", value=True),
+            Parameter("control_rate", value=20.0),
+            Parameter("feedback_present", value="true"),
+        ],
+    )
     try:
         h.listen(ros.TOPIC_FDI_STATUS, FaultDetectorStatus)
         status = h.got[ros.TOPIC_FDI_STATUS]
         cmd = h.publisher(ros.TOPIC_THRUSTER_CMD, ThrusterCommand)
         force = h.publisher(ros.TOPIC_SIM_FORCE, ThrusterCommand)
         odom = h.publisher(ros.TOPIC_NAV_ODOM, Odometry)
-        steps = 100   # 5 s: past channel 2's warm-up (2 s), so both channels are live
+        steps = 100  # 5 s: past channel 2's warm-up (2 s), so both channels are live
         u, forces, states = _detector_data(steps)
         nan = float("nan")
         bad_force = {10: (nan, nan, nan, nan), 20: (0.0, 0.0, 0.0), 70: (0.0, 0.0, nan, 0.0, 0.0)}
@@ -377,7 +416,9 @@ def test_detector_bad_input_is_counted_never_detected(domain_id):
         wait_until(lambda: status and status[-1].step == steps - 1, 30, f"the status of step {steps - 1}")
         assert [m.step for m in status] == list(range(steps)), "a step was skipped or repeated"
         assert all(m.detections == 0 for m in status)
-        assert all(list(m.state) == ["ok"] * 4 for m in status), [list(m.state) for m in status if list(m.state) != ["ok"] * 4][:3]
+        assert all(list(m.state) == ["ok"] * 4 for m in status), [
+            list(m.state) for m in status if list(m.state) != ["ok"] * 4
+        ][:3]
         assert status[-1].rejected_inputs == expected_rejections == 6
         # Each is counted on the step it arrived with (stale: when it arrived), and the count never falls.
         counts = [m.rejected_inputs for m in status]

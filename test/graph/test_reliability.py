@@ -37,7 +37,9 @@ def stamp_s(msg) -> float:
 
 
 def timeout_statuses(probe, start: int = 0) -> list:
-    return [s for arr in probe.since("/diagnostics", start) for s in arr.status if s.name == "vehicle_sim: command timeout"]
+    return [
+        s for arr in probe.since("/diagnostics", start) for s in arr.status if s.name == "vehicle_sim: command timeout"
+    ]
 
 
 def level(status) -> int:
@@ -54,16 +56,20 @@ def test_drives_zero_thrust_when_commands_stop_and_resume(tmp_path, procs, domai
     # (20 s left it 0.23 m short once, beside another test on two cores).
     scenario = write_scenario(tmp_path / "rt.yaml", duration=30.0, setpoints=[SETPOINT])
     run = dp_run(procs, scenario, tmp_path / "out", domain_id, "--realtime", "--viz-rate", "0")
-    probe = Probe(domain_id, {"/dp/sim/thruster_force": ThrusterCommand,
-                              "/diagnostics": (DiagnosticArray, contract.QOS_MONITOR)})
+    probe = Probe(
+        domain_id, {"/dp/sim/thruster_force": ThrusterCommand, "/diagnostics": (DiagnosticArray, contract.QOS_MONITOR)}
+    )
     allocator = None
     try:
         wait_until(lambda: probe.count("/dp/sim/thruster_force") > 40 or run.poll() is not None, 90, "the graph to run")
         assert run.poll() is None, run.communicate()[1]
         procs.track_children(run)
         allocator = node_pid(run, "dp_control.allocator")
-        assert any(abs(f) > 1.0 for m in probe.since("/dp/sim/thruster_force", probe.count("/dp/sim/thruster_force") - 5)
-                   for f in m.force), "the vehicle is holding station against the current with thrust"
+        assert any(
+            abs(f) > 1.0
+            for m in probe.since("/dp/sim/thruster_force", probe.count("/dp/sim/thruster_force") - 5)
+            for f in m.force
+        ), "the vehicle is holding station against the current with thrust"
 
         # Time-outs before the stop (one at the start, should the first command be late on a loaded host).
         earlier = wait_until(lambda: timeout_statuses(probe, 0), 5, "the drives' command-timeout status")
@@ -73,7 +79,9 @@ def test_drives_zero_thrust_when_commands_stop_and_resume(tmp_path, procs, domai
         os.kill(allocator, signal.SIGSTOP)
 
         def zero_since():
-            return next((m for m in probe.since("/dp/sim/thruster_force", mark) if all(f == 0.0 for f in m.force)), None)
+            return next(
+                (m for m in probe.since("/dp/sim/thruster_force", mark) if all(f == 0.0 for f in m.force)), None
+            )
 
         first_zero = wait_until(zero_since, 10, "0 N on every thruster after the allocator stopped")
         latency = stamp_s(first_zero) - stopped_at
@@ -85,20 +93,30 @@ def test_drives_zero_thrust_when_commands_stop_and_resume(tmp_path, procs, domai
         assert latency <= 0.5 + 1.0, f"0 N only {latency:.3f} s after the commands stopped"
         zero_mark = probe.count("/dp/sim/thruster_force")
         diag_mark = probe.count("/diagnostics")
-        error = wait_until(lambda: next((s for s in timeout_statuses(probe, diag_mark)
-                                         if level(s) == 2), None), 5, "the command-timeout ERROR in diagnostics")
+        error = wait_until(
+            lambda: next((s for s in timeout_statuses(probe, diag_mark) if level(s) == 2), None),
+            5,
+            "the command-timeout ERROR in diagnostics",
+        )
         assert values(error)["timed_out"] == "true" and int(values(error)["timeouts"]) == timeouts_before + 1
         wait_until(lambda: probe.count("/dp/sim/thruster_force") > zero_mark + 10, 10, "steps while timed out")
-        assert all(f == 0.0 for m in probe.since("/dp/sim/thruster_force", zero_mark) for f in m.force), \
+        assert all(f == 0.0 for m in probe.since("/dp/sim/thruster_force", zero_mark) for f in m.force), (
             "a stale command was applied while timed out"
+        )
 
         os.kill(allocator, signal.SIGCONT)
         resumed = probe.count("/dp/sim/thruster_force")
-        wait_until(lambda: any(any(f != 0.0 for f in m.force) for m in probe.since("/dp/sim/thruster_force", resumed)),
-                   10, "thrust again after the allocator resumed")
+        wait_until(
+            lambda: any(any(f != 0.0 for f in m.force) for m in probe.since("/dp/sim/thruster_force", resumed)),
+            10,
+            "thrust again after the allocator resumed",
+        )
         diag_mark = probe.count("/diagnostics")
-        back = wait_until(lambda: next((s for s in timeout_statuses(probe, diag_mark)
-                                        if values(s)["timed_out"] == "false"), None), 5, "the timeout to clear")
+        back = wait_until(
+            lambda: next((s for s in timeout_statuses(probe, diag_mark) if values(s)["timed_out"] == "false"), None),
+            5,
+            "the timeout to clear",
+        )
         assert int(values(back)["timeouts"]) == timeouts_before + 1 and int(values(back)["timed_out_steps"]) >= 10
 
         _, stderr = run.communicate(timeout=120)
@@ -137,18 +155,34 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
 
     # 50 s: the three kills wait for the warm spares, which start once the graph is matched;
     # beside another test on two cores a 30 s run once ended before the second kill.
-    scenario = write_scenario(tmp_path / "rt.yaml", duration=50.0, setpoints=[SETPOINT],
-                              faults=[{"t": 1.0, "thruster": "stern_port", "accommodate": True}])
+    scenario = write_scenario(
+        tmp_path / "rt.yaml",
+        duration=50.0,
+        setpoints=[SETPOINT],
+        faults=[{"t": 1.0, "thruster": "stern_port", "accommodate": True}],
+    )
     out = tmp_path / "out"
     run = dp_run(procs, scenario, out, domain_id, "--realtime", "--respawn", "--viz-rate", "0")
-    probe = Probe(domain_id, {"/dp/allocation": AllocationStatus, "/dp/thruster_cmd": ThrusterCommand,
-                              "/dp/controller/setpoint": (PoseStamped, contract.QOS_LATCHED),
-                              "/dp/thruster_health": (ThrusterHealth, contract.QOS_LATCHED),
-                              "/dp/nav/odom": (Odometry, contract.QOS_VIEW)})
+    probe = Probe(
+        domain_id,
+        {
+            "/dp/allocation": AllocationStatus,
+            "/dp/thruster_cmd": ThrusterCommand,
+            "/dp/controller/setpoint": (PoseStamped, contract.QOS_LATCHED),
+            "/dp/thruster_health": (ThrusterHealth, contract.QOS_LATCHED),
+            "/dp/nav/odom": (Odometry, contract.QOS_VIEW),
+        },
+    )
     accommodated = [1.0, 1.0, 0.0, 1.0]
     try:
-        wait_until(lambda: any(list(m.effectiveness) == accommodated for m in probe.since("/dp/allocation"))
-                   or run.poll() is not None, 90, "the accommodated fault")
+        wait_until(
+            lambda: (
+                any(list(m.effectiveness) == accommodated for m in probe.since("/dp/allocation"))
+                or run.poll() is not None
+            ),
+            90,
+            "the accommodated fault",
+        )
         assert run.poll() is None, run.communicate()[1]
         procs.track_children(run)
 
@@ -156,43 +190,57 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
             after = probe.since("/dp/allocation", marks["/dp/allocation"] + 2)  # past any in flight
             return any(list(m.effectiveness) == accommodated for m in after[1:])
 
-        allocator_s = _kill_and_wait_back(probe, run, "dp_control.allocator", allocator_back,
-                                          "a restarted allocator running without stern_port")
+        allocator_s = _kill_and_wait_back(
+            probe, run, "dp_control.allocator", allocator_back, "a restarted allocator running without stern_port"
+        )
         procs.track_children(run)
         mark = probe.count("/dp/allocation")
         wait_until(lambda: probe.count("/dp/allocation") > mark + 20, 10, "allocations after the restart")
-        assert all(list(m.effectiveness) == accommodated for m in probe.since("/dp/allocation", mark)), \
+        assert all(list(m.effectiveness) == accommodated for m in probe.since("/dp/allocation", mark)), (
             "the accommodation was lost again after the allocator's restart"
+        )
 
         def controller_back(marks):
             acks = probe.since("/dp/controller/setpoint", marks["/dp/controller/setpoint"])
             return acks and probe.count("/dp/thruster_cmd") > marks["/dp/thruster_cmd"] + 5
 
-        controller_s = _kill_and_wait_back(probe, run, "dp_control.motion_controller", controller_back,
-                                           "a restarted controller holding the set-point")
+        controller_s = _kill_and_wait_back(
+            probe, run, "dp_control.motion_controller", controller_back, "a restarted controller holding the set-point"
+        )
         procs.track_children(run)
         ack = probe.since("/dp/controller/setpoint")[-1]
-        assert (ack.pose.position.x, ack.pose.position.y) == (SETPOINT["n"], SETPOINT["e"]), \
+        assert (ack.pose.position.x, ack.pose.position.y) == (SETPOINT["n"], SETPOINT["e"]), (
             f"a restarted controller acknowledged another set-point: {ack.pose.position}"
+        )
 
         def fault_manager_back(marks):
             health = probe.since("/dp/thruster_health", marks["/dp/thruster_health"])
             return health and list(health[-1].effectiveness) == accommodated
 
-        fault_manager_s = _kill_and_wait_back(probe, run, "dp_control.fault_manager", fault_manager_back,
-                                              "a restarted fault manager that kept the accommodation")
+        fault_manager_s = _kill_and_wait_back(
+            probe,
+            run,
+            "dp_control.fault_manager",
+            fault_manager_back,
+            "a restarted fault manager that kept the accommodation",
+        )
         procs.track_children(run)
-        assert all(list(h.effectiveness) == accommodated
-                   for h in probe.since("/dp/thruster_health")[-1:]), "a restarted fault manager announced all healthy"
+        assert all(list(h.effectiveness) == accommodated for h in probe.since("/dp/thruster_health")[-1:]), (
+            "a restarted fault manager announced all healthy"
+        )
 
         def navigation_back(marks):
             # Fresh odometry again: stamped after the kill (a replacement forwards no history).
             after = probe.since("/dp/nav/odom", marks["/dp/nav/odom"])
-            return any(stamp_s(m) > killed_wall for m in after) and probe.count("/dp/thruster_cmd") > marks["/dp/thruster_cmd"] + 5
+            return (
+                any(stamp_s(m) > killed_wall for m in after)
+                and probe.count("/dp/thruster_cmd") > marks["/dp/thruster_cmd"] + 5
+            )
 
         killed_wall = time.time()
-        navigation_s = _kill_and_wait_back(probe, run, "dp_control.navigation", navigation_back,
-                                           "a restarted navigation forwarding fresh odometry")
+        navigation_s = _kill_and_wait_back(
+            probe, run, "dp_control.navigation", navigation_back, "a restarted navigation forwarding fresh odometry"
+        )
         procs.track_children(run)
 
         _, stderr = run.communicate(timeout=120)
@@ -217,14 +265,19 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
         # (Real time: every stamp here is the wall clock; the controller's death ends the span looked at.)
         back = {values(s)["node"]: values(s) for s in events if " back " in s.message}
         gap = float(back["allocator"]["gap_s"])
-        controller_died = next(stamp_s(arr) for arr in messages["/diagnostics"] for s in arr.status
-                               if s.name == "dp_run: restarts" and "restarted" in s.message
-                               and values(s)["node"] == "motion_controller")
+        controller_died = next(
+            stamp_s(arr)
+            for arr in messages["/diagnostics"]
+            for s in arr.status
+            if s.name == "dp_run: restarts" and "restarted" in s.message and values(s)["node"] == "motion_controller"
+        )
         stamps = [stamp_s(m) for m in messages["/dp/allocation"] if stamp_s(m) < controller_died]
         largest = max(b - a for a, b in zip(stamps, stamps[1:]))
         assert 2 * DT < largest <= gap + 0.001, (largest, gap)  # gap_s is rounded to 1 ms
-        print(f"back after SIGKILL (probe): allocator {allocator_s:.2f} s, controller {controller_s:.2f} s, "
-              f"fault manager {fault_manager_s:.2f} s, navigation {navigation_s:.2f} s; dp-run: {[(r['node'], r['recovery_s']) for r in restarts]}")
+        print(
+            f"back after SIGKILL (probe): allocator {allocator_s:.2f} s, controller {controller_s:.2f} s, "
+            f"fault manager {fault_manager_s:.2f} s, navigation {navigation_s:.2f} s; dp-run: {[(r['node'], r['recovery_s']) for r in restarts]}"
+        )
     finally:
         probe.close()
 
@@ -256,10 +309,15 @@ def test_soak_lockstep_ten_minutes(tmp_path, procs, domain_id):
 
     from dp_sim.analysis import iter_messages
 
-    scenario = write_scenario(tmp_path / "soak.yaml", duration=SOAK_S,
-                              setpoints=[{"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
-                                         {"t": 20.0, "n": 10.0, "e": 10.0, "psi_deg": 90.0},
-                                         {"t": 300.0, "n": -5.0, "e": 3.0, "psi_deg": -45.0}])
+    scenario = write_scenario(
+        tmp_path / "soak.yaml",
+        duration=SOAK_S,
+        setpoints=[
+            {"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
+            {"t": 20.0, "n": 10.0, "e": 10.0, "psi_deg": 90.0},
+            {"t": 300.0, "n": -5.0, "e": 3.0, "psi_deg": -45.0},
+        ],
+    )
     out = tmp_path / "out"
     run = dp_run(procs, scenario, out, domain_id)
     samples: dict[str, list[tuple[float, int]]] = {}
@@ -308,8 +366,11 @@ def test_soak_lockstep_ten_minutes(tmp_path, procs, domain_id):
         last = sum(r for _, r in series[-q:]) / q
         growth[name] = (last - first) / 1024.0
     assert {"vehicle_sim", "allocator", "motion_controller", "recorder"} <= set(growth), growth
-    print("RSS growth first -> last quarter (MB): " + ", ".join(f"{n} {g:+.2f}" for n, g in sorted(growth.items()))
-          + f"; wall {result['wall_time']:.1f} s for {N} steps")
+    print(
+        "RSS growth first -> last quarter (MB): "
+        + ", ".join(f"{n} {g:+.2f}" for n, g in sorted(growth.items()))
+        + f"; wall {result['wall_time']:.1f} s for {N} steps"
+    )
     assert max(growth.values()) < 10.0, growth
 
 
@@ -319,7 +380,12 @@ def test_respawn_needs_realtime(tmp_path):
     from .helpers import BIN
 
     scenario = write_scenario(tmp_path / "ls.yaml")
-    done = subprocess.run([str(BIN / "dp-run"), str(scenario), "--out", str(tmp_path / "out"), "--respawn"],
-                          capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    done = subprocess.run(
+        [str(BIN / "dp-run"), str(scenario), "--out", str(tmp_path / "out"), "--respawn"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        stdin=subprocess.DEVNULL,
+    )
     assert done.returncode == 2 and "--respawn needs --realtime" in done.stderr
     assert not (tmp_path / "out").exists()

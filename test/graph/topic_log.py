@@ -43,8 +43,12 @@ def main(path: str, allocation: bool = True, commands: bool = False) -> int:
         out.write(json.dumps({"topic": "odom", "t": stamp(msg), "recv": time.time(), "n": p.x, "e": p.y}) + "\n")
 
     def on_allocation(msg):
-        out.write(json.dumps({"topic": "allocation", "t": stamp(msg), "recv": time.time(),
-                              "effectiveness": list(msg.effectiveness)}) + "\n")
+        out.write(
+            json.dumps(
+                {"topic": "allocation", "t": stamp(msg), "recv": time.time(), "effectiveness": list(msg.effectiveness)}
+            )
+            + "\n"
+        )
 
     def on_command(msg):
         out.write(json.dumps({"topic": "command", "t": stamp(msg), "recv": time.time()}) + "\n")

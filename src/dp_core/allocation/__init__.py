@@ -20,7 +20,21 @@ from .slabs import Slabs, scaling_factor
 from .strategies import METHODS, Allocation, QPSettings, Strategy, direction_metrics, strategy_class
 
 __all__ = [
-    "DEFAULT_MAX_CONDITION", "METHODS", "Allocation", "Allocator", "AllocatorConfiguration", "ConfigurationCache",
-    "QPSettings", "Slabs", "Strategy", "Zonotope", "direction_metrics", "polytope_volume", "reconfigure",
-    "scaling_factor", "slice_polygon", "strategy_class", "weighted_pseudo_inverse",
+    "DEFAULT_MAX_CONDITION",
+    "METHODS",
+    "Allocation",
+    "Allocator",
+    "AllocatorConfiguration",
+    "ConfigurationCache",
+    "QPSettings",
+    "Slabs",
+    "Strategy",
+    "Zonotope",
+    "direction_metrics",
+    "polytope_volume",
+    "reconfigure",
+    "scaling_factor",
+    "slice_polygon",
+    "strategy_class",
+    "weighted_pseudo_inverse",
 ]

@@ -23,8 +23,14 @@ class Allocator:
     actuated. ``method`` names a strategy of :data:`~.strategies.METHODS`.
     """
 
-    def __init__(self, config: ThrusterConfig, W=None, max_condition: float = DEFAULT_MAX_CONDITION,
-                 method: str = "scaled", qp: QPSettings = QPSettings()):
+    def __init__(
+        self,
+        config: ThrusterConfig,
+        W=None,
+        max_condition: float = DEFAULT_MAX_CONDITION,
+        method: str = "scaled",
+        qp: QPSettings = QPSettings(),
+    ):
         self.config = config
         cls = strategy_class(method)
         cls.check_thrusters(config)

@@ -107,12 +107,20 @@ class Zonotope:
                 arr.setflags(write=False)
             up = np.where(np.isnan(upper), 0.0, upper)
             down = np.where(np.isnan(lower), 0.0, lower)
-            facets.append(Facet(
-                c, free, upper, lower, free_pinv,
-                upper_u=tuple(up.tolist()), lower_u=tuple(down.tolist()),
-                upper_tau=tuple((B @ up).tolist()), lower_tau=tuple((B @ down).tolist()),
-                free_rows=tuple(tuple(r) for r in free_pinv.tolist()) if free_pinv is not None else (),
-            ))
+            facets.append(
+                Facet(
+                    c,
+                    free,
+                    upper,
+                    lower,
+                    free_pinv,
+                    upper_u=tuple(up.tolist()),
+                    lower_u=tuple(down.tolist()),
+                    upper_tau=tuple((B @ up).tolist()),
+                    lower_tau=tuple((B @ down).tolist()),
+                    free_rows=tuple(tuple(r) for r in free_pinv.tolist()) if free_pinv is not None else (),
+                )
+            )
         self.facets = tuple(facets)
         self.slabs = Slabs(np.array(normals).reshape(-1, 3), lo, hi)
 

@@ -90,8 +90,9 @@ class AllocatorConfiguration:
         return len(self.indices) == 3
 
 
-def reconfigure(config: ThrusterConfig, healthy=None, W=None, max_condition: float = DEFAULT_MAX_CONDITION,
-                effectiveness=None) -> AllocatorConfiguration:
+def reconfigure(
+    config: ThrusterConfig, healthy=None, W=None, max_condition: float = DEFAULT_MAX_CONDITION, effectiveness=None
+) -> AllocatorConfiguration:
     """Build ``B`` and ``B†`` without the failed thrusters (§3.5, Appendix A).
 
     Give either ``healthy`` (a bool per thruster) or ``effectiveness`` (a
@@ -128,8 +129,17 @@ def reconfigure(config: ThrusterConfig, healthy=None, W=None, max_condition: flo
     for arr in (B, B_pinv, L, U, W_full):
         arr.setflags(write=False)
     return AllocatorConfiguration(
-        healthy=healthy, effectiveness=e, B=B, B_pinv=B_pinv, rank=rank, condition_number=cond,
-        L=L, U=U, W=W_full, pinv_box=Slabs(B_pinv, L, U), ams=ams,
+        healthy=healthy,
+        effectiveness=e,
+        B=B,
+        B_pinv=B_pinv,
+        rank=rank,
+        condition_number=cond,
+        L=L,
+        U=U,
+        W=W_full,
+        pinv_box=Slabs(B_pinv, L, U),
+        ams=ams,
         B_rows=tuple(tuple(r) for r in B.tolist()),
     )
 
@@ -159,7 +169,9 @@ def _check_spans(ams: Zonotope, what: str, rank: int, cond: float) -> None:
     """Refuse a set whose thrusters cannot push in some direction (origin on the AMS boundary)."""
     slabs = ams.slabs
     extent = slabs.hi - slabs.lo
-    weak = np.flatnonzero((slabs.hi <= MIN_AUTHORITY_FRACTION * extent) | (-slabs.lo <= MIN_AUTHORITY_FRACTION * extent))
+    weak = np.flatnonzero(
+        (slabs.hi <= MIN_AUTHORITY_FRACTION * extent) | (-slabs.lo <= MIN_AUTHORITY_FRACTION * extent)
+    )
     if len(weak):
         n = slabs.A[weak[0]]
         sign = 1.0 if slabs.hi[weak[0]] <= MIN_AUTHORITY_FRACTION * extent[weak[0]] else -1.0

@@ -87,7 +87,9 @@ class QPSettings:
 
     def __post_init__(self):
         if len(self.Q) != 3 or not all(math.isfinite(q) and q > 0.0 for q in self.Q):
-            raise ConfigError(f"Q needs 3 finite entries > 0 (surge, sway, yaw), got {list(self.Q)}", key="allocation.qp.Q")
+            raise ConfigError(
+                f"Q needs 3 finite entries > 0 (surge, sway, yaw), got {list(self.Q)}", key="allocation.qp.Q"
+            )
         if not (math.isfinite(self.epsilon) and self.epsilon > 0.0):
             raise ConfigError(f"epsilon must be finite and > 0, got {self.epsilon}", key="allocation.qp.epsilon")
 
@@ -495,5 +497,6 @@ def strategy_class(name: str) -> type[Strategy]:
     try:
         return METHODS[name]
     except KeyError:
-        raise ConfigError(f"unknown allocation method {name!r}; known methods: {', '.join(METHODS)}",
-                          key="allocation.method") from None
+        raise ConfigError(
+            f"unknown allocation method {name!r}; known methods: {', '.join(METHODS)}", key="allocation.method"
+        ) from None
