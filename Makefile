@@ -55,7 +55,7 @@ test-netns: setup
 # The paper's four experiments through the node graph: runs/paper/ (bags,
 # summaries, figures, report.md). Re-running replaces the previous results.
 run: setup
-	$(PY) -m dp_sim.paper --out runs/paper --force
+	$(PY) -m dp_analysis.paper --out runs/paper --force
 
 bench: setup
 	$(PY) bench/run_bench.py

@@ -1,7 +1,7 @@
 """In-process CPU cost of each node's per-step callbacks, and of (de)serialising each message type.
 
 The node classes are constructed with rclpy as they are (parameters from the
-same file ``dp-run`` writes, ``dp_sim.run.node_parameters``) and their
+same file ``dp-run`` writes, ``dp_bringup.run.node_parameters``) and their
 callbacks are called directly on prebuilt messages, timed with
 ``time.perf_counter``. Publishing inside a callback is part of its cost (the
 publishers exist; nobody is subscribed, so no transport work beyond the
@@ -33,11 +33,11 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
-from dp_control import ros  # noqa: E402
+from dp_analysis.bag import PER_STATE_TOPICS, PER_STEP_TOPICS, TOPICS  # noqa: E402
+from dp_bringup.run import node_parameters  # noqa: E402
 from dp_core.config import load_scenario  # noqa: E402
+from dp_graph import ros  # noqa: E402
 from dp_interfaces.msg import AllocationStatus, ControllerStatus, ThrusterCommand, ThrusterHealth  # noqa: E402
-from dp_sim.bag import PER_STATE_TOPICS, PER_STEP_TOPICS, TOPICS  # noqa: E402
-from dp_sim.run import node_parameters  # noqa: E402
 
 
 def timed(fn, args_list) -> list[float]:
@@ -143,10 +143,10 @@ def main(argv=None) -> int:
     pfile.write_text(yaml.safe_dump(params, sort_keys=False))
     rclpy.init(args=["callbacks", "--ros-args", "--params-file", str(pfile)])
 
+    from dp_bringup.recorder import RecorderNode
     from dp_control.allocator import AllocatorNode
     from dp_control.motion_controller import MotionControllerNode
     from dp_control.navigation import NavigationNode
-    from dp_sim.recorder import RecorderNode
     from dp_sim.vehicle_sim import VehicleSimNode
 
     M = args.calls

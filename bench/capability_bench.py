@@ -70,7 +70,7 @@ def dynamic_seconds() -> tuple[float, int]:
             [
                 sys.executable,
                 "-m",
-                "dp_sim.capability",
+                "dp_analysis.capability",
                 "--level",
                 "dynamic",
                 "--methods",
@@ -90,11 +90,11 @@ def dynamic_seconds() -> tuple[float, int]:
 
 
 def identify_errors() -> dict:
+    from dp_analysis.identify import NAV_NOISE
     from dp_core.config import CONFIG_DIR, load_scenario, load_vehicle
     from dp_core.identification import design_manoeuvre, identify
     from dp_core.measurement import MeasurementNoise
     from dp_core.simulation import simulate
-    from dp_sim.identify import NAV_NOISE
 
     vehicle_file = CONFIG_DIR / "vehicle.yaml"
     vehicle = load_vehicle(vehicle_file)

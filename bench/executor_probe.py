@@ -72,7 +72,7 @@ def idle(loop: str, seconds: float) -> int:
 def deliver_sub(loop: str, seconds: float) -> int:
     from std_msgs.msg import Int32
 
-    from dp_control import ros
+    from dp_graph import ros
 
     rclpy.init()
     node = Node("bench_deliver_sub")
@@ -94,7 +94,7 @@ def deliver_sub(loop: str, seconds: float) -> int:
 def deliver_pub(n: int, seconds: float) -> int:
     from std_msgs.msg import Int32
 
-    from dp_control import ros
+    from dp_graph import ros
 
     rclpy.init()
     node = Node("bench_deliver_pub")

@@ -2,10 +2,10 @@
 
 ``dp-run`` always starts the recorder, so the recorder's cost on the step rate
 cannot be seen through it. This script starts the five nodes itself, with the
-parameters ``dp-run`` would give them (``dp_sim.run.node_parameters``, except that
+parameters ``dp-run`` would give them (``dp_bringup.run.node_parameters``, except that
 the simulator and the controller get no end, so the run can go on in
 segments), drives the simulator with ``/dp/sim/run_until`` and publishes the
-set-points with ``dp_sim.runner_node.RunnerNode``, exactly as ``dp-run`` does.
+set-points with ``dp_bringup.runner_node.RunnerNode``, exactly as ``dp-run`` does.
 
 It times segments of ``--steps`` control steps, from the first ``run_until``
 call to the last reply, stepped as ``dp-run`` steps (``Runner._run_until``): in
@@ -13,7 +13,7 @@ chunks of ``--chunk`` steps, each begun only once the recorder is within
 ``RECORDER_MAX_LAG`` steps, so a recorder that falls behind slows the rate as
 it would in a run (``--chunk 0``: one call per segment). ``median_with_drained``
 also counts the wait, after a segment, until the recorder holds all of it. With ``--recorder alternate`` the real recorder
-(``python -m dp_sim.recorder``) is started before every other segment, waited
+(``python -m dp_bringup.recorder``) is started before every other segment, waited
 for until every topic is matched with it, and stopped after it, in the order
 none, with, with, none, none, with ... so that a drift of the machine over
 time falls on both sides alike.
@@ -41,11 +41,12 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import yaml  # noqa: E402
 from procfs import cpu_seconds, thread_cpu_seconds, vm_hwm_mb  # noqa: E402
 
+from dp_analysis.bag import PER_STEP_TOPICS  # noqa: E402
+from dp_bringup.processes import ProcessGroup  # noqa: E402
+from dp_bringup.run import NODES, RECORDER_MAX_LAG, RUN_CHUNK_STEPS, node_parameters  # noqa: E402
 from dp_core.config import load_scenario  # noqa: E402
-from dp_graph.contract import CONNECTIONS  # noqa: E402
-from dp_sim.bag import PER_STEP_TOPICS  # noqa: E402
-from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
-from dp_sim.run import NODES, RECORDER_MAX_LAG, RUN_CHUNK_STEPS, node_parameters  # noqa: E402
+from dp_graph.domain import ros_env  # noqa: E402
+from dp_graph.names import CONNECTIONS  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 GRAPH_NODES = [n for n in NODES if n != "recorder"]
@@ -149,7 +150,7 @@ class TopicStepper:
     def __init__(self, runner):
         from std_msgs.msg import UInt64
 
-        from dp_control import ros
+        from dp_graph import ros
 
         sys.path.insert(0, str(HERE))
         from node_shim import PAUSED_TOPIC, RUN_UNTIL_TOPIC
@@ -246,7 +247,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
 
-    from dp_sim.runner_node import RunnerNode
+    from dp_bringup.runner_node import RunnerNode
 
     scenario = load_scenario(args.scenario)
     loops = dict(item.split("=", 1) for item in args.loops.split(",") if item)

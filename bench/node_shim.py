@@ -15,7 +15,7 @@
   target step) in, ``/bench/sim/paused`` (the step reached) out, both
   transient-local. A subclass adds these; the stepping itself is the node's own.
 
-- ``recorder_before`` (``dp_sim.recorder`` only): the recorder as it was before
+- ``recorder_before`` (``dp_bringup.recorder`` only): the recorder as it was before
   issue 11 cut its cost, for a before/after in one benchmark run:
   ``events_once``, ``clock.now()`` stamps, and rosbags' own ``Writer.write``
   (``BagWriter(fast=False)``); the same node otherwise.
@@ -41,7 +41,7 @@ CLASSES = {
     "dp_control.motion_controller": "MotionControllerNode",
     "dp_control.allocator": "AllocatorNode",
     "dp_control.fault_manager": "FaultManagerNode",
-    "dp_sim.recorder": "RecorderNode",
+    "dp_bringup.recorder": "RecorderNode",
 }
 
 
@@ -54,7 +54,7 @@ def topic_run_until(cls):
     from rclpy.task import Future
     from std_msgs.msg import UInt64
 
-    from dp_control import ros
+    from dp_graph import ros
 
     class TopicRunUntil(cls):
         def __init__(self, **kwargs):
@@ -86,7 +86,7 @@ def recorder_before(cls):
             gc.unfreeze()
 
         def _record(self, topic: str, msgtype: str) -> None:
-            from dp_sim.recorder import QOS_RECORD, QOS_RECORD_VOLATILE, message_class
+            from dp_bringup.recorder import QOS_RECORD, QOS_RECORD_VOLATILE, message_class
 
             self.bag.fast = False
             self.bag.add_topic(topic, msgtype)
@@ -111,8 +111,8 @@ def main(argv: list[str]) -> int:
         cls = topic_run_until(cls)
         loop = "events_once"
     elif loop == "recorder_before":
-        if module != "dp_sim.recorder":
-            raise SystemExit("recorder_before is for dp_sim.recorder only")
+        if module != "dp_bringup.recorder":
+            raise SystemExit("recorder_before is for dp_bringup.recorder only")
         cls = recorder_before(cls)
         loop = "events_once"
     rclpy.init(args=[argv[0], *argv[3:]])

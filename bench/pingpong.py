@@ -32,7 +32,7 @@ import rclpy  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-from dp_control import ros  # noqa: E402
+from dp_graph import ros  # noqa: E402
 
 PING = "/bench/ping"
 PONG = "/bench/pong"

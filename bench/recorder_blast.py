@@ -1,6 +1,6 @@
 """The recorder alone: the real recorder node fed by a synthetic publisher at rising rates.
 
-Starts ``python -m dp_sim.recorder --ros-args -p output:=DIR`` (the real node,
+Starts ``python -m dp_bringup.recorder --ros-args -p output:=DIR`` (the real node,
 as ``dp-run`` starts it, with its own QoS and its MCAP writer) and, in this
 process, one publisher per topic on several of the graph's real topics with
 their real types and the graph's per-step QoS (``dp_control.ros.QOS_STEP``:
@@ -40,10 +40,11 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 
-from dp_control import ros  # noqa: E402
-from dp_sim.bag import TOPICS  # noqa: E402
-from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
-from dp_sim.recorder import STATUS_TOPIC, message_class  # noqa: E402
+from dp_analysis.bag import TOPICS  # noqa: E402
+from dp_bringup.processes import ProcessGroup  # noqa: E402
+from dp_bringup.recorder import STATUS_TOPIC, message_class  # noqa: E402
+from dp_graph import ros  # noqa: E402
+from dp_graph.domain import ros_env  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -137,9 +138,9 @@ def main(argv=None) -> int:
     try:
         ros_args = ["--ros-args", "-p", f"output:={bag}"]
         if args.loop:
-            argv_rec = [sys.executable, str(HERE / "node_shim.py"), args.loop, "dp_sim.recorder", *ros_args]
+            argv_rec = [sys.executable, str(HERE / "node_shim.py"), args.loop, "dp_bringup.recorder", *ros_args]
         else:
-            argv_rec = [sys.executable, "-m", "dp_sim.recorder", *ros_args]
+            argv_rec = [sys.executable, "-m", "dp_bringup.recorder", *ros_args]
         result["recorder_argv"] = " ".join(argv_rec[1:])
         recorder = group.start("recorder", argv_rec)
         blaster = Blaster(args.domain_id)

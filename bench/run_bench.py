@@ -57,7 +57,7 @@ to ``bench/results-quick.json`` unless ``--out`` says otherwise):
   ``fuzz_node_deaths``, limit violations, rejections required and counted.
 - ``recorder``: ``dp-run`` on a copy of paper-1 at 200 Hz for 20 s (zero-loss
   check against the bag) with the executor chosen above, and the recorder
-  alone (``python -m dp_sim.recorder`` under each ``DP_EXECUTOR``) fed by
+  alone (``python -m dp_bringup.recorder`` under each ``DP_EXECUTOR``) fed by
   ``bench/recorder_blast.py`` at rising rates.
 
 No timed assertions: every figure is reported with its target and whether it
@@ -617,7 +617,7 @@ def run_dp_run(
     argv = [
         PY,
         "-m",
-        "dp_sim.run",
+        "dp_bringup.run",
         str(scenario),
         "--out",
         str(out),
@@ -955,13 +955,13 @@ def scaled_scenario(path: Path, control_rate: float, duration: float) -> Path:
 
 def _steps_in_bag(bag: Path, rate: float) -> dict[str, list[int]]:
     """``{topic: [step of each message in recorded order]}`` of every per-step and per-state topic."""
-    from dp_graph import contract
-    from dp_sim.analysis import iter_messages
+    from dp_analysis.analysis import iter_messages
+    from dp_graph import names
 
-    topics = {contract.resolve(t, "") for t in (*contract.PER_STEP_TOPICS, *contract.PER_STATE_TOPICS)}
+    topics = {names.resolve(t, "") for t in (*names.PER_STEP_TOPICS, *names.PER_STATE_TOPICS)}
     steps: dict[str, list[int]] = {t: [] for t in topics}
     for topic, _t, msg in iter_messages(bag, topics):
-        stamp = msg.clock if topic == contract.CLOCK else msg.header.stamp
+        stamp = msg.clock if topic == names.CLOCK else msg.header.stamp
         steps[topic].append(round((stamp.sec + stamp.nanosec * 1e-9) * rate))
     return steps
 
@@ -1022,14 +1022,15 @@ def bench_soak(res: dict, quick: bool, workdir: Path) -> None:
     res["soak_rss_mb"] = per_node
     res["soak_rss_growth_mb"] = max(g["growth_mb"] for g in per_node.values()) if per_node else None
 
+    from dp_graph import names
+
     log("soak: reading the bag back")
-    from dp_graph import contract
 
     t0 = time.monotonic()
     steps = _steps_in_bag(workdir / "soak" / "bag", rate)
     bad = {}
     for topic, seen in steps.items():
-        n = N + 1 if topic in {contract.resolve(t, "") for t in contract.PER_STATE_TOPICS} else N
+        n = N + 1 if topic in {names.resolve(t, "") for t in names.PER_STATE_TOPICS} else N
         if seen != list(range(n)):
             distinct = set(seen)
             bad[topic] = {
@@ -1047,7 +1048,7 @@ def bench_soak(res: dict, quick: bool, workdir: Path) -> None:
 
 
 def bench_recorder(res: dict, quick: bool, workdir: Path) -> None:
-    from dp_sim.bag import PER_STATE_TOPICS, PER_STEP_TOPICS
+    from dp_analysis.bag import PER_STATE_TOPICS, PER_STEP_TOPICS
 
     rate, duration = (200.0, 5.0) if quick else (200.0, 20.0)
     executor = res.get("graph_executor_best") or "single"
@@ -1076,7 +1077,7 @@ def bench_recorder(res: dict, quick: bool, workdir: Path) -> None:
     rates = "1000,2000,3000" if quick else "1000,2000,3000,4000,5000,6000,8000,10000,12000,15000,20000,25000,30000"
     alone = {}
     for ex in ("single", "events"):
-        log(f"recorder: alone (python -m dp_sim.recorder, DP_EXECUTOR={ex}), fed by a synthetic publisher")
+        log(f"recorder: alone (python -m dp_bringup.recorder, DP_EXECUTOR={ex}), fed by a synthetic publisher")
         out = workdir / f"blast-{ex}.json"
         dom = DOMAINS[f"recorder_blast_{ex}"]
         argv = [
@@ -1125,7 +1126,7 @@ def bench_recorder(res: dict, quick: bool, workdir: Path) -> None:
         options.append(
             (
                 best_alone,
-                f"recorder alone (python -m dp_sim.recorder, DP_EXECUTOR={executor}), synthetic raw "
+                f"recorder alone (python -m dp_bringup.recorder, DP_EXECUTOR={executor}), synthetic raw "
                 f"publisher on {len(alone[executor]['topics'])} real topics, highest rate with zero "
                 "loss and caught up within 0.3 s",
             )

@@ -3,7 +3,7 @@
 <package format="3">
   <name>dp_sim</name>
   <version>0.1.0</version>
-  <description>Vehicle simulator node, recorder, dp-run scenario runner and dp-replay analysis.</description>
+  <description>The simulated vessel: the vehicle simulator node.</description>
   <maintainer email="dev@dp-control.example.org">DP control developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,15 +12,9 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>dp_interfaces</exec_depend>
   <exec_depend>dp_graph</exec_depend>
   <exec_depend>dp_core</exec_depend>
-  <!-- No Python import of dp_control: dp-run only starts its nodes, as a bringup package would. -->
-  <exec_depend>dp_control</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-pil</exec_depend>
-  <exec_depend>python3-rich</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -14,16 +14,11 @@ setup(
     zip_safe=True,
     maintainer="DP control developers",
     maintainer_email="dev@dp-control.example.org",
-    description="Vehicle simulator node, recorder, dp-run scenario runner and dp-replay analysis.",
+    description="The simulated vessel: the vehicle simulator node.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "vehicle_sim = dp_sim.vehicle_sim:main",
-            "recorder = dp_sim.recorder:main",
-            "visualizer = dp_sim.visualizer:main",
-            "dp-status = dp_sim.status:main",
-            "dp-run = dp_sim.run:main",
-            "dp-replay = dp_sim.replay:main",
         ]
     },
 )

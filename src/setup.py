@@ -1,5 +1,7 @@
 """colcon (ament_python) build of dp_core; the repository's pyproject.toml is the pip route."""
 
+from glob import glob
+
 from setuptools import setup
 
 setup(
@@ -9,24 +11,10 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/dp_core"]),
         ("share/dp_core", ["package.xml"]),
-        # The default vehicle and controller files (dp_core.config finds them here via the ament index).
-        (
-            "share/dp_core/config",
-            [
-                "../config/vehicle.yaml",
-                "../config/controller.yaml",
-                "../config/controller_auto.yaml",
-                "../config/nodes.yaml",
-            ],
-        ),
-        # The paper's scenarios (dp-paper's default), beside the files they name as ../vehicle.yaml.
-        (
-            "share/dp_core/config/scenarios",
-            [
-                f"../config/scenarios/paper-{k}.yaml"
-                for k in ("1-nominal-aw", "2-nominal-no-aw", "3-fault-aw", "4-fault-no-aw")
-            ],
-        ),
+        # Every vehicle, controller and node file (dp_core.config finds them here via the ament index),
+        # and every scenario beside them (they name their vehicle as ../vehicle.yaml).
+        ("share/dp_core/config", sorted(glob("../config/*.yaml"))),
+        ("share/dp_core/config/scenarios", sorted(glob("../config/scenarios/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -12,7 +12,7 @@ import random
 
 import yaml
 
-from dp_sim.bag import ROSBAGS_MCAP_VERSION, TOPICS, BagWriter, repair
+from dp_analysis.bag import ROSBAGS_MCAP_VERSION, TOPICS, BagWriter, repair
 
 
 def _messages(n: int = 12000):

@@ -21,7 +21,7 @@ FAST = ["--level", "dynamic", "--methods", "scaled", "--step-deg", "90", "--dura
 
 def cli(*args, timeout=600):
     return subprocess.run(
-        [sys.executable, "-m", "dp_sim.capability", *map(str, args)],
+        [sys.executable, "-m", "dp_analysis.capability", *map(str, args)],
         capture_output=True,
         text=True,
         timeout=timeout,

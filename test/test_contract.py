@@ -42,7 +42,7 @@ def test_recorded_names_go_back_to_the_contract():
 
 
 def test_force_bar():
-    from dp_sim.status import bar
+    from dp_bringup.status import bar
 
     assert bar(0.0, -150, 150, 5) == "     |     "
     assert bar(150.0, -150, 150, 5) == "     |█████"

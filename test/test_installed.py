@@ -22,7 +22,7 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-PACKAGES = ("src", "dp_graph", "dp_control", "dp_sim", "dp_interfaces")
+PACKAGES = ("src", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis", "dp_interfaces")
 DOMAIN_INSTALLED = 90
 DOMAIN_COLCON = 91
 
@@ -130,15 +130,15 @@ def in_install_space(
 @pytest.mark.timeout(1200)
 def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
     install = workspace / "install"
-    for package in ("dp_core", "dp_graph", "dp_control", "dp_sim", "dp_interfaces"):
+    for package in ("dp_core", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis", "dp_interfaces"):
         assert (install / package / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
     assert (install / "dp_core" / "share" / "dp_core" / "config" / "vehicle.yaml").is_file()
     where = in_install_space(
         workspace,
         (
-            f'{sys.executable} -c "import dp_core.config as c, dp_graph, dp_control, dp_sim, dp_interfaces, json; '
-            "from dp_sim.bag import typestore; typestore(); "
-            'print(json.dumps([m.__file__ for m in (c, dp_graph, dp_control, dp_sim, dp_interfaces)] + [str(c.CONFIG_DIR)]))"'
+            f'{sys.executable} -c "import dp_core.config as c, dp_graph, dp_control, dp_sim, dp_bringup, dp_analysis, dp_interfaces, json; '
+            "from dp_analysis.bag import typestore; typestore(); "
+            'print(json.dumps([m.__file__ for m in (c, dp_graph, dp_control, dp_sim, dp_bringup, dp_analysis, dp_interfaces)] + [str(c.CONFIG_DIR)]))"'
         ),
         tmp_path,
         DOMAIN_COLCON,
@@ -152,12 +152,24 @@ def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
     scenario = bare_scenario(tmp_path / "scenarios" / "anywhere.yaml")
     run = in_install_space(
         workspace,
-        f"{install / 'dp_sim' / 'lib' / 'dp_sim' / 'dp-run'} {scenario} --out out --no-progress --domain-id {DOMAIN_COLCON}",
+        f"{install / 'dp_bringup' / 'lib' / 'dp_bringup' / 'dp-run'} {scenario} --out out --no-progress --domain-id {DOMAIN_COLCON}",
         tmp_path,
         DOMAIN_COLCON,
     )
     assert run.returncode == 0, run.stdout + run.stderr
     check_run(tmp_path / "out", install / "dp_core" / "share" / "dp_core" / "config")
+
+    # dp-paper from the install space finds every scenario and vehicle file of the whole report there.
+    config = install / "dp_core" / "share" / "dp_core" / "config"
+    check = in_install_space(
+        workspace, f"{install / 'dp_analysis' / 'lib' / 'dp_analysis' / 'dp-paper'} --check", tmp_path, DOMAIN_COLCON
+    )
+    assert check.returncode == 0, check.stdout + check.stderr
+    needed = [Path(line) for line in check.stdout.split()]
+    assert {p.name for p in needed} == {p.name for p in (REPO / "config" / "scenarios").glob("*.yaml")} | {
+        "vehicle_six.yaml"
+    }
+    assert all(p.is_relative_to(config) for p in needed), needed
     # And a node's own executable from lib/<package>, as `ros2 run` would start it: bad parameter -> exit 2.
     node = in_install_space(
         workspace,

@@ -24,12 +24,12 @@ import yaml
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
+from dp_analysis.analysis import load_run, message_counts, open_bag, read_messages  # noqa: E402
+from dp_analysis.bag import PER_STATE_TOPICS, PER_STEP_TOPICS, TOPICS, BagWriter  # noqa: E402
+from dp_analysis.plots import FIGURES, PIXELS, png_size  # noqa: E402
 from dp_core.config import load_scenario  # noqa: E402
 from dp_core.metrics import summary  # noqa: E402
 from dp_core.simulation import simulate  # noqa: E402
-from dp_sim.analysis import load_run, message_counts, open_bag, read_messages  # noqa: E402
-from dp_sim.bag import PER_STATE_TOPICS, PER_STEP_TOPICS, TOPICS, BagWriter  # noqa: E402
-from dp_sim.plots import FIGURES, PIXELS, png_size  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"
@@ -83,7 +83,7 @@ def dp_run(scenario: Path, out: Path, domain_id: int, timeout: float = 120.0) ->
     argv = [
         PY,
         "-m",
-        "dp_sim.run",
+        "dp_bringup.run",
         str(scenario),
         "--out",
         str(out),
@@ -102,7 +102,7 @@ def dp_run(scenario: Path, out: Path, domain_id: int, timeout: float = 120.0) ->
 
 def replay(*args, domain_id: int = DOMAIN_SHORT_RUN, timeout: float = 60.0) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [PY, "-m", "dp_sim.replay", *map(str, args)],
+        [PY, "-m", "dp_analysis.replay", *map(str, args)],
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -193,7 +193,7 @@ DECODE_WITHOUT_DP_INTERFACES = textwrap.dedent(r"""
     store = get_typestore(Stores.EMPTY)
     registered = set()
 
-    # Deliberately not dp_sim.bag.types_of_schema: this reader must know nothing of our packages.
+    # Deliberately not dp_analysis.bag.types_of_schema: this reader must know nothing of our packages.
     def register(schema):
         parts = schema.data.decode().split("=" * 80 + "\n")
         types = get_types_from_msg(parts[0], schema.name)
@@ -332,7 +332,7 @@ def test_events_from_the_bag(short_run):
 
 def test_diagnostics_in_the_bag(short_run):
     """Every node's diagnostics are recorded at 1 Hz of sim time; the failed thruster is ERROR from t = 5 s."""
-    from dp_sim.analysis import diagnostic_events
+    from dp_analysis.analysis import diagnostic_events
 
     messages, _ = read_messages(short_run["bag"], {"/diagnostics"})
     arrays = messages["/diagnostics"]
@@ -396,14 +396,14 @@ def test_animation(short_run, tmp_path):
 
 def test_namespaced_run(short_run, tmp_path):
     """The same run under a namespace: every topic namespaced (/clock aside), the numbers bit-identical."""
-    from dp_graph import contract
+    from dp_graph import names
 
     scenario = short_run["scenario"]
     out = tmp_path / "ns"
     argv = [
         PY,
         "-m",
-        "dp_sim.run",
+        "dp_bringup.run",
         str(scenario),
         "--out",
         str(out),
@@ -422,7 +422,7 @@ def test_namespaced_run(short_run, tmp_path):
         if topic in ("/diagnostics",):
             continue  # wall-clock timers in three nodes: counts vary with the run's wall time
         assert (
-            counts[contract.resolve(topic.lstrip("/"), "fleet/vessel2") if topic != "/clock" else topic] == plain[topic]
+            counts[names.resolve(topic.lstrip("/"), "fleet/vessel2") if topic != "/clock" else topic] == plain[topic]
         ), topic
     assert counts["/fleet/vessel2/diagnostics"] > 0
     run, ref = load_run(out / "bag"), load_run(short_run["bag"])
@@ -512,7 +512,7 @@ def _recorder_pid(parent: int, out: Path) -> int | None:
         except OSError:
             continue
         args = [a.decode(errors="replace") for a in argv]
-        if "dp_sim.recorder" in args and "--params-file" in args:
+        if "dp_bringup.recorder" in args and "--params-file" in args:
             params = args[args.index("--params-file") + 1]
             if Path(params).resolve().is_relative_to(out.resolve()):
                 return pid
@@ -537,7 +537,17 @@ def test_recorder_killed_mid_run_is_repaired(tmp_path):
     scenario = scenario_file(tmp_path / "crash.yaml", name="crash", duration=80.0)
     out = tmp_path / "run"
     mcap = out / "bag" / "bag.mcap"
-    argv = [PY, "-m", "dp_sim.run", str(scenario), "--out", str(out), "--domain-id", str(DOMAIN_CRASH), "--no-progress"]
+    argv = [
+        PY,
+        "-m",
+        "dp_bringup.run",
+        str(scenario),
+        "--out",
+        str(out),
+        "--domain-id",
+        str(DOMAIN_CRASH),
+        "--no-progress",
+    ]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env_for(DOMAIN_CRASH), text=True)
     children: list[int] = []
     try:
@@ -591,7 +601,7 @@ def test_republish_feeds_a_live_subscriber(short_run):
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from dp_sim.recorder import message_class
+    from dp_bringup.recorder import message_class
 
     topics = ("/dp/sim/odom", "/dp/allocation")
     recorded: dict[str, list[bytes]] = {t: [] for t in topics}
@@ -624,7 +634,17 @@ def test_republish_feeds_a_live_subscriber(short_run):
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
         proc = subprocess.Popen(
-            [PY, "-m", "dp_sim.replay", str(short_run["bag"]), "--republish", "--rate", "0", "--wait-subscribers", "1"],
+            [
+                PY,
+                "-m",
+                "dp_analysis.replay",
+                str(short_run["bag"]),
+                "--republish",
+                "--rate",
+                "0",
+                "--wait-subscribers",
+                "1",
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,

@@ -1,4 +1,4 @@
-"""The paper report: verdict logic on synthetic runs, and ``python -m dp_sim.paper``
+"""The paper report: verdict logic on synthetic runs, and ``python -m dp_analysis.paper``
 end to end on four short runs (not the 200 s paper set) on ROS_DOMAIN_IDs 80..83.
 """
 
@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import yaml
 
+from dp_analysis import report
+from dp_analysis.plots import FIGURES, PIXELS, png_size
 from dp_core.rundata import RunData
-from dp_sim import report
-from dp_sim.plots import FIGURES, PIXELS, png_size
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"
@@ -202,7 +202,11 @@ def run_paper(*args, timeout: float = 480.0) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     proc = subprocess.Popen(
-        [PY, "-m", "dp_sim.paper", *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        [PY, "-m", "dp_analysis.paper", *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
     )
     try:
         out, err = proc.communicate(timeout=timeout)
@@ -339,7 +343,7 @@ def test_report_compares_the_methods(paper_out):
 
 
 def report_case_title(key: str) -> str:
-    from dp_sim.methods import CASES
+    from dp_analysis.methods import CASES
 
     return next(c.title for c in CASES if c.key == key)
 

@@ -25,13 +25,13 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from dp_control import ros
 from dp_control.allocator_diagnostics import AllocatorDiagnostics
 from dp_core import inputs
 from dp_core.accommodation import Accommodation
 from dp_core.allocation import Allocation
 from dp_core.config import load_vehicle, with_method
 from dp_core.errors import InputError, UnderactuatedError
+from dp_graph import ros
 from dp_interfaces.msg import AllocationStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import SetAllocatorConfig
 

@@ -26,7 +26,7 @@ import rclpy  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
-from dp_control import ros  # sets the discovery range before rclpy loads
+from dp_graph import ros  # sets the discovery range before rclpy loads
 from dp_interfaces.srv import SetThrusterFault  # noqa: E402
 
 #: How long one attempt waits for its acknowledgement before sending again (s);

@@ -24,11 +24,10 @@ import sys
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from dp_control import ros
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError
 from dp_core.fdi import DetectorParams, FaultDetector
-from dp_graph import diagnostics
+from dp_graph import diagnostics, ros
 from dp_interfaces.msg import FaultDetectorStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import SetThrusterFault
 

@@ -34,11 +34,10 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from dp_control import ros
 from dp_core.accommodation import Accommodation
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError, UnderactuatedError
-from dp_graph import diagnostics
+from dp_graph import diagnostics, ros
 from dp_interfaces.msg import AllocationStatus, ThrusterHealth
 from dp_interfaces.srv import SetAllocatorConfig, SetThrusterFault
 

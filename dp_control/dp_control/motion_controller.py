@@ -26,13 +26,12 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from dp_control import ros
 from dp_core import inputs
 from dp_core.config import load_controller, load_vehicle
 from dp_core.controller import MotionController
 from dp_core.errors import ConfigError, InputError
 from dp_core.open_loop import OpenLoopSchedule
-from dp_graph import diagnostics
+from dp_graph import diagnostics, ros
 from dp_interfaces.msg import ControllerStatus
 
 

@@ -18,10 +18,9 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from dp_control import ros
 from dp_core.errors import InputError
 from dp_core.measurement import MeasurementNoise
-from dp_graph import diagnostics
+from dp_graph import diagnostics, ros
 
 
 class NavigationNode(Node):

@@ -1,1 +1,1 @@
-"""The DP graph's contract (names, QoS, conversions), node plumbing and diagnostics, shared by dp_control and dp_sim."""
+"""The DP graph's contract (names, QoS, conversions), node plumbing and diagnostics, shared by the node packages."""

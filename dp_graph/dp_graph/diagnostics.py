@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from dp_graph import contract
+from dp_graph import contract, names
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -139,7 +139,7 @@ class Diagnostics:
         self.prefix = fq
         self.hardware_id = node.get_namespace().strip("/") or "dp"
         self.tasks: list[tuple[str, Callable[[Status], None]]] = []
-        self.pub = node.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.QOS_MONITOR)
+        self.pub = node.create_publisher(DiagnosticArray, names.TOPIC_DIAGNOSTICS, contract.QOS_MONITOR)
         self._next_ns: int | None = None
         self._period_ns = round(period * 1e9)
         if not lockstep:

@@ -24,6 +24,7 @@ from rclpy.exceptions import InvalidParameterValueException, ParameterException 
 from dp_core.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE  # noqa: E402
 from dp_graph.contract import *  # noqa: E402,F401,F403 - the contract, re-exported for the nodes
 from dp_graph.contract import stamp_ns, to_stamp  # noqa: E402,F401
+from dp_graph.names import *  # noqa: E402,F401,F403 - the names, re-exported for the nodes
 
 
 class ParameterRangeError(ValueError):
@@ -220,7 +221,7 @@ def main(
         print(f"DP_EXECUTOR must be one of {', '.join(LOOPS)}, got {loop!r}", file=sys.stderr)
         return 2
     if rclpy.ok():
-        # A warm spare (dp_sim.spare) initialised the context with these arguments ahead of
+        # A warm spare (dp_bringup.spare) initialised the context with these arguments ahead of
         # time, without signal handlers so that it could wait on stdin: ours from now on.
         rclpy.signals.install_signal_handlers(rclpy.signals.SignalHandlerOptions.ALL)
     else:

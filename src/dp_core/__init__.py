@@ -4,7 +4,7 @@ Perez & Donaire, "Constrained control design for dynamic positioning of marine
 vehicles with control allocation". Paper symbols are kept (``eta``, ``nu``,
 ``tau``, ``B``, ``alpha``, ``T_v``, ``K_v``); equation numbers are the paper's.
 This package never imports rclpy: the ROS nodes in ``dp_control`` and
-``dp_sim`` are thin wrappers around it.
+``dp_sim`` are thin wrappers around it; ``dp_analysis`` reads its results.
 """
 
 from .allocation import (

@@ -20,7 +20,7 @@ VEHICLES = {
     "workboat": REPO / "test" / "data" / "vehicles" / "workboat.yaml",  # T_v 8, 10, 5 s, heavy
     "small_rov": REPO / "test" / "data" / "vehicles" / "small_rov.yaml",  # 1.5, 2.2, 0.7 s, 3 thrusters
 }
-#: dp-identify's --nav-noise (dp_sim.identify.NAV_NOISE), in SI units.
+#: dp-identify's --nav-noise (dp_analysis.identify.NAV_NOISE), in SI units.
 NAV_NOISE = dict(position_std=0.1, heading_std=math.radians(0.5), velocity_std=0.02, yaw_rate_std=math.radians(0.2))
 
 

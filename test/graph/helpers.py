@@ -167,7 +167,7 @@ class Probe(SpunNode):
     """An rclpy node in the test process, spun in a thread, that collects messages per topic."""
 
     def __init__(self, domain_id: int, topics: dict):
-        from dp_control import ros
+        from dp_graph import ros
 
         super().__init__(domain_id, "test_probe")
         self.messages: dict[str, list] = {t: [] for t in topics}

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from dp_sim.run import main
+from dp_bringup.run import main
 
 from .helpers import write_scenario
 

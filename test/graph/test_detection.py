@@ -8,8 +8,8 @@ import signal
 
 import numpy as np
 
+from dp_analysis.analysis import load_run, read_messages
 from dp_core.config import load_scenario
-from dp_sim.analysis import load_run, read_messages
 
 from .helpers import alive, children_of, dp_run, wait_until, write_scenario
 

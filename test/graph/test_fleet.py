@@ -15,9 +15,9 @@ import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
 
-from dp_graph import contract
+from dp_analysis.analysis import diagnostic_events, load_run, message_counts
+from dp_graph import contract, names
 from dp_interfaces.msg import AllocationStatus, ControllerStatus
-from dp_sim.analysis import diagnostic_events, load_run, message_counts
 
 from .helpers import BIN, Probe, dp_run, run_cli, wait_until, write_scenario
 
@@ -126,11 +126,11 @@ def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
         assert summary["namespace"] == f"/{vessel}"
         assert summary["steps"] == 700 and summary["sim_time"] == 35.0
         bag = tmp_path / vessel / "bag"
-        names = set(message_counts(bag))
+        recorded = set(message_counts(bag))
         # Every recorded topic carries the namespace, /clock aside; the whole contract is there.
-        assert {n for n in names if not n.startswith(f"/{vessel}/")} == {"/clock"}
-        expected = {contract.resolve(t, vessel) for t in contract.TOPICS}
-        assert expected <= names, expected - names
+        assert {n for n in recorded if not n.startswith(f"/{vessel}/")} == {"/clock"}
+        expected = {names.resolve(t, vessel) for t in names.TOPICS}
+        assert expected <= recorded, expected - recorded
         run = load_run(bag)
         assert run.steps == 700
     run1 = load_run(tmp_path / "vessel1" / "bag")

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import yaml
 
+from dp_analysis.analysis import load_run
 from dp_core.config import load_scenario, load_vehicle
 from dp_core.metrics import summary
 from dp_core.simulation import simulate
-from dp_sim.analysis import load_run
 
 from .helpers import BIN, REPO, run_cli, write_scenario
 
@@ -102,7 +102,7 @@ def test_text_report_and_bag_mode(tmp_path, domain_id):
 
 
 def _partial_bag(source, target, keep):
-    from dp_sim.bag import TOPICS, BagWriter
+    from dp_analysis.bag import TOPICS, BagWriter
 
     meta = yaml.safe_load((source / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     writer = BagWriter(target, {t: TOPICS[t] for t in keep}, custom_data=meta["custom_data"])

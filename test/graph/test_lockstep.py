@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from dp_analysis.analysis import load_run, read_messages
 from dp_core.config import load_scenario
 from dp_core.metrics import summary
 from dp_core.simulation import simulate
-from dp_sim.analysis import load_run, read_messages
 
 from .helpers import REPO, dp_run, write_scenario
 

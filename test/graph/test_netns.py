@@ -78,7 +78,7 @@ def error_m(m: dict) -> float:
 
 def test_drive_cabinet_partition_fails_safe(tmp_path, netns_pair, domain_id):
     """2 s without the controllers: 0 N within the timeout, back at the set-point after, nobody dead, nothing detected."""
-    from dp_sim.analysis import read_messages
+    from dp_analysis.analysis import read_messages
 
     pair = netns_pair
     drive, control = pair.a, pair.b
@@ -157,7 +157,7 @@ ACCOMMODATED = [1.0, 1.0, 0.0, 1.0]  # stern_port removed
 
 def test_vessel_keeps_station_through_a_shore_partition(tmp_path, netns_pair, domain_id):
     """10 s without the shore: no step lost, thrust and the accommodation kept; the shore catches up after."""
-    from dp_sim.analysis import read_messages
+    from dp_analysis.analysis import read_messages
 
     pair = netns_pair
     vessel, shore = pair.a, pair.b

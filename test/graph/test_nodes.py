@@ -15,10 +15,10 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from dp_control import ros
 from dp_control.allocator import AllocatorNode
 from dp_control.fault_detector import FaultDetectorNode
 from dp_control.motion_controller import MotionControllerNode
+from dp_graph import ros
 from dp_interfaces.msg import AllocationStatus, ControllerStatus, FaultDetectorStatus, ThrusterCommand
 from dp_interfaces.srv import SetAllocatorConfig
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
 
-from dp_graph import contract
+from dp_graph import contract, names
 from dp_interfaces.msg import ThrusterCommand
 
 from .helpers import Probe, children_of, dp_run, wait_until, write_scenario
@@ -252,7 +252,7 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
         assert result["final_error"]["n"] < 0.1 and result["final_error"]["e"] < 0.1
         assert result["thrust_limit_violations"] == 0
         # The bag holds the restarts as dp-run's diagnostics.
-        from dp_sim.analysis import read_messages
+        from dp_analysis.analysis import read_messages
 
         messages, _ = read_messages(out / "bag", {"/diagnostics", "/dp/allocation"})
         events = [s for arr in messages["/diagnostics"] for s in arr.status if s.name == "dp_run: restarts"]
@@ -307,7 +307,7 @@ def test_soak_lockstep_ten_minutes(tmp_path, procs, domain_id):
     """10 simulated minutes in lock-step: every step exactly once on every topic, no node growing > 10 MB RSS."""
     import threading
 
-    from dp_sim.analysis import iter_messages
+    from dp_analysis.analysis import iter_messages
 
     scenario = write_scenario(
         tmp_path / "soak.yaml",
@@ -347,10 +347,10 @@ def test_soak_lockstep_ten_minutes(tmp_path, procs, domain_id):
     N = round(SOAK_S * 20.0)
     result = json.loads((out / "summary.json").read_text())
     counts = result["messages"]
-    for topic in contract.PER_STEP_TOPICS:
-        assert counts[contract.resolve(topic, "")] == N, (topic, counts)
-    for topic in contract.PER_STATE_TOPICS:
-        assert counts[contract.resolve(topic, "")] == N + 1, (topic, counts)
+    for topic in names.PER_STEP_TOPICS:
+        assert counts[names.resolve(topic, "")] == N, (topic, counts)
+    for topic in names.PER_STATE_TOPICS:
+        assert counts[names.resolve(topic, "")] == N + 1, (topic, counts)
     # Each step exactly once, in order: the stamps are t_k for k = 0 .. N.
     stamps = {"/dp/sim/odom": [], "/dp/thruster_cmd": []}
     for topic, _, msg in iter_messages(out / "bag", set(stamps)):

@@ -22,7 +22,7 @@ import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 
-from dp_graph import contract
+from dp_graph import contract, names
 from dp_interfaces.msg import AllocationStatus, ThrusterCommand
 
 
@@ -53,12 +53,12 @@ def main(path: str, allocation: bool = True, commands: bool = False) -> int:
     def on_command(msg):
         out.write(json.dumps({"topic": "command", "t": stamp(msg), "recv": time.time()}) + "\n")
 
-    node.create_subscription(ThrusterCommand, contract.TOPIC_SIM_FORCE, on_force, contract.QOS_STEP)
+    node.create_subscription(ThrusterCommand, names.TOPIC_SIM_FORCE, on_force, contract.QOS_STEP)
     if allocation:
-        node.create_subscription(AllocationStatus, contract.TOPIC_ALLOCATION, on_allocation, contract.QOS_STEP)
+        node.create_subscription(AllocationStatus, names.TOPIC_ALLOCATION, on_allocation, contract.QOS_STEP)
     if commands:
-        node.create_subscription(ThrusterCommand, contract.TOPIC_THRUSTER_CMD, on_command, contract.QOS_CONTROL_LIVE)
-    node.create_subscription(Odometry, contract.TOPIC_SIM_ODOM, on_odom, contract.QOS_STEP)
+        node.create_subscription(ThrusterCommand, names.TOPIC_THRUSTER_CMD, on_command, contract.QOS_CONTROL_LIVE)
+    node.create_subscription(Odometry, names.TOPIC_SIM_ODOM, on_odom, contract.QOS_STEP)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

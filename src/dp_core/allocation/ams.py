@@ -263,3 +263,34 @@ def slice_polygon(A, lo, hi, axis: int, value: float = 0.0, tol: float = 1e-9) -
     if len(points) < 3:
         return np.zeros((0, 2))
     return _ordered(np.array(points))
+
+
+# ---------------------------------------------------------------- the scaled set against the AMS
+
+
+def slice_area_ratio(cfg, axis: int, value: float) -> float:
+    """Area of the scaled set's slice over the AMS's, at ``tau[axis] = value``; NaN where the AMS's slice is empty.
+
+    ``cfg`` is an :class:`~dp_core.allocation.configuration.AllocatorConfiguration`:
+    its ``ams`` (the attainable set of direct allocation) and ``pinv_box``
+    (the set ``{tau : L <= B† tau <= U}`` that the α scaling keeps to).
+    """
+    ams = slice_polygon(cfg.ams.slabs.A, cfg.ams.slabs.lo, cfg.ams.slabs.hi, axis=axis, value=value)
+    box = slice_polygon(cfg.pinv_box.A, cfg.pinv_box.lo, cfg.pinv_box.hi, axis=axis, value=value)
+    if len(ams) < 3:
+        return math.nan
+    return (polygon_area(box) if len(box) >= 3 else 0.0) / polygon_area(ams)
+
+
+def worst_corner(cfg) -> np.ndarray:
+    """A vertex of the AMS where the scaled set's gauge is largest: the direction where direct gains most."""
+    corners = cfg.ams.corners()
+    return corners[int(np.argmax([cfg.pinv_box.gauge(c) for c in corners]))]
+
+
+def set_ratios(cfg) -> tuple[float, float]:
+    """``(vol(scaled set) / vol(AMS), worst-direction gain of direct over scaled)`` of one configuration."""
+    box = cfg.pinv_box
+    ratio = polytope_volume(box.A, box.lo, box.hi) / cfg.ams.volume()
+    gain = max(box.gauge(c) for c in cfg.ams.corners())
+    return float(ratio), float(gain)

@@ -2,7 +2,7 @@
 and the six-thruster vehicle's static wind plot for every method it accepts.
 
 Everything is in-process (no ROS): :mod:`dp_core.capability` and the plots of
-:mod:`dp_sim.capability`. The dynamic sweep runs on local processes.
+:mod:`dp_analysis.capability`. The dynamic sweep runs on local processes.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dp_analysis.capability import _Local, polar_figure, run_jobs
 from dp_core import capability as cap
 from dp_core.config import CONFIG_DIR, load_controller, load_vehicle
-from dp_sim.capability import _Local, polar_figure, run_jobs
 
 #: The dynamic sweep of the report: coarser than dp-capability's default 10 deg to keep make run short.
 DYNAMIC_STEP_DEG = 45.0

@@ -8,7 +8,7 @@ un-namespaced ones (``/dp/sim/odom``) on reading (:func:`bag_namespace`).
 The reader API, for scripts and notebooks (``dp-replay``, its figures and the
 paper report use exactly these)::
 
-    from dp_sim.analysis import load_run, open_bag
+    from dp_analysis.analysis import load_run, open_bag
     run = load_run("runs/paper/paper-1-nominal-aw/bag")   # dp_core.rundata.RunData
     run.t, run.eta, run.nu          # (N+1,) s; (N+1, 3) n, e [m], psi [rad]; u, v [m/s], r [rad/s]
     run.eta_ref, run.nu_ref         # (N, 3) set-point and nu_ref = P e_p at t_k
@@ -33,9 +33,9 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from dp_analysis.bag import BagError, check_bag
 from dp_core.rundata import RunData
-from dp_graph import contract
-from dp_sim.bag import BagError, check_bag
+from dp_graph import names
 
 #: Topics a full analysis needs, and what each gives.
 REQUIRED = {
@@ -57,10 +57,10 @@ def bag_namespace(bag: Path, topic_names=None) -> str:
     """The namespace a bag was recorded in: the run description's, else where ``dp/sim/odom`` sits."""
     info = custom_data(bag)
     if "namespace" in info:
-        return contract.namespace_of(info["namespace"])
+        return names.namespace_of(info["namespace"])
     if topic_names is None:
         topic_names = message_counts(bag).keys()
-    return contract.namespace_of_topics(topic_names)
+    return names.namespace_of_topics(topic_names)
 
 
 def iter_messages(bag: Path, topics=None):
@@ -75,7 +75,7 @@ def iter_messages(bag: Path, topics=None):
     try:
         with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
             ns = bag_namespace(bag, [c.topic for c in reader.connections])
-            name = {c.topic: contract.canonical(c.topic, ns) for c in reader.connections}
+            name = {c.topic: names.canonical(c.topic, ns) for c in reader.connections}
             wanted = [c for c in reader.connections if topics is None or name[c.topic] in topics]
             if not wanted:
                 return
@@ -415,12 +415,12 @@ def diagnostic_events(bag: Path | str) -> list[DiagnosticEvent]:
     clock_log, clock_t = [], []
     diags = []
     for topic, log_time, msg in iter_messages(
-        bag, {contract.resolve(contract.TOPIC_DIAGNOSTICS), contract.CLOCK, contract.resolve(contract.TOPIC_SIM_ODOM)}
+        bag, {names.resolve(names.TOPIC_DIAGNOSTICS), names.CLOCK, names.resolve(names.TOPIC_SIM_ODOM)}
     ):
-        if topic == contract.CLOCK:
+        if topic == names.CLOCK:
             clock_log.append(log_time)
             clock_t.append(msg.clock.sec + msg.clock.nanosec * 1e-9)
-        elif topic == contract.resolve(contract.TOPIC_SIM_ODOM):
+        elif topic == names.resolve(names.TOPIC_SIM_ODOM):
             t0 = _stamp(msg) if t0 is None else t0
         else:
             diags.append((log_time, msg))

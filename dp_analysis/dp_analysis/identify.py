@@ -95,8 +95,8 @@ def signals_from_bag(bag: Path) -> Signals:
     with the end of its step, together with the odometry of that instant. The
     longest run of consecutive steps is used.
     """
-    from dp_sim.analysis import configuration_matrix, custom_data, read_messages
-    from dp_sim.bag import BagError
+    from dp_analysis.analysis import configuration_matrix, custom_data, read_messages
+    from dp_analysis.bag import BagError
 
     bag = Path(bag)
     try:
@@ -187,7 +187,8 @@ def identification_scenario(vehicle_file: Path, vehicle, name: str) -> tuple[dic
 
 def run_on_simulator(vehicle_file: Path, work: Path, nav_noise: bool, progress: bool) -> Path:
     """Write the scenario into ``work``, run it through the graph into ``work/run``; return the bag."""
-    from dp_sim.run import Runner, fresh_domain_id
+    from dp_analysis.graph_runs import run_graph
+    from dp_graph.domain import fresh_domain_id
 
     vehicle = load_vehicle(vehicle_file)
     data, manoeuvre = identification_scenario(vehicle_file, vehicle, f"identify-{Path(vehicle_file).stem}")
@@ -202,18 +203,19 @@ def run_on_simulator(vehicle_file: Path, work: Path, nav_noise: bool, progress: 
     except ConfigError as exc:
         raise IdentifyError(f"the identification scenario does not load: {exc}") from None
     domain_id = int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID", "").isdigit() else fresh_domain_id()
-    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-    extra = {"navigation": {"noise": dict(NAV_NOISE)}} if nav_noise else {}
-    runner = Runner(
-        scenario, work / "run", domain_id, realtime=False, progress=progress, timeout=60.0, extra_parameters=extra
-    )
+    params = None
+    if nav_noise:
+        params = work / "params.yaml"
+        params.write_text(yaml.safe_dump({"navigation": {"noise": dict(NAV_NOISE)}}, sort_keys=False))
     print(
         f"dp-identify: {scenario.name} through the node graph on ROS_DOMAIN_ID={domain_id} "
         f"({scenario.steps} steps{', navigation noise on' if nav_noise else ''})",
         file=sys.stderr,
     )
-    with contextlib.redirect_stdout(sys.stderr):  # stdout carries only the result
-        code = runner.run()
+    # stdout carries only the result: dp-run's output goes to stderr.
+    code, _, _ = run_graph(
+        scenario_file, work / "run", domain_id, timeout=60.0, params=params, stream=True, progress=progress
+    )
     if code != 0:
         raise IdentifyError(f"the identification run failed (dp-run exit code {code}); see the messages above", code)
     return work / "run" / "bag"

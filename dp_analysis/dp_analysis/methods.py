@@ -37,11 +37,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from dp_analysis.report import fmt_number
+from dp_core.allocation import METHODS
+from dp_core.allocation.ams import set_ratios, slice_area_ratio, worst_corner
+from dp_core.config import CONFIG_DIR
 from dp_core.metrics import AXES, tracking_error
 from dp_core.rundata import RunData
-from dp_sim.report import fmt_number
 
-METHOD_ORDER = ("scaled", "clipped", "qp", "direct")
 SETTLE_POS = 0.5  # m, n and e
 SETTLE_HEADING_DEG = 2.0  # deg
 #: The failure whose allocation sets are drawn beside the nominal ones (experiment 3's).
@@ -49,7 +51,8 @@ FAILURE = "stern_port"
 #: Two runs whose commanded forces differ by no more than this (N) are called identical.
 SAME_FORCE = 1e-6
 DEG = 180.0 / math.pi
-DEFAULT_SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+#: The installed scenarios (the checkout's config/scenarios in a source tree).
+DEFAULT_SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
 
 @dataclass(frozen=True)
@@ -131,34 +134,6 @@ def measures(mr: MethodRun) -> dict:
     }
 
 
-def slice_area_ratio(cfg, axis: int, value: float) -> float:
-    """Area of the scaled set's slice over the AMS's, at ``tau[axis] = value``."""
-    from dp_core.allocation import slice_polygon
-    from dp_core.allocation.ams import polygon_area
-
-    ams = slice_polygon(cfg.ams.slabs.A, cfg.ams.slabs.lo, cfg.ams.slabs.hi, axis=axis, value=value)
-    box = slice_polygon(cfg.pinv_box.A, cfg.pinv_box.lo, cfg.pinv_box.hi, axis=axis, value=value)
-    if len(ams) < 3:
-        return math.nan
-    return (polygon_area(box) if len(box) >= 3 else 0.0) / polygon_area(ams)
-
-
-def worst_corner(cfg) -> np.ndarray:
-    """A vertex of the AMS where the scaled set's gauge is largest: the direction where direct gains most."""
-    corners = cfg.ams.corners()
-    return corners[int(np.argmax([cfg.pinv_box.gauge(c) for c in corners]))]
-
-
-def set_ratios(cfg) -> tuple[float, float]:
-    """``(vol(scaled set) / vol(AMS), worst-direction gain of direct over scaled)`` of one configuration."""
-    from dp_core.allocation import polytope_volume
-
-    box = cfg.pinv_box
-    ratio = polytope_volume(box.A, box.lo, box.hi) / cfg.ams.volume()
-    gain = max(box.gauge(c) for c in cfg.ams.corners())
-    return float(ratio), float(gain)
-
-
 def first_demand(run: RunData, allocator) -> dict | None:
     """At the last set-point change: ``tau_uc``, its angle to the nearest worst-gain direction and direct's gain along it."""
     changes = np.flatnonzero(np.any(np.diff(run.eta_ref, axis=0) != 0, axis=1)) + 1
@@ -198,14 +173,14 @@ def variant_file(source: Path, method: str, name: str, directory: Path) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"{name}.yaml"
     path.write_text(
-        f"# {name}: {Path(source).name} with allocation: {method} (written by dp_sim.methods)\n"
+        f"# {name}: {Path(source).name} with allocation: {method} (written by dp_analysis.methods)\n"
         + yaml.safe_dump(data, sort_keys=False)
     )
     return path
 
 
 def case_file(case: Case, scenario_dir: Path) -> Path:
-    """The case's scenario in ``scenario_dir``; cases 3 and 4 fall back to the repository's own files."""
+    """The case's scenario in ``scenario_dir``; cases 3 and 4 fall back to the installed ones."""
     path = Path(scenario_dir) / case.file
     if not path.is_file() and case.paper_run is None:
         return DEFAULT_SCENARIO_DIR / case.file
@@ -217,19 +192,19 @@ def run_comparison(
     scenario_dir: Path,
     paper_results: dict,
     timeout: float,
-    methods=METHOD_ORDER,
+    methods=tuple(METHODS),
     log=print,
     domain_ids=None,
 ) -> Comparison:
     """Every case through the graph with every method (reusing the paper runs), measured and drawn."""
+    from dp_analysis import report
+    from dp_analysis.analysis import open_bag
+    from dp_analysis.graph_runs import run_graph
+    from dp_analysis.plots import plot_allocation_sets, plot_method_alpha
     from dp_core.config import load_scenario, with_method
     from dp_core.errors import ConfigError
     from dp_core.simulation import simulate
-    from dp_sim import report
-    from dp_sim.analysis import open_bag
-    from dp_sim.paper import run_graph
-    from dp_sim.plots import plot_allocation_sets, plot_method_alpha
-    from dp_sim.run import fresh_domain_id
+    from dp_graph.domain import fresh_domain_id
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -471,7 +446,7 @@ def _findings(comp: Comparison, key: str, methods) -> list[str]:
     return out
 
 
-def render(comp: Comparison, methods=METHOD_ORDER, report_dir: Path | None = None) -> str:
+def render(comp: Comparison, methods=tuple(METHODS), report_dir: Path | None = None) -> str:
     """The markdown section; figure links relative to ``report_dir`` (default: the comparison's parent)."""
     report_dir = Path(report_dir or comp.out_dir.parent)
     lines = [

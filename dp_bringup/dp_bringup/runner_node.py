@@ -2,7 +2,7 @@
 
 It checks that the graph is matched, publishes set-points and waits for their
 acknowledgement, calls the simulator and the fault manager, and follows the
-recorder's counts. The waiting itself is done by :class:`dp_sim.run.Runner`.
+recorder's counts. The waiting itself is done by :class:`dp_bringup.run.Runner`.
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from dp_bringup.recorder import STATUS_TOPIC
 from dp_core import inputs
 from dp_core.errors import InputError
 from dp_graph import ros
 from dp_interfaces.msg import ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
-from dp_sim.recorder import STATUS_TOPIC
 
 #: ``--respawn``: messages kept per watched output topic (at 20 Hz, 10 s).
 FLOW_DEPTH = 200

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import ctypes
-import os
 import signal
 import subprocess
 import sys
@@ -83,10 +82,10 @@ class ProcessGroup:
         return self.start(name, [sys.executable, "-m", module, *args], append=append)
 
     def start_spare(self, name: str, module: str, args: list[str]) -> NodeProcess:
-        """A warm spare of node ``name`` (``dp_sim.spare``): imported, idle until :meth:`activate`."""
+        """A warm spare of node ``name`` (``dp_bringup.spare``): imported, idle until :meth:`activate`."""
         return self.start(
             name,
-            [sys.executable, "-m", "dp_sim.spare", module, *args],
+            [sys.executable, "-m", "dp_bringup.spare", module, *args],
             append=True,
             stdin_pipe=True,
             expected_exit=True,
@@ -96,7 +95,7 @@ class ProcessGroup:
     @staticmethod
     def activate(spare: NodeProcess) -> bool:
         """Turn a waiting spare into its node; False if it is gone (start the node cold then)."""
-        from dp_sim.spare import GO
+        from dp_bringup.spare import GO
 
         if spare.popen.poll() is not None or spare.popen.stdin is None:
             return False
@@ -165,12 +164,3 @@ def alive(pid: int) -> bool:
         return state not in ("Z", "X")
     except (OSError, IndexError):
         return False
-
-
-def ros_env(domain_id: int) -> dict:
-    """The environment of every process we start: our domain, loopback-only discovery."""
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dp_analysis.bag import BagError
 from dp_core.geometry import body_to_world, hull_outline, limit_of
-from dp_sim.bag import BagError
 
 GREEN = "#1a9e40"
 ORANGE = "#f08c0d"
@@ -85,7 +85,7 @@ def frame_count(duration: float, fps: float, speed: float) -> int:
 def animate(
     recording, path: Path, *, fps: float = 10.0, speed: float | None = None, dpi: int = 100, progress: bool = True
 ) -> dict:
-    """Write the animation of ``recording`` (:func:`dp_sim.analysis.open_bag`) to ``path``; returns what was written."""
+    """Write the animation of ``recording`` (:func:`dp_analysis.analysis.open_bag`) to ``path``; returns what was written."""
     import matplotlib
 
     matplotlib.use("Agg")

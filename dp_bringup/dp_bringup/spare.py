@@ -1,4 +1,4 @@
-"""``python -m dp_sim.spare MODULE ARGS...``: a warm spare of a node process for ``dp-run --respawn``.
+"""``python -m dp_bringup.spare MODULE ARGS...``: a warm spare of a node process for ``dp-run --respawn``.
 
 A restarted node spends most of its way back importing (Python, numpy, rclpy
 and the message packages: 1 to 4 s on a loaded 2-core host) and being found
@@ -44,7 +44,7 @@ def set_process_name(name: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if not argv:
-        print("usage: python -m dp_sim.spare MODULE [ARGS...]", file=sys.stderr)
+        print("usage: python -m dp_bringup.spare MODULE [ARGS...]", file=sys.stderr)
         return 2
     module_name, args = argv[0], argv[1:]
     node = module_name.rsplit(".", 1)[-1]

@@ -21,9 +21,9 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from dp_analysis.bag import BagWriter
 from dp_graph import ros
 from dp_graph.diagnostics import Diagnostics
-from dp_sim.bag import BagWriter
 
 STATUS_TOPIC = ros.TOPIC_RECORDER_STATUS
 #: Deeper than any backlog a lock-step run builds (a few messages per topic).

@@ -25,11 +25,14 @@ from collections import deque
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from dp_graph import contract  # noqa: E402
+from dp_graph import (
+    contract,  # noqa: E402
+    names,  # noqa: E402
+)
 
 PROG = "dp-status"
 #: Nodes whose presence means a DP graph runs in the namespace.
-GRAPH_NODES = (contract.NODE_ALLOCATOR, contract.NODE_SIM, contract.NODE_CONTROLLER)
+GRAPH_NODES = (names.NODE_ALLOCATOR, names.NODE_SIM, names.NODE_CONTROLLER)
 
 
 def bar(value: float, lower: float, upper: float, width: int = 11) -> str:
@@ -76,12 +79,12 @@ class Monitor:
         self.limits: dict[str, tuple[float, float]] = {}
         self.diagnostics: dict[str, tuple[int, str]] = {}
         subs = {
-            contract.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
-            contract.TOPIC_SIM_FORCE: (ThrusterCommand, contract.QOS_VIEW),
-            contract.TOPIC_CONTROLLER_STATUS: (ControllerStatus, contract.QOS_VIEW),
-            contract.TOPIC_SIM_ODOM: (Odometry, contract.QOS_VIEW),
-            contract.TOPIC_SIM_HEALTH: (ThrusterHealth, contract.QOS_LATCHED),
-            contract.TOPIC_DIAGNOSTICS: (DiagnosticArray, contract.QOS_MONITOR),
+            names.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
+            names.TOPIC_SIM_FORCE: (ThrusterCommand, contract.QOS_VIEW),
+            names.TOPIC_CONTROLLER_STATUS: (ControllerStatus, contract.QOS_VIEW),
+            names.TOPIC_SIM_ODOM: (Odometry, contract.QOS_VIEW),
+            names.TOPIC_SIM_HEALTH: (ThrusterHealth, contract.QOS_LATCHED),
+            names.TOPIC_DIAGNOSTICS: (DiagnosticArray, contract.QOS_MONITOR),
         }
         for topic, (msg_type, qos) in subs.items():
             self.node.create_subscription(msg_type, topic, self._keeper(topic), qos)
@@ -100,9 +103,9 @@ class Monitor:
         def keep(msg) -> None:
             with self.lock:
                 self.latest[topic] = msg
-                if topic == contract.TOPIC_ALLOCATION:
+                if topic == names.TOPIC_ALLOCATION:
                     self.alloc_times.append(time.monotonic())
-                elif topic == contract.TOPIC_DIAGNOSTICS:
+                elif topic == names.TOPIC_DIAGNOSTICS:
                     self._take_diagnostics(msg)
 
         return keep
@@ -126,13 +129,12 @@ class Monitor:
     def has_data(self) -> bool:
         with self.lock:
             return all(
-                t in self.latest
-                for t in (contract.TOPIC_ALLOCATION, contract.TOPIC_SIM_ODOM, contract.TOPIC_CONTROLLER_STATUS)
+                t in self.latest for t in (names.TOPIC_ALLOCATION, names.TOPIC_SIM_ODOM, names.TOPIC_CONTROLLER_STATUS)
             )
 
     def limits_known(self) -> bool:
         with self.lock:
-            alloc = self.latest.get(contract.TOPIC_ALLOCATION)
+            alloc = self.latest.get(names.TOPIC_ALLOCATION)
             return alloc is not None and all(n in self.limits for n in alloc.names)
 
     def snapshot(self) -> dict:
@@ -151,17 +153,17 @@ class Monitor:
 
 def build_snapshot(latest: dict, alloc_times: list, limits: dict, diagnostics: dict, namespace: str) -> dict:
     """Everything the view shows, as plain data (what ``--once --json`` prints)."""
-    alloc = latest.get(contract.TOPIC_ALLOCATION)
-    force = latest.get(contract.TOPIC_SIM_FORCE)
-    ctrl = latest.get(contract.TOPIC_CONTROLLER_STATUS)
-    odom = latest.get(contract.TOPIC_SIM_ODOM)
-    health = latest.get(contract.TOPIC_SIM_HEALTH)
-    names = list(alloc.names) if alloc is not None else list(force.names) if force is not None else []
+    alloc = latest.get(names.TOPIC_ALLOCATION)
+    force = latest.get(names.TOPIC_SIM_FORCE)
+    ctrl = latest.get(names.TOPIC_CONTROLLER_STATUS)
+    odom = latest.get(names.TOPIC_SIM_ODOM)
+    health = latest.get(names.TOPIC_SIM_HEALTH)
+    thruster_names = list(alloc.names) if alloc is not None else list(force.names) if force is not None else []
     applied = dict(zip(force.names, force.force)) if force is not None else {}
     physical = dict(zip(health.names, health.healthy)) if health is not None else {}
     seen = max([abs(v) for v in (list(alloc.force) if alloc is not None else []) + list(applied.values())] + [1.0])
     thrusters = []
-    for i, name in enumerate(names):
+    for i, name in enumerate(thruster_names):
         healthy = bool(alloc.healthy[i]) if alloc is not None else True
         effectiveness = list(getattr(alloc, "effectiveness", []) or [])
         lower, upper = limits.get(name, (-seen, seen))
@@ -303,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json and not args.once:
         parser.error("--json goes with --once")
     try:
-        namespace = contract.namespace_of(args.namespace)
+        namespace = names.namespace_of(args.namespace)
     except ValueError as exc:
         parser.error(f"--namespace: {exc}")
     domain = os.environ.get("ROS_DOMAIN_ID", "0")

@@ -80,7 +80,7 @@ def missing_files(scenario_dir: Path) -> list[str]:
 
 def detector_trace(bag: Path) -> dict | None:
     """The detector's status per step as arrays (state codes, statistic, kind), or None if the run had none."""
-    from dp_sim.analysis import read_messages
+    from dp_analysis.analysis import read_messages
 
     messages, _ = read_messages(bag, {"/dp/fault_detector/status"})
     status = sorted(messages.get("/dp/fault_detector/status", []), key=lambda m: m.step)
@@ -159,7 +159,7 @@ def measure(res: DetectionRun, free: RunData) -> dict:
 
 def plot(res: DetectionRun, path: Path) -> Path:
     """Excursion, alpha and the detector's states (and statistics) of one run."""
-    from dp_sim import plots
+    from dp_analysis import plots
 
     run = res.run
     m = res.measures
@@ -198,7 +198,7 @@ def plot(res: DetectionRun, path: Path) -> Path:
 
 
 def plot_comparison(results: list[DetectionRun], path: Path) -> Path:
-    from dp_sim import plots
+    from dp_analysis import plots
 
     fig, axes = plots._figure(2)
     for res in results:
@@ -225,7 +225,7 @@ def _events(ax, m: dict) -> None:
 
 def analyse(res: DetectionRun) -> None:
     """Read the bag of a finished run and fill the measures and the figure (or the error)."""
-    from dp_sim.analysis import open_bag
+    from dp_analysis.analysis import open_bag
 
     try:
         recording = open_bag(res.out_dir / "bag")

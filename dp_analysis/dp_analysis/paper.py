@@ -1,14 +1,14 @@
-"""``python -m dp_sim.paper [--out runs/paper] [--force]``: the paper's four experiments, reported.
+"""``python -m dp_analysis.paper [--out runs/paper] [--force]``: the paper's four experiments, reported.
 
 Runs ``config/scenarios/paper-{1-nominal-aw,2-nominal-no-aw,3-fault-aw,4-fault-no-aw}.yaml``
 (and experiment 5, ``exp-5-fdi-{none,feedback,motion}.yaml``, when they are in the
-scenario directory; :mod:`dp_sim.detection_report`)
+scenario directory; :mod:`dp_analysis.detection_report`)
 through the node graph (``dp-run`` as subprocesses, one after another, each on
 its own fresh ``ROS_DOMAIN_ID``), so that ``OUT/<scenario>/`` holds each run's
 ``summary.json``, ``bag``, ``figures/`` and ``dp-run.log``; then writes
-``OUT/report.md`` (see :mod:`dp_sim.report`) and prints the verdicts and the
+``OUT/report.md`` (see :mod:`dp_analysis.report`) and prints the verdicts and the
 total wall time. Then (unless ``--methods none``) the allocation methods are
-compared in the same closed loop on four cases (:mod:`dp_sim.methods`), in
+compared in the same closed loop on four cases (:mod:`dp_analysis.methods`), in
 ``OUT/methods/``, and the report gains that section. Exit codes: 0 ok, 1 a
 run failed (the report says which), 2 bad input (a scenario file, an unknown
 ``--methods`` name, or the output directory exists without --force).
@@ -18,18 +18,16 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import os
 import shutil
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
+from dp_analysis.graph_runs import run_graph
+from dp_core.allocation import METHODS
 from dp_core.config import CONFIG_DIR, load_scenario
 from dp_core.errors import ConfigError
 from dp_core.metrics import summary
-from dp_sim.methods import METHOD_ORDER
 
 PROG = "dp-paper"
 SCENARIO_FILES = (
@@ -48,7 +46,7 @@ def _domain_ids(given: str | None, count: int) -> list[int | None]:
         if len(ids) != count or len(set(ids)) != count or not all(0 <= i <= 232 for i in ids):
             raise ValueError(f"--domain-ids needs {count} distinct ids in 0..232, got {given!r}")
         return ids
-    from dp_sim.run import fresh_domain_id
+    from dp_graph.domain import fresh_domain_id
 
     chosen: list[int] = []
     while len(chosen) < count:
@@ -73,47 +71,11 @@ def _methods(given: str) -> tuple[str, ...]:
     return names
 
 
-def run_graph(
-    scenario_file: Path, out: Path, domain_id: int | None, timeout: float, namespace: str = ""
-) -> tuple[int, str, float]:
-    """One ``dp-run`` subprocess: ``(exit code, its output, wall time)``; always reaped."""
-    argv = [
-        sys.executable,
-        "-m",
-        "dp_sim.run",
-        str(scenario_file),
-        "--out",
-        str(out),
-        "--no-progress",
-        "--timeout",
-        str(timeout),
-    ]
-    if namespace:
-        argv += ["--namespace", namespace]
-    if domain_id is not None:
-        argv += ["--domain-id", str(domain_id)]
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    start = time.monotonic()
-    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
-    try:
-        output, _ = proc.communicate()
-    finally:
-        if proc.poll() is None:  # interrupted: let dp-run stop its nodes, then make sure
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-    return proc.returncode, output.decode(errors="replace"), time.monotonic() - start
-
-
 def run_experiment5(scenario_dir: Path, out: Path, timeout: float, domain_ids=None):
     """Experiment 5's three graph runs, analysed; ``([], missing)`` if its files are absent.
 
     ``domain_ids``: an iterator of ROS_DOMAIN_IDs to use in turn (default: a fresh one per run)."""
-    from dp_sim import detection_report
+    from dp_analysis import detection_report
 
     missing = detection_report.missing_files(scenario_dir)
     if missing:
@@ -138,9 +100,37 @@ def run_experiment5(scenario_dir: Path, out: Path, timeout: float, domain_ids=No
     return results, []
 
 
+def required_files(scenario_dir: Path, methods: bool = True, capability: bool = True) -> list[Path]:
+    """Every scenario and vehicle file the whole report reads, as it will look them up."""
+    from dp_analysis import detection_report
+    from dp_analysis import methods as compare
+
+    files = [Path(scenario_dir) / f for f in SCENARIO_FILES]
+    if methods:
+        files += [compare.case_file(case, scenario_dir) for case in compare.CASES]
+    files += [Path(scenario_dir) / f for f in detection_report.FILES.values()]
+    if capability:
+        files.append(CONFIG_DIR / "vehicle_six.yaml")
+    return list(dict.fromkeys(files))
+
+
+def check_files(scenario_dir: Path, methods: bool, capability: bool) -> int:
+    """``--check``: load every file the report needs; 0 when all load, 2 naming the first that does not."""
+    from dp_core.config import load_vehicle
+
+    for path in required_files(scenario_dir, methods, capability):
+        try:
+            (load_vehicle if path.name.startswith("vehicle") else load_scenario)(path)
+        except (ConfigError, OSError) as exc:
+            print(f"{PROG}: {exc}", file=sys.stderr)
+            return 2
+        print(path)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m dp_sim.paper",
+        prog="python -m dp_analysis.paper",
         description="Run the paper's four experiments through the node graph and write report.md.",
     )
     parser.add_argument("--out", type=Path, default=Path("runs/paper"), help="output directory (default runs/paper)")
@@ -156,9 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=60.0, help="dp-run's --timeout per graph event (s)")
     parser.add_argument(
         "--methods",
-        default=",".join(METHOD_ORDER),
+        default=",".join(tuple(METHODS)),
         help="allocation methods compared in the closed loop, comma-separated, or 'none' to skip the "
-        f"comparison (default {','.join(METHOD_ORDER)})",
+        f"comparison (default {','.join(tuple(METHODS))})",
     )
     parser.add_argument(
         "--namespace", default="", metavar="NS", help="dp-run's --namespace for every run (default none)"
@@ -166,10 +156,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-capability", action="store_true", help="skip the capability section (dp-capability plots)"
     )
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="only load every scenario and vehicle file the report needs, print their paths, and exit",
+    )
     args = parser.parse_args(argv)
     start = time.monotonic()
+    if args.check:
+        return check_files(args.scenario_dir, args.methods.strip().lower() != "none", not args.no_capability)
 
-    from dp_sim import detection_report, report
+    from dp_analysis import detection_report, report
 
     files = [args.scenario_dir / f for f in SCENARIO_FILES]
     try:
@@ -187,9 +184,9 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(out) if out.is_dir() else out.unlink()
     out.mkdir(parents=True, exist_ok=True)
 
-    from dp_sim.analysis import open_bag
-    from dp_sim.bag import BagError
-    from dp_sim.plots import plot_run
+    from dp_analysis.analysis import open_bag
+    from dp_analysis.bag import BagError
+    from dp_analysis.plots import plot_run
 
     results: dict[int, report.RunResult] = {}
     for k, scenario in scenarios.items():
@@ -241,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
 
     comparison = None
     if methods:
-        from dp_sim import methods as compare
+        from dp_analysis import methods as compare
 
         try:
             comparison = compare.run_comparison(
@@ -274,12 +271,12 @@ def main(argv: list[str] | None = None) -> int:
         sens=sens,
     )
     if comparison is not None:
-        from dp_sim import methods as compare
+        from dp_analysis import methods as compare
 
         text += compare.render(comparison, methods, report_dir=out)
     text += "\n" + "\n".join(detection_report.render_section(exp5, out, exp5_missing))
     if not args.no_capability:
-        from dp_sim import capability_report
+        from dp_analysis import capability_report
 
         try:
             text += capability_report.run_section(

@@ -28,7 +28,6 @@ import argparse
 import json
 import math
 import os
-import random
 import shutil
 import signal
 import sys
@@ -40,26 +39,30 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import yaml  # noqa: E402
 
+from dp_bringup.processes import ProcessGroup  # noqa: E402
 from dp_core.config import Scenario, load_scenario  # noqa: E402
 from dp_core.errors import ConfigError  # noqa: E402
 from dp_core.fdi import DetectorParams  # noqa: E402
 from dp_core.metrics import summary as metric_summary  # noqa: E402
-from dp_graph import contract  # noqa: E402
-from dp_sim.processes import ProcessGroup, ros_env  # noqa: E402
+from dp_graph import (
+    contract,  # noqa: E402
+    names,  # noqa: E402
+)
+from dp_graph.domain import fresh_domain_id, ros_env  # noqa: E402
 
 #: name -> module of every process of the graph, in start order. The
 #: controller side is dp_control's: dp-run launches it (an exec dependency,
 #: as a bringup package has), it imports nothing from it.
 NODES = {
-    contract.NODE_RECORDER: "dp_sim.recorder",
-    contract.NODE_SIM: "dp_sim.vehicle_sim",
-    contract.NODE_NAVIGATION: "dp_control.navigation",
-    contract.NODE_CONTROLLER: "dp_control.motion_controller",
-    contract.NODE_ALLOCATOR: "dp_control.allocator",
-    contract.NODE_FAULT_MANAGER: "dp_control.fault_manager",
+    names.NODE_RECORDER: "dp_bringup.recorder",
+    names.NODE_SIM: "dp_sim.vehicle_sim",
+    names.NODE_NAVIGATION: "dp_control.navigation",
+    names.NODE_CONTROLLER: "dp_control.motion_controller",
+    names.NODE_ALLOCATOR: "dp_control.allocator",
+    names.NODE_FAULT_MANAGER: "dp_control.fault_manager",
 }
 #: Started only when the scenario says ``fault_detection: true``.
-DETECTOR = (contract.NODE_DETECTOR, "dp_control.fault_detector")
+DETECTOR = (names.NODE_DETECTOR, "dp_control.fault_detector")
 #: dp-run's exit code when the run completed but the fault detector died during it.
 EXIT_DETECTOR_DIED = 6
 
@@ -74,11 +77,11 @@ def connections_for(scenario: Scenario, realtime: bool = False) -> dict:
     In real time there is no ``/clock``, and the simulator does not listen to the
     detector's status (it gates only lock-step runs).
     """
-    out = {t: (p, list(s)) for t, (p, s) in contract.CONNECTIONS.items() if not (realtime and t == contract.CLOCK)}
+    out = {t: (p, list(s)) for t, (p, s) in names.CONNECTIONS.items() if not (realtime and t == names.CLOCK)}
     if scenario.fault_detection:
-        for topic, (pub, subs) in contract.DETECTOR_CONNECTIONS.items():
-            if realtime and topic == contract.TOPIC_FDI_STATUS:
-                subs = [s for s in subs if s != contract.NODE_SIM]
+        for topic, (pub, subs) in names.DETECTOR_CONNECTIONS.items():
+            if realtime and topic == names.TOPIC_FDI_STATUS:
+                subs = [s for s in subs if s != names.NODE_SIM]
             if topic in out:
                 out[topic][1].extend(subs)
             else:
@@ -93,16 +96,16 @@ def connections_for(scenario: Scenario, realtime: bool = False) -> dict:
 #: (``contract.QOS_CONTROL_LIVE``), so a replacement forwards only fresh odometry, never
 #: the simulator's transient-local history (which it forwards undecoded, unchecked).
 RESPAWNED = {
-    contract.NODE_NAVIGATION: contract.TOPIC_NAV_ODOM,
-    contract.NODE_ALLOCATOR: contract.TOPIC_ALLOCATION,
-    contract.NODE_CONTROLLER: contract.TOPIC_TAU_UC,
-    contract.NODE_FAULT_MANAGER: contract.TOPIC_HEALTH,
-    contract.NODE_DETECTOR: contract.TOPIC_FDI_STATUS,
-    contract.NODE_VISUALIZER: contract.TOPIC_VISUALIZATION,
+    names.NODE_NAVIGATION: names.TOPIC_NAV_ODOM,
+    names.NODE_ALLOCATOR: names.TOPIC_ALLOCATION,
+    names.NODE_CONTROLLER: names.TOPIC_TAU_UC,
+    names.NODE_FAULT_MANAGER: names.TOPIC_HEALTH,
+    names.NODE_DETECTOR: names.TOPIC_FDI_STATUS,
+    names.NODE_VISUALIZER: names.TOPIC_VISUALIZATION,
 }
 #: ``--respawn``: the nodes whose output is per step: the gap between the stamps of the dead
 #: process's last output and the new one's first is the outage (``gap_s``), recorded.
-PER_STEP_OUTPUT = (contract.NODE_NAVIGATION, contract.NODE_ALLOCATOR, contract.NODE_CONTROLLER, contract.NODE_DETECTOR)
+PER_STEP_OUTPUT = (names.NODE_NAVIGATION, names.NODE_ALLOCATOR, names.NODE_CONTROLLER, names.NODE_DETECTOR)
 #: ``--respawn``: restarts per node and run; one more death ends the run (exit 3): a node
 #: that keeps dying is a fault to look at, not to hide.
 MAX_RESPAWNS = 5
@@ -115,7 +118,7 @@ CALL_RESEND_S = 1.0
 
 
 #: Started only when markers are asked for (``--viz-rate``; real time by default).
-VISUALIZER = (contract.NODE_VISUALIZER, "dp_sim.visualizer")
+VISUALIZER = (names.NODE_VISUALIZER, "dp_bringup.visualizer")
 #: ``--nodes``: every name it accepts.
 NODE_NAMES = (*NODES, DETECTOR[0], VISUALIZER[0])
 #: ``--no-timeline``: how long after the simulator's final step the host keeps its nodes up,
@@ -241,13 +244,6 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool, namespace: st
     }
 
 
-def fresh_domain_id() -> int:
-    """A domain id other than the caller's, so that leftover or parallel graphs never cross-talk."""
-    taken = os.environ.get("ROS_DOMAIN_ID", "")
-    choices = [d for d in range(1, 102) if str(d) != taken]
-    return random.SystemRandom().choice(choices)
-
-
 class Progress:
     """A one-line progress bar on stderr: sim time / duration and the real-time factor."""
 
@@ -300,7 +296,7 @@ class Runner:
         #: False (``--no-timeline``): another host's dp-run plays set-points, faults and the start.
         self.timeline = timeline
         self.respawn = respawn
-        #: ``--respawn``: a dead node is replaced by its warm spare (``dp_sim.spare``), not a new process.
+        #: ``--respawn``: a dead node is replaced by its warm spare (``dp_bringup.spare``), not a new process.
         self.warm_spares = respawn and warm_spares
         self.spares: dict = {}  # node -> (its waiting spare, offset of its log at the spare's start)
         #: ``--respawn``: one entry per restart (node, exit code, times from the start of the run, s).
@@ -310,7 +306,7 @@ class Runner:
         self._modules: dict[str, str] = {}
         #: ``{node: {parameter: value}}`` added to the run's parameters (e.g. the navigation noise).
         self.extra_parameters = extra_parameters or {}
-        self.namespace = contract.namespace_of(namespace)
+        self.namespace = names.namespace_of(namespace)
         self.viz_rate = (DEFAULT_VIZ_RATE if realtime else 0.0) if viz_rate is None else viz_rate
         self.out = out
         self.bag = out / "bag"
@@ -355,25 +351,25 @@ class Runner:
         from dp_interfaces.msg import AllocationStatus, FaultDetectorStatus, ThrusterHealth
 
         watch = {
-            contract.TOPIC_NAV_ODOM: (Odometry, contract.QOS_VIEW),
-            contract.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
-            contract.TOPIC_TAU_UC: (WrenchStamped, contract.QOS_VIEW),
-            contract.TOPIC_HEALTH: (ThrusterHealth, contract.QOS_LATCHED),
+            names.TOPIC_NAV_ODOM: (Odometry, contract.QOS_VIEW),
+            names.TOPIC_ALLOCATION: (AllocationStatus, contract.QOS_VIEW),
+            names.TOPIC_TAU_UC: (WrenchStamped, contract.QOS_VIEW),
+            names.TOPIC_HEALTH: (ThrusterHealth, contract.QOS_LATCHED),
         }
         if DETECTOR[0] in self._modules:
-            watch[contract.TOPIC_FDI_STATUS] = (FaultDetectorStatus, contract.QOS_VIEW)
+            watch[names.TOPIC_FDI_STATUS] = (FaultDetectorStatus, contract.QOS_VIEW)
         if VISUALIZER[0] in self._modules:
-            watch[contract.TOPIC_VISUALIZATION] = (MarkerArray, contract.QOS_MONITOR)
+            watch[names.TOPIC_VISUALIZATION] = (MarkerArray, contract.QOS_MONITOR)
         return watch
 
     def _start_spare(self, name: str) -> None:
-        """A warm spare of ``name`` (``dp_sim.spare``): imported and idle, the node's next replacement."""
+        """A warm spare of ``name`` (``dp_bringup.spare``): imported and idle, the node's next replacement."""
         log = self.group.log_dir / f"{name}.log"
         offset = log.stat().st_size if log.exists() else 0
         self.spares[name] = (self.group.start_spare(name, self._modules[name], self._args), offset)
 
     def _spare_ready(self, name: str) -> bool:
-        from dp_sim.spare import READY
+        from dp_bringup.spare import READY
 
         proc, offset = self.spares[name]
         if proc.popen.poll() is not None:
@@ -415,7 +411,7 @@ class Runner:
             if not warm:
                 self.group.start_module(proc.name, self._modules[proc.name], self._args, append=True)
             node = self._node
-            health = node.last(node.node.resolve_topic_name(contract.TOPIC_HEALTH))
+            health = node.last(node.node.resolve_topic_name(names.TOPIC_HEALTH))
             last_out = node.last(node.node.resolve_topic_name(RESPAWNED[proc.name]))
             event = {
                 "node": proc.name,
@@ -431,7 +427,7 @@ class Runner:
                 # What the node's state must be once it is back: the accommodation announced before the death.
                 "_effectiveness": list(health.effectiveness) if health is not None else None,
                 "_last_stamp": _stamp_s(last_out),
-                "_setpoint_subs": node.subscriber_gids(contract.NODE_CONTROLLER, contract.TOPIC_SETPOINT),
+                "_setpoint_subs": node.subscriber_gids(names.NODE_CONTROLLER, names.TOPIC_SETPOINT),
                 "_setpoint_sent": None,
             }
             self.restarts.append(event)
@@ -465,9 +461,9 @@ class Runner:
         name, since = event["node"], event["_wall_ns"]
         topic = node.node.resolve_topic_name(RESPAWNED[name])
         want = event["_effectiveness"]
-        if name in (contract.NODE_ALLOCATOR, contract.NODE_FAULT_MANAGER):
+        if name in (names.NODE_ALLOCATOR, names.NODE_FAULT_MANAGER):
             return node.first_after(topic, since, lambda m: want is None or list(m.effectiveness) == want)
-        if name == contract.NODE_CONTROLLER and node.ack is not None:
+        if name == names.NODE_CONTROLLER and node.ack is not None:
             if not (event["_setpoint_sent"] is not None and node.setpoint_restored()):
                 self._restore_setpoint(event)
                 return None
@@ -481,7 +477,7 @@ class Runner:
         now = time.monotonic()
         if sent is not None and now - sent < SETPOINT_RESEND_S:
             return
-        if not node.subscriber_gids(contract.NODE_CONTROLLER, contract.TOPIC_SETPOINT) - event["_setpoint_subs"]:
+        if not node.subscriber_gids(names.NODE_CONTROLLER, names.TOPIC_SETPOINT) - event["_setpoint_subs"]:
             return  # the new controller's subscription has not shown yet
         node.restore_setpoint()
         event["_setpoint_sent"] = now
@@ -610,7 +606,7 @@ class Runner:
     # ------------------------------------------------------------ the run
 
     def run(self) -> int:
-        from dp_sim.runner_node import RunnerNode
+        from dp_bringup.runner_node import RunnerNode
 
         self.out.mkdir(parents=True, exist_ok=True)
         previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -618,7 +614,7 @@ class Runner:
         try:
             self.start_nodes()
             # A host without the timeline is not the graph's dp-run: its node has a name of its own.
-            name = contract.NODE_RUNNER if self.timeline else f"{contract.NODE_RUNNER}_host_{os.getpid()}"
+            name = names.NODE_RUNNER if self.timeline else f"{names.NODE_RUNNER}_host_{os.getpid()}"
             node = self._node = RunnerNode(
                 self.scenario,
                 self.domain_id,
@@ -626,7 +622,7 @@ class Runner:
                 name=name,
                 follow=not self.timeline,
                 watch=self.watched_topics() if self.respawn else None,
-                recorder_status=self.timeline or contract.NODE_RECORDER in self._modules,
+                recorder_status=self.timeline or names.NODE_RECORDER in self._modules,
             )
             if self.timeline:
                 connections = connections_for(self.scenario, self.realtime)
@@ -676,10 +672,10 @@ class Runner:
         scenario's duration from the first. A recorder here then gets every state
         and applied force; then LINGER_S for the other host's recorder.
         """
-        names = set(self._modules)
-        self.wait_for(lambda: names <= node.node_names(), f"this host's nodes ({', '.join(sorted(names))}) to come up")
+        local = set(self._modules)
+        self.wait_for(lambda: local <= node.node_names(), f"this host's nodes ({', '.join(sorted(local))}) to come up")
         print(
-            f"dp-run: {', '.join(sorted(names))} up; waiting for the timeline host to start the run",
+            f"dp-run: {', '.join(sorted(local))} up; waiting for the timeline host to start the run",
             file=sys.stderr,
             flush=True,
         )
@@ -693,13 +689,13 @@ class Runner:
             timeout=self.timeout + duration * 2,
         )
         self.progress.show(duration, final=True)
-        if contract.NODE_RECORDER in names:
+        if names.NODE_RECORDER in local:
             ns = self.namespace
             self._wait_recorded(
                 node,
                 {
-                    contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1,
-                    contract.resolve(contract.TOPIC_SIM_FORCE, ns): N,
+                    names.resolve(names.TOPIC_SIM_ODOM, ns): N + 1,
+                    names.resolve(names.TOPIC_SIM_FORCE, ns): N,
                 },
             )
         end = time.monotonic() + LINGER_S
@@ -717,7 +713,7 @@ class Runner:
             "ended": getattr(self, "_ended", "error"),
             "wall_time": None if math.isnan(wall) else wall,
             "states_seen": node.states_seen if node is not None and not self.timeline else None,
-            "recorder_here": contract.NODE_RECORDER in self._modules,
+            "recorder_here": names.NODE_RECORDER in self._modules,
             "discovery": {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")},
         }
         if self.respawn:
@@ -738,8 +734,8 @@ class Runner:
             # Every step's state and applied force is recorded (the control topics
             # may carry one more: the demand computed on the final state).
             expected = {
-                contract.resolve(contract.TOPIC_SIM_ODOM, ns): N + 1,
-                contract.resolve(contract.TOPIC_SIM_FORCE, ns): N,
+                names.resolve(names.TOPIC_SIM_ODOM, ns): N + 1,
+                names.resolve(names.TOPIC_SIM_FORCE, ns): N,
             }
             self._wait_recorded(node, expected)
             return
@@ -748,11 +744,11 @@ class Runner:
             self._run_until(node, k)
             self._apply(node, k, events[k])
         self._run_until(node, N)
-        expected = {contract.resolve(t, ns): N for t in contract.PER_STEP_TOPICS} | {
-            contract.resolve(t, ns): N + 1 for t in contract.PER_STATE_TOPICS
+        expected = {names.resolve(t, ns): N for t in names.PER_STEP_TOPICS} | {
+            names.resolve(t, ns): N + 1 for t in names.PER_STATE_TOPICS
         }
         if scenario.fault_detection and self.detector_death is None:
-            expected[contract.resolve(contract.TOPIC_FDI_STATUS, ns)] = N
+            expected[names.resolve(names.TOPIC_FDI_STATUS, ns)] = N
         self._wait_recorded(node, expected)
         self.progress.show(scenario.duration, final=True)
 
@@ -760,8 +756,8 @@ class Runner:
         """What the recorder must hold of the latched topics: every set-point sent, its
         acknowledgement, and every health message dp-run has seen."""
         sent = {
-            contract.resolve(t, self.namespace): self._setpoints_sent
-            for t in (contract.TOPIC_SETPOINT, contract.TOPIC_SETPOINT_ACTIVE)
+            names.resolve(t, self.namespace): self._setpoints_sent
+            for t in (names.TOPIC_SETPOINT, names.TOPIC_SETPOINT_ACTIVE)
         }
         return sent | node.latched_seen()
 
@@ -803,7 +799,7 @@ class Runner:
         timeout = self.timeout + self.scenario.duration * 10
         while self._at < k:
             target = min(k, self._at + RUN_CHUNK_STEPS)
-            floor = {contract.resolve(t, self.namespace): self._at - RECORDER_MAX_LAG for t in contract.PER_STEP_TOPICS}
+            floor = {names.resolve(t, self.namespace): self._at - RECORDER_MAX_LAG for t in names.PER_STEP_TOPICS}
             self.wait_for(
                 lambda: node.recorded_at_least(floor), f"the recorder to catch up with step {self._at}", timeout=timeout
             )
@@ -858,7 +854,7 @@ class Runner:
                 node.fault_manager,
                 request,
                 f"the fault manager to accommodate the fault at t = {t_k} s",
-                servers=(contract.NODE_FAULT_MANAGER, contract.NODE_ALLOCATOR),
+                servers=(names.NODE_FAULT_MANAGER, names.NODE_ALLOCATOR),
             )
             if not reply.success:
                 raise RunError(f"accommodation at t = {t_k} s refused: {reply.message}")
@@ -898,11 +894,11 @@ class Runner:
     # ------------------------------------------------------------ summary
 
     def finish(self, wall: float) -> int:
-        from dp_sim.analysis import load_run, read_messages
+        from dp_analysis.analysis import load_run, read_messages
 
         if self.local_nodes is not None:
             self._write_host(wall)
-            if contract.NODE_RECORDER not in self._modules:
+            if names.NODE_RECORDER not in self._modules:
                 print(
                     f"dp-run: this host's part ended ({self._ended}); wrote {self.out / 'host.json'} "
                     "(the bag and summary are on the recorder's host)",
@@ -946,6 +942,22 @@ def _stamp_s(msg) -> float | None:
     """A message's header stamp in seconds (None for no message or one without a header)."""
     header = getattr(msg, "header", None)
     return None if header is None else header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def load_node_parameters(path: Path) -> dict[str, dict]:
+    """``--params FILE``: ``{node name: {parameter: value}}`` for nodes of the graph; ConfigError names what is wrong."""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{path}: cannot read ({exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: must be a mapping of node name to parameters")
+    for node, values in data.items():
+        if node not in NODE_NAMES:
+            raise ConfigError(f"{path}: key '{node}': not a node of the graph ({', '.join(NODE_NAMES)})")
+        if not isinstance(values, dict) or not all(isinstance(k, str) for k in values):
+            raise ConfigError(f"{path}: key '{node}': must be a mapping of parameter name to value")
+    return data
 
 
 def parse_nodes(value: str | None, realtime: bool, no_timeline: bool) -> frozenset[str] | None:
@@ -999,6 +1011,12 @@ def main(argv: list[str] | None = None) -> int:
         help=f"markers on 'visualization' per second (default {DEFAULT_VIZ_RATE:g} in real time, 0 = off in lock-step)",
     )
     parser.add_argument(
+        "--params",
+        type=Path,
+        metavar="FILE",
+        help="YAML of node parameters over the scenario's: {node name: {parameter: value}}",
+    )
+    parser.add_argument(
         "--respawn",
         action="store_true",
         help=f"real time: restart {', '.join(RESPAWNED)} when one dies (at most {MAX_RESPAWNS} times each)",
@@ -1033,7 +1051,7 @@ def main(argv: list[str] | None = None) -> int:
         print("dp-run: --respawn needs --realtime (a lock-step run cannot lose a step and stay exact)", file=sys.stderr)
         return 2
     try:
-        namespace = contract.namespace_of(args.namespace)
+        namespace = names.namespace_of(args.namespace)
     except ValueError as exc:
         print(f"dp-run: --namespace: {exc}", file=sys.stderr)
         return 2
@@ -1054,6 +1072,11 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         if VISUALIZER[0] not in local_nodes and args.viz_rate is None:
             args.viz_rate = 0.0  # markers only on the host that names the visualizer
+    try:
+        extra = load_node_parameters(args.params) if args.params is not None else {}
+    except ConfigError as exc:
+        print(f"dp-run: --params: {exc}", file=sys.stderr)
+        return 2
     out = args.out or Path("runs") / scenario.name
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         if not args.force:
@@ -1092,6 +1115,7 @@ def main(argv: list[str] | None = None) -> int:
         warm_spares=not args.cold_respawn,
         nodes=local_nodes,
         timeline=not args.no_timeline,
+        extra_parameters=extra,
     )
     return runner.run()
 

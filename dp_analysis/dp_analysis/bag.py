@@ -20,7 +20,7 @@ from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import StoragePlugin
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from dp_graph import contract
+from dp_graph import names
 
 ROS_DISTRO = "jazzy"
 CUSTOM_DATA_FILE = "custom_data.json"
@@ -35,15 +35,15 @@ _CHUNK_BYTES = 2**20
 
 def topics(namespace: str = "") -> dict[str, str]:
     """Every recorded topic of the graph, resolved in ``namespace``, with its type (the contract's list)."""
-    return {contract.resolve(t, namespace): msgtype for t, msgtype in contract.TOPICS.items()}
+    return {names.resolve(t, namespace): msgtype for t, msgtype in names.TOPICS.items()}
 
 
 #: The topics under no namespace: today's names (``/dp/...``, ``/clock``, ``/diagnostics``).
 TOPICS = topics()
 #: Topics that carry exactly one message per control step in a lock-step run
 #: (``/dp/sim/odom`` and ``/clock`` carry one more: the final state).
-PER_STEP_TOPICS = tuple(contract.resolve(t) for t in contract.PER_STEP_TOPICS)
-PER_STATE_TOPICS = tuple(contract.resolve(t) for t in contract.PER_STATE_TOPICS)
+PER_STEP_TOPICS = tuple(names.resolve(t) for t in names.PER_STEP_TOPICS)
+PER_STATE_TOPICS = tuple(names.resolve(t) for t in names.PER_STATE_TOPICS)
 
 
 class BagError(ValueError):

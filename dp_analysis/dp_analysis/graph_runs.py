@@ -1,0 +1,72 @@
+"""A scenario through the node graph from the offline tools: ``dp-run`` as a reaped subprocess.
+
+The experiments (:mod:`dp_analysis.paper`, :mod:`dp_analysis.methods`,
+:mod:`dp_analysis.identify`) run the graph this way, so that nothing here
+imports rclpy or :mod:`dp_bringup`.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def run_graph(
+    scenario_file: Path,
+    out: Path,
+    domain_id: int | None,
+    timeout: float,
+    namespace: str = "",
+    params: Path | None = None,
+    stream: bool = False,
+    progress: bool = False,
+) -> tuple[int, str, float]:
+    """One ``dp-run`` subprocess: ``(exit code, its output, wall time)``; always reaped.
+
+    ``params``: a ``dp-run --params`` file of node parameters. ``stream``: its
+    output goes to our stderr as it comes (and is not returned) instead of
+    being collected. ``progress``: dp-run draws its progress bar (with ``stream``).
+    """
+    argv = [
+        sys.executable,
+        "-m",
+        "dp_bringup.run",
+        str(scenario_file),
+        "--out",
+        str(out),
+        "--timeout",
+        str(timeout),
+    ]
+    if not progress:
+        argv.append("--no-progress")
+    if namespace:
+        argv += ["--namespace", namespace]
+    if domain_id is not None:
+        argv += ["--domain-id", str(domain_id)]
+    if params is not None:
+        argv += ["--params", str(params)]
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    start = time.monotonic()
+    proc = subprocess.Popen(
+        argv,
+        stdin=subprocess.DEVNULL,
+        stdout=sys.stderr if stream else subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=env,
+    )
+    try:
+        output, _ = proc.communicate()
+    finally:
+        if proc.poll() is None:  # interrupted: let dp-run stop its nodes, then make sure
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    return proc.returncode, (output or b"").decode(errors="replace"), time.monotonic() - start
