@@ -24,7 +24,7 @@ STAMP_PIP        := $(VENV)/.stamp-pip
 STAMP_MEND       := $(VENV)/.stamp-mend
 STAMP_INTERFACES := $(VENV)/.stamp-interfaces
 
-.PHONY: all venv setup test test-netns run bench clean
+.PHONY: all venv setup lint test test-netns run bench clean
 .DELETE_ON_ERROR:
 
 all: setup
@@ -43,9 +43,18 @@ $(STAMP_INTERFACES): $(STAMP_MEND) $(IFACE_SOURCES)
 	bash $(BOOTSTRAP) interfaces
 	@touch $@
 
+# Format, lint, layering and types: ruff, import-linter (the contracts in
+# pyproject.toml) and mypy on the core. lint-imports runs from tools/ so that
+# the package folders of the checkout are not taken for namespace packages.
+lint: setup
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/ruff check .
+	cd tools && $(abspath $(VENV))/bin/lint-imports ../pyproject.toml
+	$(VENV)/bin/mypy
+
 # Every test, the two-namespace ones (marker netns: root only, they skip elsewhere) among them;
 # the 25 slowest are listed, so that the suite's time can be watched.
-test: setup
+test: setup lint
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=25 test
 
 # The two-namespace tests alone.

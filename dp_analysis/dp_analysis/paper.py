@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         return check_files(args.scenario_dir, args.methods.strip().lower() != "none", not args.no_capability)
 
-    from dp_analysis import detection_report, report
+    from dp_analysis import detection_report, report, report_markdown
 
     files = [args.scenario_dir / f for f in SCENARIO_FILES]
     try:
@@ -260,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     exp5, exp5_missing = run_experiment5(args.scenario_dir, out, args.timeout, domain_ids=later_ids())
     failed_capability = False
     wall_time = time.monotonic() - start
-    text = report.render(
+    text = report_markdown.render(
         results,
         scenarios,
         verdict_list,
@@ -271,9 +271,9 @@ def main(argv: list[str] | None = None) -> int:
         sens=sens,
     )
     if comparison is not None:
-        from dp_analysis import methods as compare
+        from dp_analysis import methods_markdown
 
-        text += compare.render(comparison, methods, report_dir=out)
+        text += methods_markdown.render(comparison, methods, report_dir=out)
     text += "\n" + "\n".join(detection_report.render_section(exp5, out, exp5_missing))
     if not args.no_capability:
         from dp_analysis import capability_report
@@ -285,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         except (ConfigError, OSError, ValueError) as exc:
             print(f"{PROG}: the capability section FAILED: {exc}", file=sys.stderr)
             failed_capability = True
-    path = report.write_report(out / "report.md", text)
+    path = report_markdown.write_report(out / "report.md", text)
     for v in verdict_list:
         print(f"claim {v.claim} ({v.paper}): {v.outcome}")
     for res in exp5:

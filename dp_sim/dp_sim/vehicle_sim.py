@@ -34,7 +34,6 @@ there: a run of ``duration`` lasts exactly ``duration * control_rate`` steps.
 
 from __future__ import annotations
 
-import math
 import sys
 
 from nav_msgs.msg import Odometry
@@ -46,13 +45,12 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from dp_core import inputs
-from dp_core.config import load_vehicle
 from dp_core.errors import ConfigError, InputError, UnderactuatedError
-from dp_core.plant import Feedback, Plant, ThrusterFault
-from dp_core.vehicle import Current, Wind, WindLoad
+from dp_core.plant import Plant, ThrusterFault
 from dp_graph import diagnostics, ros
 from dp_interfaces.msg import FaultDetectorStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import RunUntil, SetThrusterFault
+from dp_sim.parameters import declare_parameters
 
 #: Real time: the longest the first step waits for the state's subscribers to be matched (s).
 START_MATCH_GRACE_S = 2.0
@@ -61,130 +59,22 @@ START_MATCH_GRACE_S = 2.0
 class VehicleSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("vehicle_sim", **kwargs)
-        common = ros.declare_common(self)
-        self.rate = common["control_rate"]
-        self.lockstep = common["lockstep"]
-        self.substeps = ros.declare(
-            self, "sim_substeps", 10, "RK4 steps of the plant per control step", low=1, high=10000
-        )
-        speed = ros.declare(self, "current.speed", 0.0, "current speed V_c (m/s)", low=0.0, high=20.0)
-        direction = ros.declare(
-            self, "current.direction_deg", 0.0, "NED direction the current flows toward (deg)", low=-360.0, high=360.0
-        )
-        wind_speed = ros.declare(
-            self,
-            "wind.speed",
-            0.0,
-            "wind speed (m/s); needs the vehicle file's wind: section; 0: calm",
-            low=0.0,
-            high=100.0,
-        )
-        wind_direction = ros.declare(
-            self,
-            "wind.direction_deg",
-            0.0,
-            "NED direction the wind comes from, clockwise from north (deg)",
-            low=-360.0,
-            high=360.0,
-        )
-        eta0 = (
-            ros.declare(self, "initial.n", 0.0, "initial north position (m)", low=-1e6, high=1e6),
-            ros.declare(self, "initial.e", 0.0, "initial east position (m)", low=-1e6, high=1e6),
-            math.radians(ros.declare(self, "initial.psi_deg", 0.0, "initial heading (deg)", low=-360.0, high=360.0)),
-        )
-        self.duration = ros.declare(
-            self,
-            "duration",
-            0.0,
-            "lock-step: run length (s); the state at t_N = duration is the last; 0: no end",
-            low=0.0,
-            high=1.0e7,
-        )
-        self.autostart = ros.declare(
-            self,
-            "autostart",
-            True,
-            "real time: start stepping at once; false: wait for run_until and stop at its step (dp-run)",
-        )
-        vehicle = load_vehicle(common["vehicle_file"])
-        present = ros.declare(
-            self, "feedback.present", "vehicle", "thruster feedback: true, false, or vehicle (the vehicle file's)"
-        )
-        noise = ros.declare(
-            self,
-            "feedback.noise_std",
-            -1.0,
-            "N, std of the feedback noise; negative: the vehicle file's",
-            low=-1.0,
-            high=1.0e4,
-        )
-        seed = ros.declare(
-            self,
-            "feedback.seed",
-            -1,
-            "seed of the feedback noise; negative: the vehicle file's",
-            low=-1,
-            high=2**31 - 1,
-        )
-        if present not in ("vehicle", "true", "false"):
-            raise ros.ParameterRangeError(
-                f"parameter 'feedback.present' of node 'vehicle_sim' must be true, false or vehicle, got {present!r}"
-            )
-        fb = vehicle.feedback
-        feedback = Feedback(
-            fb.present if present == "vehicle" else present == "true",
-            fb.noise_std if noise < 0.0 else noise,
-            fb.seed if seed < 0 else seed,
-        )
-        self.gate = ros.declare(
-            self,
-            "detector_gate",
-            False,
-            "lock-step: publish the state of t_k only after the fault detector's status of step k - detector_delay",
-            read_only=False,
-        )
-        self.gate_delay = ros.declare(
-            self,
-            "detector_delay",
-            2,
-            "steps between the detector's data and its accommodation (>= 2)",
-            low=2,
-            high=1000,
-        )
-        self.gate_timeout = ros.declare(
-            self,
-            "detector_timeout",
-            10.0,
-            "wall-clock s to wait for the detector before going on without it (it is reported)",
-            low=0.1,
-            high=600.0,
-        )
-        self.command_timeout = ros.declare(
-            self,
-            "command_timeout",
-            0.5,
-            "real time: thrusters at 0 N while the last valid /dp/thruster_cmd is older than this (s, arrival time)",
-            low=0.01,
-            high=60.0,
-        )
+        params = declare_parameters(self)
+        vehicle = params.vehicle
+        self.rate = params.control_rate
+        self.lockstep = params.lockstep
+        self.substeps = params.substeps
+        self.duration = params.duration
+        self.autostart = params.autostart
+        self.gate = params.detector_gate
+        self.gate_delay = params.detector_delay
+        self.gate_timeout = params.detector_timeout
+        self.command_timeout = params.command_timeout
         self.names = list(vehicle.thrusters.names)
         self.thrusters = vehicle.thrusters
         self.configurations = vehicle.allocator()  # only to tell whether the working set is fully actuated
-        wind = None
-        if wind_speed > 0.0:
-            if vehicle.wind is None:
-                raise ros.ParameterRangeError(
-                    f"parameter 'wind.speed' = {wind_speed} of node 'vehicle_sim': the vehicle file "
-                    f"{vehicle.source} has no wind: section"
-                )
-            wind = WindLoad(vehicle.wind, Wind(wind_speed, math.radians(wind_direction)))
         self.plant = Plant(
-            vehicle.model,
-            vehicle.thrusters,
-            Current(speed, math.radians(direction)),
-            eta0,
-            feedback=feedback,
-            wind=wind,
+            vehicle.model, vehicle.thrusters, params.current, params.eta0, feedback=params.feedback, wind=params.wind
         )
         self._fdi_done = -1  # highest step whose detector status arrived
         self._gate_since: int | None = None  # steady ns since which the gate holds the clock
