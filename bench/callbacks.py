@@ -172,7 +172,7 @@ def main(argv=None) -> int:
             samples, W
         )
         u = tuple(cmds[0][0].force)
-        result["part_us"]["vehicle_sim.plant_step_rk4x%d" % sim.substeps] = batch_us(
+        result["part_us"][f"vehicle_sim.plant_step_rk4x{sim.substeps}"] = batch_us(
             lambda: sim.plant.step(u, sim.dt, sim.substeps), 500
         )
         result["part_us"]["vehicle_sim.publish_state"] = batch_us(sim._publish_state, 500)
@@ -266,8 +266,8 @@ def main(argv=None) -> int:
             cls = type(msg)
             data = serialize_message(msg)
             short = msgtype.split("/")[-1]
-            result["serialize_us"][short] = batch_us(lambda: serialize_message(msg), 2000)
-            result["deserialize_us"][short] = batch_us(lambda: deserialize_message(data, cls), 2000)
+            result["serialize_us"][short] = batch_us(lambda msg=msg: serialize_message(msg), 2000)
+            result["deserialize_us"][short] = batch_us(lambda data=data, cls=cls: deserialize_message(data, cls), 2000)
             result["message_bytes"][short] = len(data)
         # Which message types go over which topic per step (publishes per step).
         result["per_step_publishes"] = {t: TOPICS[t].split("/")[-1] for t in per_step}

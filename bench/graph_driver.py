@@ -323,7 +323,7 @@ def main(argv=None) -> int:
                 # consumed, so the segment starts with no backlog, as a dp-run does.
                 replay = min(100, k)
                 graph.wait_for(
-                    lambda: all(runner.counts.get(t, 0) >= replay for t in PER_STEP_TOPICS),
+                    lambda replay=replay: all(runner.counts.get(t, 0) >= replay for t in PER_STEP_TOPICS),
                     "the recorder to take the transient-local replay",
                 )
                 time.sleep(0.3)  # counts are published every 0.1 s; none move while paused
@@ -341,7 +341,7 @@ def main(argv=None) -> int:
                     if mode in recording:
                         floor = {t: base[t] + (at - k) - RECORDER_MAX_LAG for t in PER_STEP_TOPICS}
                         graph.wait_for(
-                            lambda: all(runner.counts.get(t, 0) >= n for t, n in floor.items()),
+                            lambda floor=floor: all(runner.counts.get(t, 0) >= n for t, n in floor.items()),
                             f"the recorder to catch up with step {at}",
                         )
                     target = min(k + args.steps, at + args.chunk)
@@ -370,7 +370,7 @@ def main(argv=None) -> int:
                 want = {t: base[t] + args.steps for t in PER_STEP_TOPICS}
                 try:
                     graph.wait_for(
-                        lambda: all(runner.counts.get(t, 0) >= n for t, n in want.items()),
+                        lambda want=want: all(runner.counts.get(t, 0) >= n for t, n in want.items()),
                         "the recorder to hold the segment",
                         timeout=15.0,
                     )

@@ -102,7 +102,7 @@ def dp_run(scenario: Path, out: Path, domain_id: int, timeout: float = 120.0) ->
 
 def replay(*args, domain_id: int = DOMAIN_SHORT_RUN, timeout: float = 60.0) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [PY, "-m", "dp_analysis.replay", *map(str, args)],
+        [PY, "-m", "dp_bringup.republish", *map(str, args)],
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -637,7 +637,7 @@ def test_republish_feeds_a_live_subscriber(short_run):
             [
                 PY,
                 "-m",
-                "dp_analysis.replay",
+                "dp_bringup.republish",
                 str(short_run["bag"]),
                 "--republish",
                 "--rate",
@@ -676,3 +676,23 @@ def test_republish_bad_input(tmp_path):
     assert result.returncode == 2 and "not a bag" in result.stderr
     result = replay(tmp_path, "--republish", "--rate", "-1", domain_id=DOMAIN_REPUBLISH)
     assert result.returncode == 2 and "--rate" in result.stderr
+
+
+def test_the_offline_module_sends_republish_to_the_command(short_run):
+    """``python -m dp_analysis.replay`` is ROS-free: --republish there names the command that has it."""
+    result = subprocess.run(
+        [PY, "-m", "dp_analysis.replay", str(short_run["bag"]), "--republish"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env_for(DOMAIN_REPUBLISH),
+    )
+    assert result.returncode == 2 and "dp-replay command" in result.stderr
+    offline = subprocess.run(
+        [PY, "-m", "dp_analysis.replay", str(short_run["bag"]), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env_for(DOMAIN_REPUBLISH),
+    )
+    assert offline.returncode == 0 and json.loads(offline.stdout)["steps"] == short_run["summary"]["steps"]

@@ -60,7 +60,7 @@ def mend(prefix: Path) -> tuple[int, list[str]]:
         if NUMPY_RE.search(new):
             if np_include is None:
                 np_include = _numpy_include()
-            new = NUMPY_RE.sub(lambda _m: np_include, new)
+            new = NUMPY_RE.sub(lambda _m, inc=np_include: inc, new)
         new = PYINC_RE.sub(lambda _m: py_include, new)
         for m in LEFTOVER_RE.finditer(new):
             leftovers.append(f"{path}: {m.group(0)}")

@@ -274,7 +274,7 @@ def run_comparison(
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     comp.figures["sets"] = plot_allocation_sets(configs, fig_dir / "allocation_sets.png", comp.slices)
-    for key, case in cases.items():
+    for key in cases:
         runs = {m: comp.runs[(key, m)].run for m in methods if comp.runs[(key, m)].ok}
         if runs:
             comp.figures[f"alpha_{key}"] = plot_method_alpha(

@@ -94,7 +94,7 @@ def analyse(bag: Path, plot_dir: Path | None, as_json: bool, force: bool) -> int
 
         B = configuration_matrix(recording.info, recording.run.names)
         written, skipped = plot_run(recording.run, plot_dir, recording.events, recording.missing, B=B)
-        for name, path in written.items():
+        for path in written.values():
             print(f"{PROG}: wrote {path}", file=sys.stderr)
         for name, lacking in skipped.items():
             print(f"{PROG}: figure '{name}' not drawn: missing {', '.join(lacking)}", file=sys.stderr)

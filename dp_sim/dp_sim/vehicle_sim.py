@@ -245,7 +245,7 @@ class VehicleSimNode(Node):
         if (self.k < self._limit or self.k == self.final_step) and not self._gated():
             self._publish_state()
         if self.k == self._limit:
-            for target, future in [w for w in self._waiters if w[0] <= self.k]:
+            for _, future in [w for w in self._waiters if w[0] <= self.k]:
                 future.set_result(self.k)
             self._waiters = [w for w in self._waiters if w[0] > self.k]
 

@@ -147,7 +147,7 @@ def fit_first_order(nu, tau, dt: float, dof: str = "surge", offsets=None, max_it
     floor = 1e-26 * max(float(np.sum((nu - nu.mean()) ** 2)), 1e-300)  # an exact fit, to rounding
     lam = 1e-9
     iterations = 0
-    for iterations in range(1, max_iterations + 1):
+    for iterations in range(1, max_iterations + 1):  # noqa: B007 - the count is reported after the loop
         if cost <= floor:
             break
         JtJ = J.T @ J
@@ -239,15 +239,20 @@ class Identification:
     @property
     def current_ned(self) -> tuple[float, float] | None:
         """The current ``(V_n, V_e)`` (m/s) the surge fit implies, with the current model; else None."""
-        return self.fits[0].offset[:2] if self.current_model else None
+        if not self.current_model:
+            return None
+        offset = self.fits[0].offset
+        return offset[0], offset[1]
 
     @property
     def T_v(self) -> tuple[float, float, float]:
-        return tuple(f.T_v for f in self.fits)
+        surge, sway, yaw = self.fits
+        return surge.T_v, sway.T_v, yaw.T_v
 
     @property
     def K_v(self) -> tuple[float, float, float]:
-        return tuple(f.K_v for f in self.fits)
+        surge, sway, yaw = self.fits
+        return surge.K_v, sway.K_v, yaw.K_v
 
     def as_dict(self) -> dict:
         """The JSON object of ``dp-identify``: per-DOF lists in surge, sway, yaw order."""
@@ -285,7 +290,7 @@ def identify(nu, tau, dt: float, psi=None) -> Identification:
     tau = np.asarray(tau, dtype=float)
     if nu.ndim != 2 or nu.shape[1] != 3 or tau.ndim != 2 or tau.shape[1] != 3:
         raise InputError(f"nu must be (N+1, 3) and tau (N, 3), got {nu.shape} and {tau.shape}")
-    offsets = [None, None, None]
+    offsets: list[np.ndarray | None] = [None, None, None]
     current_model = False
     if psi is not None:
         psi = np.unwrap(np.asarray(psi, dtype=float).ravel())
@@ -295,8 +300,8 @@ def identify(nu, tau, dt: float, psi=None) -> Identification:
             Z = np.column_stack([np.cos(psi[:-1]), np.sin(psi[:-1])])
             offsets[0] = offsets[1] = Z
             current_model = True
-    fits = tuple(fit_first_order(nu[:, i], tau[:, i], dt, dof, offsets[i]) for i, dof in enumerate(DOF))
-    return Identification(fits, float(dt), current_model)
+    surge, sway, yaw = (fit_first_order(nu[:, i], tau[:, i], dt, dof, offsets[i]) for i, dof in enumerate(DOF))
+    return Identification((surge, sway, yaw), float(dt), current_model)
 
 
 # ---------------------------------------------------------------- the manoeuvre
@@ -349,6 +354,8 @@ def design_manoeuvre(vehicle, fraction: float = 0.5, hold_factor: float = 5.0, s
         for level in (1.0, -1.0, 0.0):
             tau = [0.0, 0.0, 0.0]
             tau[i] = level * amplitude[i]
-            steps.append(ForceStep(t, tuple(tau)))
+            steps.append(ForceStep(t, (tau[0], tau[1], tau[2])))
             t += hold[i]
-    return Manoeuvre(OpenLoopSchedule(tuple(steps)), t, tuple(amplitude), tuple(hold))
+    return Manoeuvre(
+        OpenLoopSchedule(tuple(steps)), t, (amplitude[0], amplitude[1], amplitude[2]), (hold[0], hold[1], hold[2])
+    )
