@@ -7,8 +7,10 @@
   <maintainer email="dev@dp-control.example.org">DP control developers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- dp-paper, dp-identify and the methods comparison run dp-run (dp_bringup) as a subprocess. -->
-  <exec_depend>dp_bringup</exec_depend>
+  <!-- The experiments that run the graph (dp-paper, the methods comparison, dp-identify with a
+       vehicle file) start dp-run of dp_bringup as a process. dp_bringup depends on this package
+       (it writes and summarises bags with it), so that run-time need is not declared here, which
+       would make a cycle: build the two together, as the workspace does. -->
   <exec_depend>dp_graph</exec_depend>
   <exec_depend>dp_core</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

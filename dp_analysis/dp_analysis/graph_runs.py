@@ -2,7 +2,9 @@
 
 The experiments (:mod:`dp_analysis.paper`, :mod:`dp_analysis.methods`,
 :mod:`dp_analysis.identify`) run the graph this way, so that nothing here
-imports rclpy or :mod:`dp_bringup`.
+imports rclpy or :mod:`dp_bringup`. ``dp_bringup`` depends on this package,
+not the other way round: where it is not installed, :func:`run_graph` raises
+:class:`GraphUnavailable` naming it.
 """
 
 from __future__ import annotations
@@ -12,7 +14,21 @@ import signal
 import subprocess
 import sys
 import time
+from importlib.util import find_spec
 from pathlib import Path
+
+#: The module that ``dp-run`` is.
+DP_RUN_MODULE = "dp_bringup.run"
+
+
+class GraphUnavailable(RuntimeError):
+    """dp-run (package dp_bringup) is not installed beside dp_analysis."""
+
+
+def require_graph() -> None:
+    """Raise :class:`GraphUnavailable` unless dp-run can be started from here."""
+    if find_spec(DP_RUN_MODULE.split(".")[0]) is None:
+        raise GraphUnavailable("running the graph needs dp-run: install the package dp_bringup beside dp_analysis")
 
 
 def run_graph(
@@ -31,10 +47,11 @@ def run_graph(
     output goes to our stderr as it comes (and is not returned) instead of
     being collected. ``progress``: dp-run draws its progress bar (with ``stream``).
     """
+    require_graph()
     argv = [
         sys.executable,
         "-m",
-        "dp_bringup.run",
+        DP_RUN_MODULE,
         str(scenario_file),
         "--out",
         str(out),

@@ -177,7 +177,12 @@ def identification_scenario(vehicle_file: Path, vehicle, name: str) -> tuple[dic
 
 def run_on_simulator(vehicle_file: Path, work: Path, nav_noise: bool, progress: bool) -> Path:
     """Write the scenario into ``work``, run it through the graph into ``work/run``; return the bag."""
-    from dp_analysis.graph_runs import run_graph
+    from dp_analysis.graph_runs import GraphUnavailable, require_graph, run_graph
+
+    try:
+        require_graph()
+    except GraphUnavailable as exc:
+        raise IdentifyError(str(exc)) from None
     from dp_graph.domain import fresh_domain_id
 
     vehicle = load_vehicle(vehicle_file)

@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from dp_analysis.graph_runs import run_graph
+from dp_analysis.graph_runs import GraphUnavailable, require_graph, run_graph
 from dp_core.allocation import METHODS
 from dp_core.config import CONFIG_DIR, load_scenario
 from dp_core.errors import ConfigError
@@ -165,6 +165,11 @@ def main(argv: list[str] | None = None) -> int:
     start = time.monotonic()
     if args.check:
         return check_files(args.scenario_dir, args.methods.strip().lower() != "none", not args.no_capability)
+    try:
+        require_graph()
+    except GraphUnavailable as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return 2
 
     from dp_analysis import detection_report, report, report_markdown
 
