@@ -9,7 +9,7 @@ JOBS   ?= 2
 # pytest-xdist workers of `make test` (each takes a whole file at a time).
 TEST_WORKERS ?= 2
 
-# DDS must never leave the machine (shared/NOTES.md section 2).
+# DDS stays on this machine unless the caller sets the range explicitly.
 ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_AUTOMATIC_DISCOVERY_RANGE
 export VENV JOBS
@@ -24,7 +24,7 @@ STAMP_PIP        := $(VENV)/.stamp-pip
 STAMP_MEND       := $(VENV)/.stamp-mend
 STAMP_INTERFACES := $(VENV)/.stamp-interfaces
 
-.PHONY: all venv setup test test-netns run bench clean
+.PHONY: all venv setup test test-netns run bench docs docs-figures clean
 .DELETE_ON_ERROR:
 
 all: setup
@@ -44,8 +44,8 @@ $(STAMP_INTERFACES): $(STAMP_MEND) $(IFACE_SOURCES)
 	@touch $@
 
 # Every test, the two-namespace ones (marker netns: root only, they skip elsewhere) among them;
-# the 25 slowest are listed, so that the suite's time can be watched.
-test: setup
+# the 25 slowest are listed, so that the suite's time can be watched. The strict docs build goes first.
+test: docs
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=25 test
 
 # The two-namespace tests alone.
@@ -60,6 +60,19 @@ run: setup
 bench: setup
 	$(PY) bench/run_bench.py
 
+# The documentation, strict: every page generated from its source (the performance page from
+# bench/results.json, the paper results from runs/paper/report.md when it exists), every relative
+# link of README.md and docs/ checked, then MkDocs in strict mode (any warning fails) into build/docs.
+DOCS_SITE ?= build/docs
+docs: setup
+	$(PY) tools/gen_docs.py
+	$(PY) tools/check_links.py README.md docs
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --clean --site-dir $(DOCS_SITE)
+
+# The committed figures of README.md and docs/ (docs/img/), from the in-process reference simulation.
+docs-figures: setup
+	$(PY) tools/doc_figures.py
+
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache .hypothesis
+	rm -rf $(VENV) build docs/generated *.egg-info src/*.egg-info .pytest_cache .hypothesis
 	find . -path ./.git -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1375,6 +1375,32 @@ def table(res: dict) -> str:
     return "\n".join(lines)
 
 
+def without_machine_paths(obj, workdir: Path | None = None):
+    """``obj`` with every absolute path of this machine made relative.
+
+    Paths under the repository become relative to it, paths under the bench's
+    working directory (``workdir``, or any ``dp-bench-*`` temporary directory)
+    relative to that directory; keys are kept. ``results.json`` is committed and
+    shown in the docs, so it names no directory of the machine that wrote it.
+    """
+    prefixes = [re.escape(str(ROOT) + os.sep)]
+    if workdir is not None:
+        prefixes.append(re.escape(str(workdir) + os.sep))
+    prefixes.append(re.escape(tempfile.gettempdir() + os.sep) + r"dp-bench-[^" + re.escape(os.sep) + r"\s'\"]*" + re.escape(os.sep))
+    pattern = re.compile("|".join(prefixes))
+
+    def clean(x):
+        if isinstance(x, str):
+            return pattern.sub("", x)
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+
+    return clean(obj)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", help=f"comma-separated sections to run: {','.join(SECTIONS)}")
@@ -1450,6 +1476,7 @@ def main(argv=None) -> int:
     res["bench_seconds"] = round(time.monotonic() - started, 1)
     res["targets_met"] = targets(res)
     res["quick"] = args.quick
+    res = without_machine_paths(res, workdir)
     out.write_text(json.dumps(res, indent=2, default=float) + "\n")
     print(table(res))
     if res.get("recorder_msgs_per_s_method"):

@@ -1,5 +1,5 @@
 # The paper's open-frame vehicle (Perez & Donaire, Appendix A and Table 1).
-# Table 1 is read with its T_v and K_v columns swapped (see shared/NOTES.md):
+# Table 1 is read with its T_v and K_v columns swapped (see docs/paper.md):
 # only that reading agrees with the paper's own tuning rules (23)-(25).
 # Per DOF give either T_v and K_v (first-order velocity model (22)), from which
 # m = T_v / K_v and d = 1 / K_v, or mass and damping directly.

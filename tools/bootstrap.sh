@@ -40,11 +40,11 @@ step_venv() {
 
 step_pip() {
     step_venv
-    log "installing the pinned dependencies of pyproject.toml (with extras build, test, bench, colcon)"
+    log "installing the pinned dependencies of pyproject.toml (with extras build, test, bench, colcon, docs)"
     pip_quiet install -q --disable-pip-version-check -r requirements/bootstrap.txt
     # Editable, with the dependencies pinned in pyproject.toml: the single
     # source of versions. No build isolation: no isolated env per setup.
-    pip_quiet install -q --disable-pip-version-check --no-build-isolation -e ".[build,test,bench,colcon]"
+    pip_quiet install -q --disable-pip-version-check --no-build-isolation -e ".[build,test,bench,colcon,docs]"
 }
 
 step_mend() {

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-# DDS must stay on loopback (shared/NOTES.md); our entry points default to it
+# DDS must stay on loopback unless told otherwise; our entry points default to it
 # before rclpy is imported, and a caller may still override it explicitly.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 

@@ -4,7 +4,7 @@ Per DOF ``i``:
 
 * position loop: ``e_p = R^T(psi) (eta_ref - eta)`` (yaw wrapped), ``nu_ref = P e_p``;
 * velocity PI (14), ``C_i(s) = K_p (T_I s + 1) / (T_I s)`` (the paper drops the
-  ``s``; see NOTES.md), in the anti-windup form of Fig. 3 with
+  ``s``; see the paper page of the docs), in the anti-windup form of Fig. 3 with
   ``c_inf = K_p``: ``tau_uc = K_p e_v + x`` and ``T_I x_dot = tau_d - x``,
   where ``tau_d`` is the scaled, feasible force (19).
 

@@ -89,7 +89,7 @@ def test_static_matches_an_lp_over_the_box(vehicle_file, load):
 
 
 def test_paper_vehicle_scaled_equals_direct_under_current():
-    """No yaw moment under pure current: the two sets give the same capability (NOTES.md section 3)."""
+    """No yaw moment under pure current: the two sets give the same capability."""
     vehicle = load_vehicle()
     result = cap.static_capability(vehicle, ["scaled", "direct"], "current", 5.0)
     by = {(c.method, c.failed): c.speed for c in result.cases}

@@ -13,7 +13,7 @@ at the end, even on failure or Ctrl-C: the processes started inside (by
 PID), every process still in a namespace (``ip netns pids``), then the
 namespaces (which takes their veth ends with them).
 
-DDS inside: Fast DDS is the only RMW here (shared/NOTES.md). Each side finds
+DDS inside: Fast DDS is the only RMW here. Each side finds
 the other with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (multicast discovery
 over the veth, as on a vessel's own network), and no ``ROS_STATIC_PEERS``:
 Fast DDS replaces its multicast initial peer with the static peers, so the
