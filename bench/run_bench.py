@@ -1386,7 +1386,8 @@ def without_machine_paths(obj, workdir: Path | None = None):
     prefixes = [re.escape(str(ROOT) + os.sep)]
     if workdir is not None:
         prefixes.append(re.escape(str(workdir) + os.sep))
-    prefixes.append(re.escape(tempfile.gettempdir() + os.sep) + r"dp-bench-[^" + re.escape(os.sep) + r"\s'\"]*" + re.escape(os.sep))
+    sep = re.escape(os.sep)
+    prefixes.append(re.escape(tempfile.gettempdir() + os.sep) + r"dp-bench-[^" + sep + r"\s'\"]*" + sep)
     pattern = re.compile("|".join(prefixes))
 
     def clean(x):
