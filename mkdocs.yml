@@ -21,7 +21,7 @@ markdown_extensions:
           class: mermaid
           format: !!python/name:pymdownx.superfences.fence_code_format
   - pymdownx.snippets:
-      base_path: [docs]
+      base_path: [docs, .]
       check_paths: true
 validation:
   omitted_files: warn
@@ -43,8 +43,23 @@ plugins:
             heading_level: 2
             show_root_heading: false
             filters: ["!^_"]
+exclude_docs: |
+  generated/*.md
 nav:
   - Home: index.md
+  - Installation: install.md
+  - Running it: running.md
+  - Scenario and vehicle files: scenarios.md
+  - The graph: graph.md
+  - Allocation: allocation.md
+  - Fault detection: fault-detection.md
+  - Identification and tuning: identification-tuning.md
+  - Capability: capability.md
+  - Deployment and reliability: deployment.md
+  - Performance: performance.md
+  - The benchmark: bench.md
+  - The paper: paper.md
+  - Paper runs: paper-results.md
   - API reference:
       - dp_core: api/dp_core.md
       - dp_graph: api/dp_graph.md

@@ -154,8 +154,9 @@ def performance_page(res: dict, targets: list[tuple]) -> str:
     lines += [
         f"Direct allocation is {fmt(g('alloc_direct_lp_ratio'), '×')} faster than the LP "
         f"({fmt(g('alloc_direct_lp_ratio_stern_port'), '×')} with stern_port failed), and its α agrees with the "
-        f"LP's to {fmt(g('alloc_direct_lp_alpha_max_abs_diff'))} ({fmt(g('alloc_direct_lp_alpha_max_abs_diff_stern_port'))} "
-        f"failed). Of its demands {pct(g('alloc_outside_ams_frac'))} lie outside the attainable set and "
+        f"LP's to {fmt(g('alloc_direct_lp_alpha_max_abs_diff'))} "
+        f"({fmt(g('alloc_direct_lp_alpha_max_abs_diff_stern_port'))} failed). "
+        f"Of its demands {pct(g('alloc_outside_ams_frac'))} lie outside the attainable set and "
         f"{pct(g('alloc_outside_scaled_set_frac'))} outside the scaled set. Per case (fastest pass): "
         f"`B† τ` in the box {fmt(by_case.get('pinv_in_box'), 'µs')}, τ in the attainable set with `B† τ` outside "
         f"the box {fmt(by_case.get('in_ams_pinv_outside'), 'µs')}, τ outside the attainable set "
@@ -209,8 +210,9 @@ def performance_page(res: dict, targets: list[tuple]) -> str:
     lines += [
         "## The graph and the recorder",
         "",
-        f"Lock-step through `dp-run` (paper-1, {fmt(g('graph_steps'))} steps): {fmt(g('graph_steps_per_s_events'), 'steps/s')} "
-        f"with the EventsExecutor, {fmt(g('graph_steps_per_s_single'), 'steps/s')} with the SingleThreadedExecutor "
+        f"Lock-step through `dp-run` (paper-1, {fmt(g('graph_steps'))} steps): "
+        f"{fmt(g('graph_steps_per_s_events'), 'steps/s')} with the EventsExecutor, "
+        f"{fmt(g('graph_steps_per_s_single'), 'steps/s')} with the SingleThreadedExecutor "
         f"({fmt(g('graph_real_time_factor'), '×')} real time). One publish → callback hop between two processes: "
         f"median {fmt(g('hop_latency_us_median'), 'µs')}, p99 {fmt(g('hop_latency_us_p99'), 'µs')}.",
         "",
@@ -236,7 +238,8 @@ def performance_page(res: dict, targets: list[tuple]) -> str:
         f"{fmt(g('graph_nodes_with_recorder_steps_per_s_events'), 'steps/s')}), "
         f"{pct(g('recorder_overhead_frac_single'))} with the SingleThreadedExecutor; with a core of its own "
         f"(the five nodes on one CPU, the recorder on another) {pct(g('recorder_overhead_frac_own_core'))} "
-        f"({fmt(g('graph_one_core_steps_per_s'), 'steps/s')} → {fmt(g('graph_one_core_with_recorder_own_core_steps_per_s'), 'steps/s')}). "
+        f"({fmt(g('graph_one_core_steps_per_s'), 'steps/s')} → "
+        f"{fmt(g('graph_one_core_with_recorder_own_core_steps_per_s'), 'steps/s')}). "
         f"The recorder uses {fmt(g('recorder_cpu_per_step_us_events'), 'µs')} of CPU per step and makes the publishers "
         f"use {fmt(g('recorder_extra_publisher_cpu_per_step_us_events'), 'µs')} more "
         f"({g('recorder_messages_per_step', '?')} recorded messages per step). Why the target is out of reach on "
@@ -409,7 +412,8 @@ def performance_page(res: dict, targets: list[tuple]) -> str:
             ),
             (
                 f"failed: observable ({fmt(g('fdi_observable_k_sigma'))} σ) → confirmed, median / p95",
-                f"{fmt(g('fdi_latency_failed_from_observable_s'), 's')} / {fmt(g('fdi_latency_failed_from_observable_p95_s'), 's')}",
+                f"{fmt(g('fdi_latency_failed_from_observable_s'), 's')} / "
+                f"{fmt(g('fdi_latency_failed_from_observable_p95_s'), 's')}",
             ),
             (
                 "failed: time unobservable, p95 / max",
@@ -472,7 +476,7 @@ def paper_page(paper: Path, out: Path) -> str:
         return f"`{href}`"
 
     body = re.sub(r"(!?)\[([^\]]*)\]\(([^)\s]+)\)", link, text)
-    body = re.sub(r"^# ", "## ", body, flags=re.M) if body.lstrip().startswith("# ") else body
+    body = re.sub(r"^(#{1,5}) ", r"#\1 ", body, flags=re.M)  # under this page's own title
     return "\n".join(
         head
         + [
