@@ -507,7 +507,8 @@ def main(argv=None) -> int:
     targets = bench_targets(ROOT / "bench" / "run_bench.py")
     (args.out / "performance.md").write_text(performance_page(res, targets))
     (args.out / "paper-results.md").write_text(paper_page(args.paper, args.out))
-    print(f"gen_docs: wrote {args.out / 'performance.md'} and {args.out / 'paper-results.md'}")
+    shown = args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out
+    print(f"gen_docs: wrote {shown / 'performance.md'} and {shown / 'paper-results.md'}")
     return 0
 
 

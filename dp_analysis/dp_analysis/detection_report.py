@@ -1,4 +1,4 @@
-"""Experiment 5 of ``report.md`` (issue 8): an unannounced thruster failure, found or not.
+"""Experiment 5 of ``report.md``: an unannounced thruster failure, found or not.
 
 The paper's set-point and current, and an unannounced ``stern_port`` failure
 5 s into the step (``config/scenarios/exp-5-fdi-*.yaml``), three runs through

@@ -1,4 +1,4 @@
-"""The allocation methods side by side in the same closed loop: a section of the paper report (issue 7).
+"""The allocation methods side by side in the same closed loop: a section of the paper report.
 
 Three cases, each run through the node graph (``dp-run``, lock-step,
 recorded) once per method, the method chosen by the scenario's top-level

@@ -228,7 +228,7 @@ def png_size(path: Path) -> tuple[int, int]:
     return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
 
 
-# ---------------------------------------------------------------- allocation methods (issue 7)
+# ---------------------------------------------------------------- allocation methods
 
 #: Colour of each allocation method in the comparison figures.
 METHOD_COLORS = {"scaled": "tab:blue", "clipped": "tab:orange", "qp": "tab:green", "direct": "tab:red"}
