@@ -113,7 +113,7 @@ def workspace(tmp_path_factory):
     ]
     result = subprocess.run(argv, cwd=ws, env=env, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
-    assert "5 packages finished" in result.stdout + result.stderr
+    assert f"{len(PACKAGES)} packages finished" in result.stdout + result.stderr
     return ws
 
 
