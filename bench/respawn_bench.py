@@ -5,7 +5,7 @@ set-point against the current, with ``stern_port`` failed and accommodated at
 t = 1 s. Each round SIGKILLs the allocator, the motion controller and the
 fault manager in turn; a node's recovery is the time from our ``kill`` to
 dp-run's line "node 'X' back", which dp-run prints at the node's first
-correct output (``dp_bringup.run.Runner._back``: the allocator's first
+correct output (``dp_bringup.supervisor.Supervisor._back``: the allocator's first
 allocation and the fault manager's first health with the accommodation, the
 controller's first demand after it acknowledged the last set-point). The
 next kill of the same node waits until its new warm spare is ready. A second,

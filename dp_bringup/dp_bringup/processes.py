@@ -6,12 +6,18 @@ import ctypes
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
 _PR_SET_PDEATHSIG = 1
+#: Stopping: how long a process has after SIGTERM, and after SIGKILL, before we go on without it.
+TERM_WAIT_S = 2.0
+KILL_WAIT_S = 2.0
+#: Stopping: how often exits are looked for.
+REAP_POLL_S = 0.02
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
@@ -115,35 +121,42 @@ class ProcessGroup:
         return None
 
     def stop(self, proc: NodeProcess, timeout: float = 10.0) -> int | None:
-        """SIGINT, then SIGTERM, then SIGKILL; always reaped."""
-        proc.expected_exit = True
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
-            if proc.popen.poll() is not None:
-                break
-            try:
-                proc.popen.send_signal(sig)
-            except ProcessLookupError:
-                break
-            try:
-                proc.popen.wait(wait)
-            except subprocess.TimeoutExpired:
-                continue
-        return proc.popen.wait()
+        """SIGINT, then SIGTERM, then SIGKILL; always reaped (None only if even SIGKILL did not end it)."""
+        self.stop_all(timeout, only=[proc])
+        return proc.popen.returncode
 
-    def stop_all(self, timeout: float = 10.0) -> None:
-        for proc in self.processes:
+    def stop_all(
+        self, timeout: float = 10.0, hurry: threading.Event | None = None, only: list[NodeProcess] | None = None
+    ) -> list[NodeProcess]:
+        """Stop every process at once: SIGINT, then SIGTERM, then SIGKILL; returns those SIGINT did not end.
+
+        All in parallel and each step bounded: ``timeout`` s for SIGINT (the recorder closes
+        its bag then), :data:`TERM_WAIT_S` for SIGTERM, :data:`KILL_WAIT_S` for SIGKILL.
+        Each signal is followed by SIGCONT, as init systems do: a stopped process
+        (SIGSTOP, a debugger) would not act on it. ``hurry`` set (a second Ctrl-C): on
+        to the next signal at once.
+        """
+        procs = self.processes if only is None else only
+        for proc in procs:
             proc.expected_exit = True
-            if proc.popen.poll() is None:
-                try:
-                    proc.popen.send_signal(signal.SIGINT)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + timeout
+        live = [p for p in procs if p.popen.poll() is None]
+        forced = []
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, TERM_WAIT_S), (signal.SIGKILL, KILL_WAIT_S)):
+            if not live:
+                break
+            if sig != signal.SIGINT:
+                forced = forced or list(live)
+            for proc in live:
+                _send(proc, sig)
+                _send(proc, signal.SIGCONT)
+            live = _wait_all(live, wait, None if sig == signal.SIGKILL else hurry)
+        return forced
+
+    def kill_all(self) -> None:
+        """SIGKILL to every live process, without waiting (the last resort of an exit that must happen now)."""
         for proc in self.processes:
-            try:
-                proc.popen.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                self.stop(proc, timeout=0.0)
+            if proc.popen.poll() is None:
+                _send(proc, signal.SIGKILL)
 
     @property
     def pids(self) -> list[int]:
@@ -154,6 +167,24 @@ class ProcessGroup:
 
     def __exit__(self, *exc) -> None:
         self.stop_all()
+
+
+def _send(proc: NodeProcess, sig: int) -> None:
+    try:
+        proc.popen.send_signal(sig)
+    except ProcessLookupError:
+        pass
+
+
+def _wait_all(procs: list[NodeProcess], timeout: float, hurry: threading.Event | None) -> list[NodeProcess]:
+    """Reap what exits within ``timeout`` s (less if ``hurry`` is set); the processes still running."""
+    deadline = time.monotonic() + timeout
+    pause = threading.Event()
+    live = [p for p in procs if p.popen.poll() is None]
+    while live and time.monotonic() < deadline and not (hurry is not None and hurry.is_set()):
+        pause.wait(REAP_POLL_S)
+        live = [p for p in live if p.popen.poll() is None]
+    return live
 
 
 def alive(pid: int) -> bool:

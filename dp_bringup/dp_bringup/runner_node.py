@@ -2,7 +2,7 @@
 
 It checks that the graph is matched, publishes set-points and waits for their
 acknowledgement, calls the simulator and the fault manager, and follows the
-recorder's counts. The waiting itself is done by :class:`dp_bringup.run.Runner`.
+recorder's counts. The waiting itself is done by :mod:`dp_bringup.timeline` and :mod:`dp_bringup.recording`.
 """
 
 from __future__ import annotations
@@ -134,7 +134,10 @@ class RunnerNode:
         return flow[-1][2] if flow else None
 
     def subscriber_gids(self, node_name: str, topic: str) -> set:
-        """The endpoint GIDs of ``node_name``'s subscriptions to ``topic`` in our namespace (a restart makes new ones)."""
+        """The endpoint GIDs of ``node_name``'s subscriptions to ``topic`` in our namespace.
+
+        A restart makes new ones.
+        """
         ns = self.namespace or "/"
         infos = self.node.get_subscriptions_info_by_topic(self.node.resolve_topic_name(topic))
         return {bytes(i.endpoint_gid) for i in infos if i.node_name == node_name and i.node_namespace == ns}
@@ -268,10 +271,26 @@ class RunnerNode:
         n = self.counts.get(self.node.resolve_topic_name(ros.TOPIC_SIM_ODOM), 0)
         return max(0, n - 1) / self.scenario.control_rate
 
-    def close(self) -> None:
+    def close(self, timeout: float = 4.0) -> bool:
+        """End the spin and the node within ``timeout`` s; False if that did not finish (left to the process's exit).
+
+        In a thread of its own: a DDS call stuck on a congested link must not hold up the
+        main thread, which has node processes to stop and signals to answer.
+        """
+        worker = threading.Thread(target=self._close, name="dp_run-close", daemon=True)
+        worker.start()
+        worker.join(timeout)
+        return not worker.is_alive()
+
+    def _close(self) -> None:
         # Stop the spin thread before anything it uses is destroyed.
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.thread.join(timeout=1.0)
+        if self.thread.is_alive():
+            # A spin that missed the executor's shutdown: shutting the context down ends it;
+            # destroying the node under a live spin would block for ever.
+            rclpy.shutdown(context=self.context)
+            self.thread.join(timeout=1.0)
         self.node.destroy_node()
         if self.context.ok():
             rclpy.shutdown(context=self.context)
