@@ -34,6 +34,8 @@ class NodeProcess:
     popen: subprocess.Popen
     log_path: Path
     expected_exit: bool = False
+    #: Sent SIGINT already (by :meth:`ProcessGroup.interrupt_all`): a second one could cut its shutdown short.
+    interrupted: bool = False
 
     def tail(self, lines: int = 15) -> str:
         try:
@@ -147,10 +149,20 @@ class ProcessGroup:
             if sig != signal.SIGINT:
                 forced = forced or list(live)
             for proc in live:
-                _send(proc, sig)
-                _send(proc, signal.SIGCONT)
+                if sig != signal.SIGINT or not proc.interrupted:
+                    _send(proc, sig)
+                    _send(proc, signal.SIGCONT)
             live = _wait_all(live, wait, None if sig == signal.SIGKILL else hurry)
         return forced
+
+    def interrupt_all(self) -> None:
+        """SIGINT (and SIGCONT) to every live process, without waiting: they begin to end while we do other work."""
+        for proc in self.processes:
+            proc.expected_exit = True
+            if proc.popen.poll() is None and not proc.interrupted:
+                _send(proc, signal.SIGINT)
+                _send(proc, signal.SIGCONT)
+                proc.interrupted = True
 
     def kill_all(self) -> None:
         """SIGKILL to every live process, without waiting (the last resort of an exit that must happen now)."""

@@ -173,6 +173,7 @@ class Runner:
     def _stop(self, interrupts: Interrupts) -> None:
         """Close the runner node and stop every process, each within its limit, shorter after an interrupt."""
         hurried = interrupts.interrupted
+        self.group.interrupt_all()  # the nodes end (the recorder closes its bag) while ours closes
         if self.node is not None and not self.node.close(CLOSE_INTERRUPTED_S if hurried else CLOSE_S):
             self.abandoned = True
             print("dp-run: the runner node did not close in time; leaving it to the exit", file=sys.stderr)

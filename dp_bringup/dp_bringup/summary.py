@@ -76,6 +76,10 @@ def write_summary(
             print(f"dp-run: the run finished but its bag cannot be analysed: {exc}", file=sys.stderr)
             return EXIT_BAD_BAG
         result, counts = {}, _counts_or_empty(bag)
+    except (IndexError, ZeroDivisionError):
+        if error is None:
+            raise
+        result, counts = {}, _counts_or_empty(bag)  # a run cut short before its first step has no metrics
     result["wall_time"] = wall
     if "sim_time" in result:
         result["real_time_factor"] = result["sim_time"] / wall if wall > 0 else math.inf
