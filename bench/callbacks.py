@@ -1,7 +1,7 @@
 """In-process CPU cost of each node's per-step callbacks, and of (de)serialising each message type.
 
 The node classes are constructed with rclpy as they are (parameters from the
-same file ``dp-run`` writes, ``dp_bringup.run.node_parameters``) and their
+same file ``dp-run`` writes, ``dp_bringup.graph_spec.node_parameters``) and their
 callbacks are called directly on prebuilt messages, timed with
 ``time.perf_counter``. Publishing inside a callback is part of its cost (the
 publishers exist; nobody is subscribed, so no transport work beyond the
@@ -34,7 +34,7 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from dp_analysis.bag import PER_STATE_TOPICS, PER_STEP_TOPICS, TOPICS  # noqa: E402
-from dp_bringup.run import node_parameters  # noqa: E402
+from dp_bringup.graph_spec import node_parameters  # noqa: E402
 from dp_core.config import load_scenario  # noqa: E402
 from dp_graph import ros  # noqa: E402
 from dp_interfaces.msg import AllocationStatus, ControllerStatus, ThrusterCommand, ThrusterHealth  # noqa: E402

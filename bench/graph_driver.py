@@ -2,7 +2,7 @@
 
 ``dp-run`` always starts the recorder, so the recorder's cost on the step rate
 cannot be seen through it. This script starts the five nodes itself, with the
-parameters ``dp-run`` would give them (``dp_bringup.run.node_parameters``, except that
+parameters ``dp-run`` would give them (``dp_bringup.graph_spec.node_parameters``, except that
 the simulator and the controller get no end, so the run can go on in
 segments), drives the simulator with ``/dp/sim/run_until`` and publishes the
 set-points with ``dp_bringup.runner_node.RunnerNode``, exactly as ``dp-run`` does.
@@ -42,8 +42,9 @@ import yaml  # noqa: E402
 from procfs import cpu_seconds, thread_cpu_seconds, vm_hwm_mb  # noqa: E402
 
 from dp_analysis.bag import PER_STEP_TOPICS  # noqa: E402
+from dp_bringup.graph_spec import NODES, node_parameters  # noqa: E402
 from dp_bringup.processes import ProcessGroup  # noqa: E402
-from dp_bringup.run import NODES, RECORDER_MAX_LAG, RUN_CHUNK_STEPS, node_parameters  # noqa: E402
+from dp_bringup.recording import RECORDER_MAX_LAG, RUN_CHUNK_STEPS  # noqa: E402
 from dp_core.config import load_scenario  # noqa: E402
 from dp_graph.domain import ros_env  # noqa: E402
 from dp_graph.names import CONNECTIONS  # noqa: E402

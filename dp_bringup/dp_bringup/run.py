@@ -53,42 +53,16 @@ from dp_bringup.graph_spec import (  # noqa: E402
     DEFAULT_VIZ_RATE,
     DETECTOR,
     NODE_NAMES,
-    NODES,
     VISUALIZER,
-    connections_for,
     load_node_parameters,
-    node_parameters,
-    nodes_for,
     parse_nodes,
 )
-from dp_bringup.recording import RECORDER_MAX_LAG, RUN_CHUNK_STEPS  # noqa: E402
 from dp_bringup.runner import Runner  # noqa: E402
 from dp_bringup.supervisor import MAX_RESPAWNS, RESPAWNED  # noqa: E402
-from dp_bringup.waits import EXIT_DETECTOR_DIED, EXIT_INCOMPLETE, RunError  # noqa: E402
 from dp_core.config import load_scenario  # noqa: E402
 from dp_core.errors import ConfigError  # noqa: E402
 from dp_graph import names  # noqa: E402
 from dp_graph.domain import fresh_domain_id  # noqa: E402
-
-#: What other code imports from here (bench/, tests): the graph's names and the lock-step chunking.
-__all__ = [
-    "DETECTOR",
-    "EXIT_DETECTOR_DIED",
-    "EXIT_INCOMPLETE",
-    "NODES",
-    "NODE_NAMES",
-    "RECORDER_MAX_LAG",
-    "RUN_CHUNK_STEPS",
-    "VISUALIZER",
-    "RunError",
-    "Runner",
-    "connections_for",
-    "load_node_parameters",
-    "main",
-    "node_parameters",
-    "nodes_for",
-    "parse_nodes",
-]
 
 EPILOG = """exit codes:
   0    the run completed (summary.json written)
