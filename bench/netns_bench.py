@@ -1,4 +1,4 @@
-"""Bench section ``netns``: the graph split over two network namespaces and the link cut (issue 11).
+"""Bench section ``netns``: the graph split over two network namespaces and the link cut.
 
 Needs root (network namespaces); otherwise the section records why it was
 skipped. Uses the test harness (test/graph/netns.py) and the drives-side
@@ -63,7 +63,7 @@ CONGESTION_FROM_S = 4.0
 #: The rate-limited runs: (key suffix, domain id, extra environment, tbf bucket, what differs).
 LIMITED_RUNS = (
     ("", 70, None, CONGESTION_BURST, "best-effort control readers"),
-    # The control path's readers reliable, as before issue 11: what best effort buys.
+    # The control path's readers reliable (DP_CONTROL_QOS=reliable): what best effort buys.
     ("_reliable", 71, {CONTROL_QOS_ENV: "reliable"}, CONGESTION_BURST, "reliable control readers"),
     # A shallow buffer: what the queue's depth, not the QoS, costs.
     ("_shallow", 72, None, SHALLOW_BURST, "best-effort control readers"),

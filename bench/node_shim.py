@@ -15,14 +15,14 @@
   target step) in, ``/bench/sim/paused`` (the step reached) out, both
   transient-local. A subclass adds these; the stepping itself is the node's own.
 
-- ``recorder_before`` (``dp_bringup.recorder`` only): the recorder as it was before
-  issue 11 cut its cost, for a before/after in one benchmark run:
-  ``events_once``, ``clock.now()`` stamps, and rosbags' own ``Writer.write``
-  (``BagWriter(fast=False)``); the same node otherwise.
+- ``recorder_before`` (``dp_bringup.recorder`` only): the recorder with the plain
+  per-message path that its fast path replaces, to compare the two in one
+  benchmark run: ``events_once``, ``clock.now()`` stamps, and rosbags' own
+  ``Writer.write`` (``BagWriter(fast=False)``); the same node otherwise.
 
 The node classes are imported and constructed as they are; nothing of theirs is
 changed. This exists only so that the benchmark can measure what a different
-executor loop in ``dp_control.ros.main`` would give, before anyone changes it.
+executor loop in ``dp_graph.ros.main`` would give, before anyone changes it.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def topic_run_until(cls):
 
 
 def recorder_before(cls):
-    """``RecorderNode`` with the per-message path it had before issue 11 (see the module docstring)."""
+    """``RecorderNode`` with the plain per-message path (see the module docstring)."""
 
     class RecorderBefore(cls):
         def __init__(self, **kwargs):

@@ -37,13 +37,13 @@ to ``bench/results-quick.json`` unless ``--out`` says otherwise):
 - ``overhead``: the five nodes driven by ``bench/graph_driver.py``, timed
   segments alternately without and with the real recorder, under each
   ``DP_EXECUTOR``; ``recorder_overhead_frac`` is the one of the executor with
-  the higher ``dp-run`` rate. Under ``events`` the recorder as it was before
-  issue 11 runs in the same driver (``recorder_before_*``).
+  the higher ``dp-run`` rate. Under ``events`` the recorder with its plain
+  per-message path runs in the same driver (``recorder_before_*``).
 - ``whatif``: the same driver with a change the nodes could make, measured
   before anyone makes it: the simulator on the EventsExecutor too, its
   ``run_until`` driven by a topic pair instead of the ``async def`` service
   (``bench/node_shim.py``).
-- ``soak``: issue 11's soak, paper-1 stretched to 2 h simulated (144 000
+- ``soak``: paper-1 stretched to 2 h simulated (144 000
   lock-step steps) through ``dp-run``: per-node RSS growth from the first to
   the last quarter, steps/s, every step once and in order in the bag
   (``bench_soak``; ``--quick``: 10 simulated minutes).
@@ -811,12 +811,12 @@ def run_driver(
 def bench_overhead(res: dict, quick: bool, workdir: Path) -> None:
     """The recorder's cost on the step rate, under each executor; the headline is the chosen one's."""
     for ex in ("single", "events"):
-        # Under events (the recorder's own loop) also the recorder as it was before issue 11
-        # (node_shim.py recorder_before), in the same run: a before/after the machine's drift cannot fake.
+        # Under events (the recorder's own loop) also the recorder with its plain per-message path
+        # (node_shim.py recorder_before), in the same run: a comparison the machine's drift cannot fake.
         compare = "recorder_before" if ex == "events" else ""
         log(
             f"overhead: five nodes (DP_EXECUTOR={ex}), timed segments alternately without and with the recorder"
-            + (" (and the recorder before issue 11)" if compare else "")
+            + (" (and the recorder's plain per-message path)" if compare else "")
         )
         d = run_driver(
             workdir / f"overhead-{ex}",
@@ -983,7 +983,7 @@ def quarter_growth_mb(series: list[tuple[float, int]], start: float, end: float)
 
 
 def bench_soak(res: dict, quick: bool, workdir: Path) -> None:
-    """Issue 11's soak: paper-1 stretched to 2 h simulated (144 000 lock-step steps at 20 Hz) through dp-run.
+    """The soak: paper-1 stretched to 2 h simulated (144 000 lock-step steps at 20 Hz) through dp-run.
 
     Each node's VmRSS is polled every 0.5 s; its growth is the mean of the last
     quarter of the samples taken while the simulator steps (from dp-run's first
@@ -1282,12 +1282,12 @@ def table(res: dict) -> str:
             "",
         ),
         (
-            "the recorder before issue 11, same run [recorder_before_overhead_frac_events]",
+            "the recorder's plain per-message path, same run [recorder_before_overhead_frac_events]",
             res.get("recorder_before_overhead_frac_events"),
             "",
         ),
         (
-            "recorder before issue 11, CPU per step [recorder_before_cpu_per_step_us_events]",
+            "the recorder's plain per-message path, CPU per step [recorder_before_cpu_per_step_us_events]",
             res.get("recorder_before_cpu_per_step_us_events"),
             "µs",
         ),

@@ -141,7 +141,7 @@ def test_field_types_match_spec() -> None:
         "names": "sequence<string>",
         "force": "sequence<double>",
     }
-    # The fields dp-fault sends keep their meaning; issue 8 added the fault kind and its timing.
+    # The fields dp-fault sends keep their meaning beside the fault kind and its timing.
     assert (
         {"thruster", "failed"}
         <= set(SetThrusterFault.Request.get_fields_and_field_types())

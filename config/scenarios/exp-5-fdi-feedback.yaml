@@ -1,4 +1,4 @@
-# Experiment 5 (issue 8): the paper's set-point and current, and an unannounced stern_port
+# Experiment 5: the paper's set-point and current, and an unannounced stern_port
 # failure 5 s into the step (t = 25 s). This run: fault detection with thruster feedback (channel 1, and channel 2 on the measured forces).
 name: exp-5-fdi-feedback
 duration: 200.0          # s of simulated time

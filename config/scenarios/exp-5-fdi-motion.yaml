@@ -1,4 +1,4 @@
-# Experiment 5 (issue 8): the paper's set-point and current, and an unannounced stern_port
+# Experiment 5: the paper's set-point and current, and an unannounced stern_port
 # failure 5 s into the step (t = 25 s). This run: motion-only fault detection: the thrusters report nothing, only channel 2 can find the failure.
 name: exp-5-fdi-motion
 duration: 200.0          # s of simulated time

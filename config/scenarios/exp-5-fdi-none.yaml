@@ -1,4 +1,4 @@
-# Experiment 5 (issue 8): the paper's set-point and current, and an unannounced stern_port
+# Experiment 5: the paper's set-point and current, and an unannounced stern_port
 # failure 5 s into the step (t = 25 s). This run: no fault detection: the allocator keeps using stern_port's column.
 name: exp-5-fdi-none
 duration: 200.0          # s of simulated time

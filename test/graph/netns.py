@@ -1,6 +1,6 @@
 """Two network namespaces joined by one veth pair: two "hosts" for the graph, on this machine.
 
-The harness stands in for a vessel network (issue 11): each side is its own
+The harness stands in for a vessel network: each side is its own
 network namespace with loopback and one end of a veth pair, addressed on a
 private /30. Neither end is in the root namespace and no host interface is
 touched, so DDS traffic beyond loopback exists only between the two
@@ -78,7 +78,7 @@ class NetnsPair:
             raise Unavailable("network namespaces need root (the netns tests run as root on CI)")
         if shutil.which("ip") is None:
             raise Unavailable("no 'ip' command (iproute2) on this machine")
-        # The PID alone is not unique across PID namespaces (containers, /work/isolated.sh).
+        # The PID alone is not unique across PID namespaces (containers, sandboxes).
         tag = f"{os.getpid() % 100000}{secrets.token_hex(2)}"
         pair = cls(Side(f"dp{tag}v", f"dp{tag}va", SUBNET.format(1)), Side(f"dp{tag}s", f"dp{tag}sa", SUBNET.format(2)))
         made = []

@@ -1,4 +1,4 @@
-"""Fuzzing a live real-time graph: hostile messages on every input topic and every service (issue 11, item 7).
+"""Fuzzing a live real-time graph: hostile messages on every input topic and every service.
 
 One graph run, one derandomized hypothesis campaign (``fuzzing.py``: 18
 targets x 10 examples, 979 messages and 40 requests), then what must

@@ -1,4 +1,4 @@
-"""The graph split over two network namespaces joined by one veth pair, and the link failing (issue 11).
+"""The graph split over two network namespaces joined by one veth pair, and the link failing.
 
 Run as root (CI is); elsewhere these tests skip with the reason. ``-m netns``
 runs them alone. Each test is one real-time run across the two "hosts",

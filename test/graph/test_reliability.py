@@ -298,7 +298,7 @@ def _node_name(pid: int) -> str:
     return module.rsplit(".", 1)[-1]
 
 
-#: Simulated seconds: issue 11's 10 minutes (12 000 steps at 20 Hz); DP_SOAK_S shortens or
+#: Simulated seconds: 10 minutes (12 000 steps at 20 Hz); DP_SOAK_S shortens or
 #: lengthens it (the 2-hour soak belongs in make bench).
 SOAK_S = float(os.environ.get("DP_SOAK_S", "600"))
 
