@@ -6,7 +6,9 @@ other configuration); a stuck thruster's column is removed and the force it
 holds, ``tau_s = b_i F``, is a known disturbance: the allocator distributes
 ``tau_uc - tau_s`` over the others, and the force delivered,
 ``tau_d = alpha (tau_uc - tau_s) + tau_s``, is what feeds the anti-windup
-filter (Fig. 3).
+filter (Fig. 3). That ``tau_d`` is not along ``tau_uc`` in general (``tau_s``
+need not be), so its scale and direction error are measured against
+``tau_uc`` itself, not against the shifted demand the strategy saw.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import math
 
 import numpy as np
 
-from .allocation import Allocation, Allocator, AllocatorConfiguration
+from .allocation import Allocation, Allocator, AllocatorConfiguration, direction_metrics
 from .errors import InputError
 from .inputs import clamp_estimates
 
@@ -82,7 +84,11 @@ class Accommodation:
         X, Y, N = (float(v) for v in tau_uc)
         a = self.allocator.allocate((X - bias[0], Y - bias[1], N - bias[2]), anti_windup)
         tau_d = tuple(t + b for t, b in zip(a.tau_d, bias))
-        return a._replace(tau_uc=(X, Y, N), tau_d=tau_d)
+        # The strategy's alpha scales tau_uc - tau_s; what is reported is tau_d against tau_uc. A scale back
+        # on the others is still a limit shaping u, even where tau_s makes up for it along tau_uc.
+        scale, angle = direction_metrics((X, Y, N), tau_d, self.allocator.authority)
+        limited = a.limited or a.alpha < 1.0
+        return a._replace(alpha=scale, tau_uc=(X, Y, N), tau_d=tau_d, direction_error=angle, limited=limited)
 
     def bias_array(self) -> np.ndarray:
         return np.zeros(3) if self._bias is None else np.array(self._bias)
