@@ -136,6 +136,20 @@ def run_jobs(jobs, executor_cm, progress: bool) -> list:
 # ---------------------------------------------------------------- outputs
 
 
+#: The legend's note on the ▲ markers of :func:`polar_figure`.
+LOWER_BOUND_NOTE = "upper end held: a lower bound"
+
+
+def case_label(case: cap.Case) -> str:
+    """A curve's legend entry: the health case, and what its speeds are not (the limit, where ▲ marks them)."""
+    label = "intact" if case.failed is None else f"{case.failed} failed"
+    below = case.lower_bound
+    if below.any():
+        # The bisection's upper end held there: the curve is a floor, not the limit.
+        label += f" (▲ lower bound at {int(below.sum())}/{len(below)})"
+    return label + (" (not fully actuated)" if case.note else "")
+
+
 def polar_figure(result: cap.Capability, method: str, path: Path, title: str) -> None:
     """One method's curves, one per failure case, bow up and directions clockwise (the DNV convention)."""
     import matplotlib
@@ -151,20 +165,25 @@ def polar_figure(result: cap.Capability, method: str, path: Path, title: str) ->
     styles = ("--", ":", "-.", (0, (5, 1, 1, 1)), (0, (3, 2)))
     for j, case in enumerate(c for c in result.cases if c.method == method):
         r = np.where(np.isfinite(case.speed), case.speed, np.nan)
-        label = "intact" if case.failed is None else f"{case.failed} failed"
+        label = case_label(case)
         # Symmetric failures give the same curve: distinct dashes keep every one visible.
         style = (
             {"linewidth": 2.2, "color": "black"}
             if case.failed is None
             else {"linewidth": 1.4, "linestyle": styles[(j - 1) % len(styles)]}
         )
-        ax.plot(theta, np.append(r, r[0]), label=label + (" (not fully actuated)" if case.note else ""), **style)
+        line = ax.plot(theta, np.append(r, r[0]), label=label, **style)
+        below = case.lower_bound
+        if below.any():
+            ax.plot(theta[:-1][below], r[below], "^", color=line[0].get_color(), markersize=5)
     what = (
         "current speed (toward)"
         if result.load == "current"
         else f"wind speed (from), with {result.current_speed:g} m/s current"
     )
     ax.set_title(f"{title}\n{method}, {result.level}: {what} [m/s]", fontsize=10)
+    if any(c.lower_bound.any() for c in result.cases if c.method == method):
+        ax.plot([], [], "^", color="grey", markersize=5, label=LOWER_BOUND_NOTE)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2, fontsize=8, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -174,8 +193,8 @@ def polar_figure(result: cap.Capability, method: str, path: Path, title: str) ->
 def format_table(result: cap.Capability) -> str:
     unit = "m/s current" if result.load == "current" else "m/s wind"
     lines = [
-        f"{result.level} capability ({unit}); directions {result.directions_deg[0]:g}..{result.directions_deg[-1]:g} deg "
-        f"from the bow, clockwise",
+        f"{result.level} capability ({unit}); directions "
+        f"{result.directions_deg[0]:g}..{result.directions_deg[-1]:g} deg from the bow, clockwise",
         f"{'method':8s} {'failed':18s} {'min':>8s} {'at deg':>7s} {'max':>8s} {'mean':>8s}",
     ]
     for c in result.cases:
@@ -183,7 +202,9 @@ def format_table(result: cap.Capability) -> str:
         i = int(np.nanargmin(finite)) if np.isfinite(finite).any() else 0
         lines.append(
             f"{c.method:8s} {str(c.failed or 'none'):18s} {np.nanmin(finite):8.3f} {result.directions_deg[i]:7g} "
-            f"{np.nanmax(finite):8.3f} {np.nanmean(finite):8.3f}" + (f"  ({c.note[:60]})" if c.note else "")
+            f"{np.nanmax(finite):8.3f} {np.nanmean(finite):8.3f}"
+            + (f"  ({c.note[:60]})" if c.note else "")
+            + (f"  (lower bound at {int(c.lower_bound.sum())} directions)" if c.lower_bound.any() else "")
         )
     return "\n".join(lines)
 
@@ -277,8 +298,9 @@ def run(args) -> int:
             os.replace(tmp, json_file)
     print(format_table(result))
     print(
-        f"{PROG}: {result.level} {result.load} capability of {len(methods)} method(s) x {len(result.cases) // max(1, len(methods))} "
-        f"health cases x {len(result.directions_deg)} directions in {time.monotonic() - started:.1f} s",
+        f"{PROG}: {result.level} {result.load} capability of {len(methods)} method(s) x "
+        f"{len(result.cases) // max(1, len(methods))} health cases x {len(result.directions_deg)} directions "
+        f"in {time.monotonic() - started:.1f} s",
         file=sys.stderr,
     )
     return 0

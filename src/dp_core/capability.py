@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -63,6 +64,14 @@ class Case:
     failed: str | None
     speed: np.ndarray  # m/s per direction; inf: unbounded (no load along that ray)
     note: str = ""
+    #: Per direction, the limit was bracketed: held at ``speed``, lost above it. False where the
+    #: bisection's upper end still held, so that ``speed`` is only a lower bound. None: all bracketed.
+    bounded: np.ndarray | None = None
+
+    @property
+    def lower_bound(self) -> np.ndarray:
+        """Mask of the directions whose ``speed`` is a lower bound (the upper end held)."""
+        return np.zeros(len(self.speed), dtype=bool) if self.bounded is None else ~np.asarray(self.bounded, bool)
 
 
 @dataclass(frozen=True)
@@ -75,7 +84,11 @@ class Capability:
     settings: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        """``{"directions_deg", "level", "load", "results": [{"method", "failed", "speed_m_s"}], ...}``."""
+        """``{"directions_deg", "level", "load", "results": [{"method", "failed", "speed_m_s", ...}], ...}``.
+
+        ``bounded_above`` is false when, in some direction, the bisection's upper end still held: there
+        ``speed_m_s`` is a lower bound, and ``lower_bound_directions_deg`` lists those directions.
+        """
         return {
             "directions_deg": [float(d) for d in self.directions_deg],
             "level": self.level,
@@ -88,10 +101,18 @@ class Capability:
                     "failed": c.failed,
                     "speed_m_s": [None if not math.isfinite(v) else round(float(v), 6) for v in c.speed],
                     **({"note": c.note} if c.note else {}),
+                    **_bound_json(self.directions_deg, c),
                 }
                 for c in self.cases
             ],
         }
+
+
+def _bound_json(directions_deg, case: Case) -> dict:
+    below = case.lower_bound
+    if not below.any():
+        return {"bounded_above": True}
+    return {"bounded_above": False, "lower_bound_directions_deg": [float(d) for d in np.asarray(directions_deg)[below]]}
 
 
 def directions(step_deg: float) -> np.ndarray:
@@ -185,7 +206,10 @@ def load_vectors(
 def largest_scale(
     A: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau_c: np.ndarray, w: np.ndarray, tol: float = 1e-12
 ) -> np.ndarray:
-    """Per row, the largest ``t >= 0`` with ``lo <= A (tau_c + t w) <= hi``; 0 when ``tau_c`` is outside, inf if unbounded."""
+    """Per row, the largest ``t >= 0`` with ``lo <= A (tau_c + t w) <= hi``.
+
+    0 when ``tau_c`` is outside, inf if unbounded.
+    """
     a = tau_c @ A.T  # (d, m)
     a = np.where(np.abs(a) <= 1e-12 * np.linalg.norm(tau_c, axis=1)[:, None] * np.linalg.norm(A, axis=1), 0.0, a)
     b = w @ A.T
@@ -352,15 +376,22 @@ def holds(
     return ok
 
 
-def run_dynamic_job(job: DynamicJob) -> list[np.ndarray]:
-    """Bisection on the speed for every (mask, direction) of ``job`` together; returns per mask the speeds (m/s)."""
+class Limit(NamedTuple):
+    """One health case's dynamic answer: speeds (m/s) per direction, and whether each was bracketed."""
+
+    speed: np.ndarray
+    bounded: np.ndarray
+
+
+def run_dynamic_job(job: DynamicJob) -> list[Limit]:
+    """Bisection on the speed for every (mask, direction) of ``job`` together; returns per mask a :class:`Limit`."""
     n_dir = len(job.angles)
     angles = np.tile(np.array(job.angles), len(job.masks))
     masks = np.repeat(np.array(job.masks, dtype=bool), n_dir, axis=0)
     hi = np.array(job.upper, dtype=float).reshape(-1)
     lo = np.zeros_like(hi)
     args = (job.vehicle, job.gains, job.method, job.load)
-    # The upper end first: held there means "at least" (reported as that value).
+    # The upper end first: held there means "at least" (that value, marked as a lower bound: Limit.bounded).
     top = holds(*args, angles, masks, hi, job.current_speed, job.settings)
     lo = np.where(top, hi, lo)
     for _ in range(job.settings.iterations):
@@ -372,7 +403,7 @@ def run_dynamic_job(job: DynamicJob) -> list[np.ndarray]:
         ok[todo] = holds(*args, angles[todo], masks[todo], mid[todo], job.current_speed, job.settings)
         lo = np.where(todo & ok, mid, lo)
         hi = np.where(todo & ~ok, mid, hi)
-    return [lo[i * n_dir : (i + 1) * n_dir] for i in range(len(job.masks))]
+    return [Limit(lo[i * n_dir : (i + 1) * n_dir], ~top[i * n_dir : (i + 1) * n_dir]) for i in range(len(job.masks))]
 
 
 def dynamic_jobs(
@@ -419,7 +450,8 @@ def dynamic_jobs(
                 if why:
                     out.append(Case(method, failed, np.zeros(len(dirs)), f"not fully actuated: {why}"))
                 else:
-                    out.append(Case(method, failed, np.asarray(next(it))))
+                    limit = next(it)
+                    out.append(Case(method, failed, np.asarray(limit.speed), bounded=np.asarray(limit.bounded)))
         return Capability(dirs, "dynamic", load, tuple(out), current_speed, settings.as_dict())
 
     return jobs, assemble
