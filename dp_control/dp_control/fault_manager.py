@@ -63,7 +63,7 @@ class FaultManagerNode(Node):
         )
         vehicle = load_vehicle(common["vehicle_file"])
         self.thrusters = vehicle.thrusters
-        self.model = vehicle.allocator()  # the same precomputed configurations the allocator holds
+        self.model = vehicle.configurations()  # the same precomputed configurations the allocator holds
         self.accommodation_check = Accommodation(self.model)  # the allocator's own checks, for reports and requests
         self.rejections = ros.Rejections(self)
         self.healthy = [True] * len(self.thrusters)
@@ -279,7 +279,8 @@ class FaultManagerNode(Node):
         why = (
             "the allocator restarted (its step count began again)"
             if reported == self.effectiveness
-            else f"the allocator reports effectiveness {reported}, not the accommodated {self.effectiveness} (restarted?)"
+            else f"the allocator reports effectiveness {reported}, "
+            f"not the accommodated {self.effectiveness} (restarted?)"
         )
         self.get_logger().warning(f"{why}: sending the configuration again ({self.resyncs} so far)")
         self._resync = self.client.call_async(

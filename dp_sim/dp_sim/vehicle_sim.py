@@ -169,7 +169,7 @@ class VehicleSimNode(Node):
         )
         self.names = list(vehicle.thrusters.names)
         self.thrusters = vehicle.thrusters
-        self.configurations = vehicle.allocator()  # only to tell whether the working set is fully actuated
+        self.configurations = vehicle.configurations()  # only to tell whether the working set is fully actuated
         wind = None
         if wind_speed > 0.0:
             if vehicle.wind is None:
@@ -355,7 +355,7 @@ class VehicleSimNode(Node):
         if (self.k < self._limit or self.k == self.final_step) and not self._gated():
             self._publish_state()
         if self.k == self._limit:
-            for target, future in [w for w in self._waiters if w[0] <= self.k]:
+            for _target, future in [w for w in self._waiters if w[0] <= self.k]:
                 future.set_result(self.k)
             self._waiters = [w for w in self._waiters if w[0] > self.k]
 
@@ -377,7 +377,8 @@ class VehicleSimNode(Node):
                     self._timed_out = False
                     self._timeout_ended_ns = self._command_ns
                     self.get_logger().warning(
-                        f"thruster commands resumed after {self.timed_out_steps_this} steps at 0 N: following them again"
+                        f"thruster commands resumed after {self.timed_out_steps_this} steps at 0 N: "
+                        "following them again"
                     )
             return
         k = ros.step_of(msg.header.stamp, self.rate)
@@ -513,7 +514,10 @@ class VehicleSimNode(Node):
         return msg
 
     def on_set_failure(self, request, response):
-        """Physical fault injection: from the next step the thruster is failed, stuck or degraded, whatever is commanded."""
+        """Physical fault injection: from the next step the thruster is failed, stuck or degraded.
+
+        That holds whatever is commanded.
+        """
         response.names = self.names
         try:
             index = self.thrusters.index(request.thruster)

@@ -152,7 +152,7 @@ def health_cases(vehicle: VehicleConfig) -> list[tuple[str | None, tuple[bool, .
     """``(failed name or None, healthy mask, refusal or "")``: the intact vehicle and every single failure."""
     names = vehicle.thrusters.names
     out = [(None, (True,) * len(names), "")]
-    allocator = vehicle.allocator(_any_method(vehicle))
+    allocator = vehicle.configurations()
     for i, name in enumerate(names):
         mask = tuple(j != i for j in range(len(names)))
         try:
@@ -162,11 +162,6 @@ def health_cases(vehicle: VehicleConfig) -> list[tuple[str | None, tuple[bool, .
             why = str(exc)
         out.append((name, mask, why))
     return out
-
-
-def _any_method(vehicle: VehicleConfig) -> str:
-    accepted = accepted_methods(vehicle)
-    return vehicle.method if vehicle.method in accepted else accepted[0]
 
 
 def load_vectors(

@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from .allocation import DEFAULT_MAX_CONDITION, Allocator, QPSettings, strategy_class
+from .allocation import DEFAULT_MAX_CONDITION, METHODS, Allocator, QPSettings, strategy_class
 from .controller import ControllerGains
 from .errors import ConfigError, TuningError, UnderactuatedError
 from .kinematics import as_transmitted
@@ -199,11 +199,24 @@ class VehicleConfig:
     feedback: Feedback = Feedback()
     #: Wind load coefficients (``wind:``), or None for a vehicle without wind data.
     wind: WindCoefficients | None = None
+    #: The file named ``allocation.method``; False: ``method`` is the default, checked only where it runs.
+    method_given: bool = True
 
     def allocator(self, method: str | None = None) -> Allocator:
         """A fresh allocator; ``method`` overrides the file's ``allocation.method``."""
+        if method is None:
+            check_vehicle_method(self)
         W = [[w if i == j else 0.0 for j, w in enumerate(self.weights)] for i in range(len(self.weights))]
         return Allocator(self.thrusters, W, self.max_condition, method or self.method, self.qp)
+
+    def configurations(self) -> Allocator:
+        """An allocator for its configurations alone (``B``, ``B†``, the AMS, full actuation), not to allocate.
+
+        Those do not depend on the method, so any method these thrusters accept serves (the vehicle's own
+        first): a node that only swaps or checks configurations must not fail on a method it never runs.
+        """
+        accepted = [name for name in METHODS if _accepts(name, self.thrusters)]
+        return self.allocator(self.method if self.method in accepted else accepted[0])
 
 
 @dataclass(frozen=True)
@@ -267,8 +280,12 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
     if not all(isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) and w > 0 for w in weights):
         raise alloc.error("weights", f"every weight must be finite and > 0 (W positive definite), got {weights}")
     max_condition = alloc.number("max_condition", DEFAULT_MAX_CONDITION, positive=True)
+    method_given = "method" in alloc.data
     method = alloc.string("method", "scaled")
-    _check_method(method, config, alloc, "method")
+    # An explicit method is checked here; the default only where it runs (a scenario's or a tool's
+    # choice replaces it, and the default must not veto that choice).
+    if method_given:
+        _check_method(method, config, alloc, "method")
     qp = _qp_settings(alloc)
     alloc.done()
     fb = root.section("feedback", {})
@@ -289,9 +306,10 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
         qp=qp,
         feedback=feedback,
         wind=wind,
+        method_given=method_given,
     )
     try:
-        vehicle.allocator()
+        vehicle.configurations()
     except UnderactuatedError as exc:
         raise root.error("thrusters", str(exc)) from None
     return vehicle
@@ -309,11 +327,34 @@ def _check_method(method: str, thrusters: ThrusterConfig, section: _Section, key
         raise ConfigError(f"{section.key(key)} = {method}: {exc.reason}", file=str(section.file), key=exc.key) from None
 
 
+def _accepts(method: str, thrusters: ThrusterConfig) -> bool:
+    try:
+        strategy_class(method).check_thrusters(thrusters)
+    except ConfigError:
+        return False
+    return True
+
+
+def check_vehicle_method(vehicle: VehicleConfig) -> None:
+    """The method ``vehicle`` will run must accept its thrusters; a refused default says how to choose another."""
+    try:
+        strategy_class(vehicle.method).check_thrusters(vehicle.thrusters)
+    except ConfigError as exc:
+        if vehicle.method_given:
+            raise
+        raise ConfigError(
+            f"allocation.method is not given, so the default {vehicle.method} runs, and it refuses these thrusters: "
+            f"{exc.reason}; choose one in the vehicle file (allocation.method) or the scenario (allocation:)",
+            file=vehicle.source or None,
+            key=exc.key,
+        ) from None
+
+
 def with_method(vehicle: VehicleConfig, method: str) -> VehicleConfig:
     """``vehicle`` with its allocation method replaced; raises :class:`ConfigError` when it cannot be used."""
     cls = strategy_class(method)
     cls.check_thrusters(vehicle.thrusters)
-    return dataclasses.replace(vehicle, method=method)
+    return dataclasses.replace(vehicle, method=method, method_given=True)
 
 
 def _qp_settings(alloc: _Section) -> QPSettings:
@@ -486,7 +527,10 @@ class Scenario:
 
     @property
     def wind_load(self) -> WindLoad | None:
-        """The wind's load on this vehicle; None without a ``wind:`` key or in a calm (what the simulator node does too)."""
+        """The wind's load on this vehicle.
+
+        None without a ``wind:`` key or in a calm (what the simulator node does too).
+        """
         return None if self.wind is None or self.wind.speed == 0.0 else WindLoad(self.vehicle.wind, self.wind)
 
 
@@ -567,7 +611,8 @@ def load_scenario(path: Path | str) -> Scenario:
         if not isinstance(method, str) or not method:
             raise root.error("allocation", f"must be the name of an allocation method, got {method!r}")
         _check_method(method, vehicle.thrusters, root, "allocation")
-        vehicle = dataclasses.replace(vehicle, method=method)
+        vehicle = dataclasses.replace(vehicle, method=method, method_given=True)
+    check_vehicle_method(vehicle)  # the method that will run: the scenario's, else the vehicle file's
     controller = load_controller(controller_path, vehicle)
 
     faults = []
@@ -651,7 +696,7 @@ def _relative(scenario: Path, value: Any, default: Path, root: _Section, key: st
 
 def _check_faults(faults: list[tuple[Fault, _Section]], vehicle: VehicleConfig) -> None:
     """Refuse a fault schedule that ever leaves the working or the accommodated set under-actuated."""
-    allocator = vehicle.allocator()
+    allocator = vehicle.configurations()
     working = [True] * len(vehicle.thrusters)
     accommodated = [True] * len(vehicle.thrusters)
     for fault, item in sorted(faults, key=lambda fi: fi[0].t):
