@@ -64,29 +64,27 @@ def static_seconds(repeats: int = 5) -> float:
 
 
 def dynamic_seconds() -> tuple[float, int]:
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.monotonic()
-        res = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "dp_analysis.capability",
-                "--level",
-                "dynamic",
-                "--methods",
-                "scaled,direct",
-                "--step-deg",
-                "10",
-                "--json",
-                str(Path(tmp) / "c.json"),
-                "--no-progress",
-            ],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
-            timeout=3600,
-        )
-        return time.monotonic() - t0, res.returncode
+    t0 = time.monotonic()
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dp_analysis.capability",
+            "--level",
+            "dynamic",
+            "--methods",
+            "scaled,direct",
+            "--step-deg",
+            "10",
+            "--json",
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=3600,
+    )
+    return time.monotonic() - t0, res.returncode
 
 
 def identify_errors() -> dict:

@@ -3,7 +3,7 @@
 ::
 
     dp-capability [--vehicle V.yaml] [--controller C.yaml] [--methods scaled,direct,...]
-                  [--level static|dynamic] [--step-deg 10] [--out DIR] [--json FILE]
+                  [--level static|dynamic] [--step-deg 10] [--out DIR] [--json]
                   [--scheduler ADDRESS] [--load current|wind] [--current-speed 0.5]
                   [--duration 120] [--position-tol 1] [--heading-tol-deg 5] [--workers N] [--no-progress]
 
@@ -15,8 +15,10 @@ distributed cluster with ``--scheduler tcp://HOST:PORT``; the answers do not
 depend on which.
 
 Outputs: ``--out DIR`` gets ``capability.json`` and ``capability_<method>.png``
-(polar, one curve per failure case); ``--json FILE`` the JSON alone. Without
-either, a table on stdout. Exit codes: 0 done, 2 bad input (a file that does
+(polar, one curve per failure case); ``--json`` prints that JSON on stdout as
+one object instead of the table, as ``--json`` does for every dp- command.
+The older ``--json FILE`` still writes the JSON to FILE, with a deprecation
+warning on stderr; it goes in the next release. Exit codes: 0 done, 2 bad input (a file that does
 not load, a vehicle not fully actuated, an unknown or refused method, a bad
 number, ``--load wind`` without wind data, an unreachable scheduler, an
 ``--out`` that holds files); nothing is written unless everything succeeded.
@@ -259,9 +261,15 @@ def compute(args) -> tuple[cap.Capability, object]:
     return assemble(results), vehicle
 
 
+JSON_FILE_DEPRECATION = (
+    f"{PROG}: DeprecationWarning: --json FILE is deprecated and goes in the next release; "
+    "use --json (the JSON on stdout, e.g. --json > FILE) or --out DIR (DIR/capability.json and the plots)"
+)
+
+
 def run(args) -> int:
     out = Path(args.out) if args.out else None
-    json_file = Path(args.json) if args.json else None
+    json_file = Path(args.json_file) if getattr(args, "json_file", None) else None
     _check_out(out)
     if json_file is not None and json_file.is_dir():
         raise CapabilityError(f"--json {json_file} is a directory")
@@ -296,7 +304,7 @@ def run(args) -> int:
             tmp = json_file.with_name(json_file.name + ".part")
             shutil.copyfile(stage / "capability.json", tmp)
             os.replace(tmp, json_file)
-    print(format_table(result))
+    print(json.dumps(doc) if args.json else format_table(result))
     print(
         f"{PROG}: {result.level} {result.load} capability of {len(methods)} method(s) x "
         f"{len(result.cases) // max(1, len(methods))} health cases x {len(result.directions_deg)} directions "
@@ -344,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--heading-tol-deg", type=float, default=5.0, help="dynamic: heading tolerance (deg, default 5)")
     p.add_argument("--out", help="directory for capability.json and capability_<method>.png")
-    p.add_argument("--json", help="write the JSON to this file")
+    p.add_argument("--json", action="store_true", help="print the JSON on stdout, one object, instead of the table")
     p.add_argument("--scheduler", help="run the dynamic jobs on a Dask distributed cluster, e.g. tcp://HOST:8786")
     p.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="local worker processes (default: CPU count)"
@@ -353,8 +361,33 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def split_json_file(argv: list[str]) -> tuple[list[str], str | None]:
+    """The deprecated ``--json FILE`` (or ``--json=FILE``) taken out of ``argv``: ``(the rest, FILE or None)``.
+
+    ``--json`` followed by an option, or last, is the flag. dp-capability has no positional
+    argument, so a word after ``--json`` can only be the old form's FILE.
+    """
+    rest, json_file = [], None
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg.startswith("--json="):
+            json_file = arg.split("=", 1)[1]
+        elif arg == "--json" and i + 1 < len(argv) and not argv[i + 1].startswith("-"):
+            json_file = argv[i + 1]
+            i += 1
+        else:
+            rest.append(arg)
+        i += 1
+    return rest, json_file
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv, json_file = split_json_file(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(argv)
+    args.json_file = json_file
+    if json_file is not None:
+        print(JSON_FILE_DEPRECATION, file=sys.stderr)
     try:
         return run(args)
     except CapabilityError as exc:
