@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 
@@ -67,15 +68,27 @@ def reference_main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _metric_text(key: str, axis: str, value: float) -> str:
+    """One DOF of a tracking metric as a person reads it: heading in degrees, and an IAE in unit-seconds.
+
+    The summary's own values stay SI (rad); only this text converts.
+    """
+    unit = "deg" if axis == "psi" else "m"
+    if axis == "psi":
+        value = math.degrees(value)
+    if key == "iae":
+        unit += " s"  # the integral over time of |error|
+    return f"{axis} {value:.4g} {unit}"
+
+
 def format_summary(result: dict) -> str:
     """A human-readable block of the summary fields."""
     axes = ("n", "e", "psi")
     lines = [f"scenario {result['scenario']}: {result['steps']} steps, {result['sim_time']:.1f} s simulated"]
     if "wall_time" in result:
         lines[0] += f" in {result['wall_time']:.2f} s wall (x{result['real_time_factor']:.0f} real time)"
-    unit = {"n": "m", "e": "m", "psi": "rad"}
     for key in ("iae", "final_error", "max_overshoot"):
-        values = ", ".join(f"{a} {result[key][a]:.4g} {unit[a]}" for a in axes)
+        values = ", ".join(_metric_text(key, a, result[key][a]) for a in axes)
         lines.append(f"  {key:<24} {values}")
     thrust = ", ".join(f"{k} {v:.1f}" for k, v in result["max_abs_thrust"].items())
     lines.append(f"  {'max_abs_thrust (N)':<24} {thrust}")
