@@ -135,7 +135,10 @@ def measures(mr: MethodRun) -> dict:
 
 
 def first_demand(run: RunData, allocator) -> dict | None:
-    """At the last set-point change: ``tau_uc``, its angle to the nearest worst-gain direction and direct's gain along it."""
+    """At the last set-point change: ``tau_uc``, its angle to the nearest worst-gain direction, direct's gain along it.
+
+    A zero ``tau_uc`` has no direction: its angle and gain are None.
+    """
     changes = np.flatnonzero(np.any(np.diff(run.eta_ref, axis=0) != 0, axis=1)) + 1
     if not len(changes):
         return None
@@ -147,16 +150,12 @@ def first_demand(run: RunData, allocator) -> dict | None:
     gains = np.array([cfg.pinv_box.gauge(c) for c in corners])
     worst = corners[gains >= gains.max() - 1e-9] / a
     x = tau / a
+    out = {"t": float(k * run.dt), "tau_uc": tau.tolist(), "normalised": x.tolist(), "worst_gain": float(gains.max())}
+    if not np.any(x):
+        return {**out, "angle_deg": None, "gain": None}
     cos = worst @ x / (np.linalg.norm(worst, axis=1) * np.linalg.norm(x))
     gain = cfg.pinv_box.gauge(tau) / cfg.ams.slabs.gauge(tau)
-    return {
-        "t": float(k * run.dt),
-        "tau_uc": tau.tolist(),
-        "normalised": x.tolist(),
-        "angle_deg": float(np.degrees(np.arccos(np.clip(cos.max(), -1.0, 1.0)))),
-        "gain": float(gain),
-        "worst_gain": float(gains.max()),
-    }
+    return {**out, "angle_deg": float(np.degrees(np.arccos(np.clip(cos.max(), -1.0, 1.0)))), "gain": float(gain)}
 
 
 # ---------------------------------------------------------------- running
@@ -276,7 +275,7 @@ def run_comparison(
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     comp.figures["sets"] = plot_allocation_sets(configs, fig_dir / "allocation_sets.png", comp.slices)
-    for key, case in cases.items():
+    for key in cases:
         runs = {m: comp.runs[(key, m)].run for m in methods if comp.runs[(key, m)].ok}
         if runs:
             comp.figures[f"alpha_{key}"] = plot_method_alpha(
@@ -304,6 +303,20 @@ def run_comparison(
 
 
 # ---------------------------------------------------------------- markdown
+
+
+def _demand_text(d: dict) -> str:
+    """The worst-direction case's reason, from :func:`first_demand`."""
+    at = f"at the step (t = {d['t']:g} s) τ_uc = ({', '.join(f'{v:.0f}' for v in d['tau_uc'])}) (N, N, N m)"
+    if d["gain"] is None:
+        return f"Why this case: {at} is zero, so it has no direction to compare with where direct gains most."
+    xn = ", ".join(f"{v:.2f}" for v in d["normalised"])
+    return (
+        f"Why this case: {at}, ({xn}) in authority units, lies {d['angle_deg']:.1f}° from a direction where direct "
+        f"gains most ({d['worst_gain']:.3f}×); along τ_uc itself direct reaches {d['gain']:.3f} times "
+        f"what scaled reaches. The step is half of experiment 1's, so the thrusters saturate for a "
+        f"shorter part of the transient."
+    )
 
 
 def _six_text(six: dict) -> str:
@@ -363,9 +376,12 @@ def _table(comp: Comparison, key: str, methods) -> list[str]:
         rel = Path(os.path.relpath(mr.out_dir, comp.out_dir.parent)).as_posix()
         where = f"`{rel}`" + (f" (run {comp.cases[key].paper_run} itself)" if mr.reused else "")
         lines.append(
-            f"| {m} | {fmt_number(x['iae']['n'])} | {fmt_number(x['iae']['e'])} | {fmt_number(x['iae']['psi'] * DEG)} | "
-            f"{fmt_number(x['settle']) if x['settle'] is not None else 'not settled'} | {fmt_number(x['limited_time'])} | "
-            f"{fmt_number(x['max_direction_error_deg'])} | {fmt_number(x['max_force'], 5)} | {fmt_number(x['min_alpha'])} | "
+            f"| {m} | {fmt_number(x['iae']['n'])} | {fmt_number(x['iae']['e'])} | "
+            f"{fmt_number(x['iae']['psi'] * DEG)} | "
+            f"{fmt_number(x['settle']) if x['settle'] is not None else 'not settled'} | "
+            f"{fmt_number(x['limited_time'])} | "
+            f"{fmt_number(x['max_direction_error_deg'])} | {fmt_number(x['max_force'], 5)} | "
+            f"{fmt_number(x['min_alpha'])} | "
             f"{_ref_text(mr)} | {where} |"
         )
     return lines
@@ -415,7 +431,8 @@ def _findings(comp: Comparison, key: str, methods) -> list[str]:
                 f"direct over scaled, IAE ratio {_ratio_text(d, s)} (lower in {', '.join(better) or 'no DOF'}"
                 f"{', higher in ' + ', '.join(worse) if worse else ''}){settle}; both keep the direction of "
                 f"τ_uc (direction error {fmt_number(d['max_direction_error_deg'])}° and "
-                f"{fmt_number(s['max_direction_error_deg'])}°); time at a limit {fmt_number(d['limited_time'])} s against "
+                f"{fmt_number(s['max_direction_error_deg'])}°); time at a limit "
+                f"{fmt_number(d['limited_time'])} s against "
                 f"{fmt_number(s['limited_time'])} s."
             )
     for m in ("clipped", "qp"):
@@ -511,15 +528,7 @@ def render(comp: Comparison, methods=tuple(METHODS), report_dir: Path | None = N
         lines += [f"### {case.title} (`{comp.scenarios[key].name}`)", ""]
         if key == "worst" and comp.demand:
             d = comp.demand
-            xn = ", ".join(f"{v:.2f}" for v in d["normalised"])
-            lines += [
-                f"Why this case: at the step (t = {d['t']:g} s) τ_uc = ({', '.join(f'{v:.0f}' for v in d['tau_uc'])}) "
-                f"(N, N, N m), ({xn}) in authority units, lies {d['angle_deg']:.1f}° from a direction where direct "
-                f"gains most ({d['worst_gain']:.3f}×); along τ_uc itself direct reaches {d['gain']:.3f} times "
-                f"what scaled reaches. The step is half of experiment 1's, so the thrusters saturate for a "
-                f"shorter part of the transient.",
-                "",
-            ]
+            lines += [_demand_text(d), ""]
         if key == "six" and comp.six:
             lines += [_six_text(comp.six), ""]
         lines += _table(comp, key, methods) + [""]

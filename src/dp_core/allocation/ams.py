@@ -30,6 +30,21 @@ from .slabs import Slabs
 #: Relative tolerance under which ``n . b_k`` counts as zero (generator in the facet's plane)
 #: and two columns count as parallel.
 PLANAR_TOL = 1e-9
+#: Under this ``|det M|``, relative to the product of the row norms of ``M`` (Hadamard's bound, the
+#: determinant of orthogonal rows of those lengths), the planes of ``M`` do not meet in one point.
+#: Relative, so that newtons, kilonewtons or a scaled matrix give the same vertices.
+DEPENDENT_TOL = 1e-12
+
+
+def _independent(M: np.ndarray) -> bool:
+    bound = float(np.prod(np.linalg.norm(M, axis=1)))
+    return bound > 0.0 and abs(np.linalg.det(M)) > DEPENDENT_TOL * bound
+
+
+def _size(values: np.ndarray) -> float:
+    """The scale of a set of offsets or points, for tolerances relative to it (1 for an all-zero one)."""
+    size = float(np.abs(values).max(initial=0.0))
+    return size if size > 0.0 else 1.0
 
 
 @dataclass(frozen=True)
@@ -166,21 +181,23 @@ def polytope_vertices(A, lo, hi, tol: float = 1e-9) -> np.ndarray:
     A = np.asarray(A, dtype=float)
     normals = np.concatenate([A, -A])
     offsets = np.concatenate([np.asarray(hi, dtype=float), -np.asarray(lo, dtype=float)])
-    scale = 1.0 + np.abs(offsets).max()
+    # Relative to the offsets (not 1 + them): scaling A or the offsets scales the answer, nothing else.
+    slack = tol * _size(offsets)
     points = []
     for i, j, k in itertools.combinations(range(len(normals)), 3):
         M = normals[[i, j, k]]
-        if abs(np.linalg.det(M)) < 1e-12:
+        if not _independent(M):
             continue
         x = np.linalg.solve(M, offsets[[i, j, k]])
-        if np.all(normals @ x <= offsets + tol * scale):
+        if np.all(normals @ x <= offsets + slack):
             points.append(x)
     if not points:
         return np.zeros((0, 3))
     points = np.array(points)
+    near = tol * _size(points)
     unique = [points[0]]
     for p in points[1:]:
-        if min(np.linalg.norm(p - q) for q in unique) > tol * scale:
+        if min(np.linalg.norm(p - q) for q in unique) > near:
             unique.append(p)
     return np.array(unique)
 
@@ -194,7 +211,7 @@ def polytope_volume(A, lo, hi, tol: float = 1e-9) -> float:
     if len(V) < 4:
         return 0.0
     centre = V.mean(axis=0)
-    scale = 1.0 + np.abs(offsets).max()
+    scale = _size(offsets)
     total = 0.0
     seen: list[np.ndarray] = []
     for a, b in zip(normals, offsets):
@@ -251,14 +268,14 @@ def slice_polygon(A, lo, hi, axis: int, value: float = 0.0, tol: float = 1e-9) -
     shift = A[:, axis] * value
     normals = np.concatenate([A2, -A2])
     offsets = np.concatenate([np.asarray(hi) - shift, -(np.asarray(lo) - shift)])
-    scale = 1.0 + np.abs(offsets).max()
+    slack = tol * _size(offsets)
     points = []
     for i, j in itertools.combinations(range(len(normals)), 2):
         M = normals[[i, j]]
-        if abs(np.linalg.det(M)) < 1e-12:
+        if not _independent(M):
             continue
         x = np.linalg.solve(M, offsets[[i, j]])
-        if np.all(normals @ x <= offsets + tol * scale):
+        if np.all(normals @ x <= offsets + slack):
             points.append(x)
     if len(points) < 3:
         return np.zeros((0, 2))
