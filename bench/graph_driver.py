@@ -12,8 +12,8 @@ call to the last reply, stepped as ``dp-run`` steps (``Runner._run_until``): in
 chunks of ``--chunk`` steps, each begun only once the recorder is within
 ``RECORDER_MAX_LAG`` steps, so a recorder that falls behind slows the rate as
 it would in a run (``--chunk 0``: one call per segment). ``median_with_drained``
-also counts the wait, after a segment, until the recorder holds all of it. With ``--recorder alternate`` the real recorder
-(``python -m dp_bringup.recorder``) is started before every other segment, waited
+also counts the wait, after a segment, until the recorder holds all of it. With ``--recorder alternate`` the
+real recorder (``python -m dp_bringup.recorder``) is started before every other segment, waited
 for until every topic is matched with it, and stopped after it, in the order
 none, with, with, none, none, with ... so that a drift of the machine over
 time falls on both sides alike.
@@ -204,7 +204,7 @@ def run_until(graph: Graph, runner, k: int, stepper: TopicStepper | None = None)
 
 def apply_setpoint(graph: Graph, runner, eta, k: int) -> None:
     runner.publish_setpoint(eta, k)
-    graph.wait_for(lambda: runner.setpoint_acknowledged(eta, k), f"the set-point at step {k} to be acknowledged")
+    graph.wait_for(runner.setpoint_acknowledged, f"the set-point at step {k} to be acknowledged")
 
 
 def main(argv=None) -> int:
@@ -323,7 +323,7 @@ def main(argv=None) -> int:
                 # consumed, so the segment starts with no backlog, as a dp-run does.
                 replay = min(100, k)
                 graph.wait_for(
-                    lambda: all(runner.counts.get(t, 0) >= replay for t in PER_STEP_TOPICS),
+                    lambda replay=replay: all(runner.counts.get(t, 0) >= replay for t in PER_STEP_TOPICS),
                     "the recorder to take the transient-local replay",
                 )
                 time.sleep(0.3)  # counts are published every 0.1 s; none move while paused
@@ -341,7 +341,7 @@ def main(argv=None) -> int:
                     if mode in recording:
                         floor = {t: base[t] + (at - k) - RECORDER_MAX_LAG for t in PER_STEP_TOPICS}
                         graph.wait_for(
-                            lambda: all(runner.counts.get(t, 0) >= n for t, n in floor.items()),
+                            lambda floor=floor: all(runner.counts.get(t, 0) >= n for t, n in floor.items()),
                             f"the recorder to catch up with step {at}",
                         )
                     target = min(k + args.steps, at + args.chunk)
@@ -370,7 +370,7 @@ def main(argv=None) -> int:
                 want = {t: base[t] + args.steps for t in PER_STEP_TOPICS}
                 try:
                     graph.wait_for(
-                        lambda: all(runner.counts.get(t, 0) >= n for t, n in want.items()),
+                        lambda want=want: all(runner.counts.get(t, 0) >= n for t, n in want.items()),
                         "the recorder to hold the segment",
                         timeout=15.0,
                     )

@@ -250,10 +250,6 @@ class Recording:
     missing: tuple[str, ...]
     events: tuple[Event, ...]
 
-    @property
-    def complete(self) -> bool:
-        return not self.missing
-
 
 def open_bag(bag: Path | str) -> Recording:
     """Read ``bag`` in one pass: :class:`Recording` with the RunData of :func:`load_run`.

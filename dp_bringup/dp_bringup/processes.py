@@ -145,22 +145,8 @@ class ProcessGroup:
             except subprocess.TimeoutExpired:
                 self.stop(proc, timeout=0.0)
 
-    @property
-    def pids(self) -> list[int]:
-        return [p.popen.pid for p in self.processes]
-
     def __enter__(self) -> ProcessGroup:
         return self
 
     def __exit__(self, *exc) -> None:
         self.stop_all()
-
-
-def alive(pid: int) -> bool:
-    """Whether ``pid`` is a live (not zombie) process."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            state = f.read().rsplit(")", 1)[1].split()[0]
-        return state not in ("Z", "X")
-    except (OSError, IndexError):
-        return False

@@ -825,7 +825,7 @@ class Runner:
                 node.publish_setpoint(value, k)
                 self._setpoints_sent += 1
                 self.wait_for(
-                    lambda: node.setpoint_acknowledged(value, k),
+                    node.setpoint_acknowledged,
                     f"the controller to acknowledge the set-point at t = {t_k} s",
                 )
             else:

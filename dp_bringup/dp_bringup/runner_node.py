@@ -134,7 +134,10 @@ class RunnerNode:
         return flow[-1][2] if flow else None
 
     def subscriber_gids(self, node_name: str, topic: str) -> set:
-        """The endpoint GIDs of ``node_name``'s subscriptions to ``topic`` in our namespace (a restart makes new ones)."""
+        """The endpoint GIDs of ``node_name``'s subscriptions to ``topic`` in our namespace.
+
+        A restart makes new ones.
+        """
         ns = self.namespace or "/"
         infos = self.node.get_subscriptions_info_by_topic(self.node.resolve_topic_name(topic))
         return {bytes(i.endpoint_gid) for i in infos if i.node_name == node_name and i.node_namespace == ns}
@@ -213,7 +216,8 @@ class RunnerNode:
         self._sent = msg
         self.pub_setpoint.publish(msg)
 
-    def setpoint_acknowledged(self, eta, k: int) -> bool:
+    def setpoint_acknowledged(self) -> bool:
+        """The controller has echoed the set-point sent last (its stamp and pose)."""
         ack = self.ack
         return ack is not None and ack.header.stamp == self._sent.header.stamp and ack.pose == self._sent.pose
 
@@ -227,12 +231,6 @@ class RunnerNode:
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.node.get_clock().now().to_msg()
         self.pub_events.publish(msg)
-
-    def publisher_gids(self, node_name: str, topic: str) -> set:
-        """The endpoint GIDs of ``node_name``'s publishers on ``topic`` in our namespace (a restart makes new ones)."""
-        ns = self.namespace or "/"
-        infos = self.node.get_publishers_info_by_topic(self.node.resolve_topic_name(topic))
-        return {bytes(i.endpoint_gid) for i in infos if i.node_name == node_name and i.node_namespace == ns}
 
     def restore_setpoint(self) -> bool:
         """Send the last acknowledged set-point again (to a restarted controller); False if there was none."""

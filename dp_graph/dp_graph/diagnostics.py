@@ -28,14 +28,6 @@ OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 STALE = DiagnosticStatus.STALE
-LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
-
-
-def level_name(level) -> str:
-    value = (
-        level if isinstance(level, int) else int.from_bytes(level, "little") if isinstance(level, bytes) else int(level)
-    )
-    return LEVEL_NAMES.get(bytes([value]), str(value))
 
 
 def _format(value) -> str:
@@ -107,7 +99,10 @@ def step_rate_task(step_rate: StepRate, expected_hz: float, lockstep: bool):
 
 
 class RejectionsTask:
-    """A task: the dropped-input count, in all and per input (``rejected_<input>``); WARN while inputs were dropped in the last period."""
+    """A task: the dropped-input count, in all and per input (``rejected_<input>``).
+
+    WARN while inputs were dropped in the last period.
+    """
 
     def __init__(self, rejections):
         self.rejections = rejections

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .allocation import Allocation, Allocator, AllocatorConfiguration, direction_metrics
 from .errors import InputError
 from .inputs import clamp_estimates
@@ -89,6 +87,3 @@ class Accommodation:
         scale, angle = direction_metrics((X, Y, N), tau_d, self.allocator.authority)
         limited = a.limited or a.alpha < 1.0
         return a._replace(alpha=scale, tau_uc=(X, Y, N), tau_d=tau_d, direction_error=angle, limited=limited)
-
-    def bias_array(self) -> np.ndarray:
-        return np.zeros(3) if self._bias is None else np.array(self._bias)

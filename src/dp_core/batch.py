@@ -268,7 +268,6 @@ class BatchLoop:
         c = np.cos(psi)
         s = np.sin(psi)
         e_p = np.stack([c * dn + s * de, -s * dn + c * de, wrap_angles(ref[:, 2] - psi)])
-        self.e_p = e_p
         return self.K_p * (self.P * e_p - x[3:]) + self.xc
 
     def _allocate(self, tau_uc):

@@ -237,7 +237,7 @@ def static_capability(
     methods = check_methods(vehicle, methods)
     dirs = directions(step_deg)
     angles = np.radians(dirs)
-    _check_current(load, current_speed)
+    _check_current(current_speed)
     cases = []
     for method in methods:
         for failed, mask, why in health_cases(vehicle):
@@ -248,7 +248,7 @@ def static_capability(
     return Capability(dirs, "static", load, tuple(cases), current_speed)
 
 
-def _check_current(load: str, current_speed: float) -> None:
+def _check_current(current_speed: float) -> None:
     if not (math.isfinite(current_speed) and current_speed >= 0.0):
         raise InputError(f"--current-speed must be finite and >= 0 m/s, got {current_speed}")
 
@@ -416,7 +416,7 @@ def dynamic_jobs(
     Returns ``(jobs, assemble)``; ``assemble(results)`` takes the jobs' results in order.
     """
     methods = check_methods(vehicle, methods)
-    _check_current(load, current_speed)
+    _check_current(current_speed)
     static = static or static_capability(vehicle, methods, load, step_deg, current_speed)
     dirs = static.directions_deg
     angles = tuple(np.radians(dirs).tolist())

@@ -74,7 +74,7 @@ class Plant:
         self,
         vehicle: VehicleModel,
         thrusters: ThrusterConfig,
-        current: Current = Current(),
+        current: Current = Current(),  # noqa: B008 - frozen dataclass: one immutable default is safe
         eta=(0.0, 0.0, 0.0),
         nu=(0.0, 0.0, 0.0),
         feedback: Feedback = Feedback(),
@@ -111,10 +111,6 @@ class Plant:
     def failed(self) -> list[bool]:
         """Per thruster: true when a physical fault of any kind is present."""
         return [f is not None for f in self.faults]
-
-    def set_failed(self, index: int, failed: bool = True) -> None:
-        """Today's fault: 0 N from the next step (``failed`` false restores the thruster)."""
-        self.set_fault(index, ThrusterFault("failed") if failed else None)
 
     def check_fault(self, index: int, fault: ThrusterFault | None) -> None:
         """Raise ConfigError unless ``fault`` can act on thruster ``index``: a stuck force within its ``[L, U]``.

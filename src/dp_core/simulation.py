@@ -74,7 +74,6 @@ class ClosedLoop:
         #: Detections accommodated (or refused: ``refused`` holds the reason), in order.
         self.accommodated: list[Detection] = []
         self.refused: list[tuple[Detection, str]] = []
-        self.last_measured: tuple[float, ...] = ()
 
     def apply_events(self, k: int) -> None:
         """Set-points, faults and detected faults' accommodations that take effect at step ``k``."""
@@ -120,7 +119,7 @@ class ClosedLoop:
             tau_uc = self.controller.demand(self.eta_ref, (n, e, psi_seen), nu)
         allocation = self.accommodation.allocate(tau_uc, scenario.anti_windup)
         u_applied = self.plant.step(allocation.u, scenario.dt, scenario.sim_substeps)
-        measured = self.last_measured = self.plant.measure(u_applied)
+        measured = self.plant.measure(u_applied)
         if self.open_loop is None:
             self.controller.update(allocation.tau_d)
         if self.detector is not None:

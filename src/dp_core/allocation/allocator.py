@@ -29,7 +29,7 @@ class Allocator:
         W=None,
         max_condition: float = DEFAULT_MAX_CONDITION,
         method: str = "scaled",
-        qp: QPSettings = QPSettings(),
+        qp: QPSettings = QPSettings(),  # noqa: B008 - frozen dataclass: one immutable default is safe
     ):
         self.config = config
         cls = strategy_class(method)
@@ -39,7 +39,7 @@ class Allocator:
         self.max_condition = self.cache.max_condition
         #: Per DOF, half the nominal AMS's extent (N, N, N m): the normalisation of direction errors.
         self.authority = self.cache.nominal.ams.half_range()
-        self.strategy: Strategy = cls(self.authority, qp)
+        self.strategy: Strategy = cls.build(self.authority, qp)
         self.method = cls.name
         self.active: AllocatorConfiguration = self.cache.nominal
 

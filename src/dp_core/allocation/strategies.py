@@ -98,11 +98,14 @@ class Strategy:
     """One allocation method. Subclasses set :attr:`name` and implement :meth:`allocate`."""
 
     name: ClassVar[str] = ""
-    #: ``tau_d`` is ``alpha tau_uc`` exactly (the anti-windup filter sees the demand's direction).
-    direction_preserving: ClassVar[bool] = True
 
-    def __init__(self, authority, qp: QPSettings = QPSettings()):
+    def __init__(self, authority):
         self.authority = tuple(float(a) for a in authority)
+
+    @classmethod
+    def build(cls, authority, qp: QPSettings) -> Strategy:
+        """The strategy for ``authority`` (N, N, N m); only the qp method reads ``qp``."""
+        return cls(authority)
 
     @classmethod
     def check_thrusters(cls, thrusters: ThrusterConfig) -> None:
@@ -155,7 +158,6 @@ class Clipped(Strategy):
     """``u = clip(B† tau_uc, L, U)`` per thruster, as most ROS stacks do; ``tau_d = B u``."""
 
     name = "clipped"
-    direction_preserving = False
 
     def allocate(self, cfg, tau_uc):
         f = cfg.pinv_box.project(tau_uc)
@@ -182,15 +184,18 @@ class QP(Strategy):
     """
 
     name = "qp"
-    direction_preserving = False
 
     def __init__(self, authority, qp: QPSettings = QPSettings()):
-        super().__init__(authority, qp)
+        super().__init__(authority)
         import daqp  # a dependency of the package; imported here so that the other methods need nothing
 
         self._solve = daqp.solve
         self.settings = qp
         self._prepared: dict[int, tuple] = {}
+
+    @classmethod
+    def build(cls, authority, qp: QPSettings) -> Strategy:
+        return cls(authority, qp)
 
     def _problem(self, cfg):
         key = id(cfg)
@@ -234,8 +239,8 @@ class Direct(Strategy):
 
     name = "direct"
 
-    def __init__(self, authority, qp: QPSettings = QPSettings()):
-        super().__init__(authority, qp)
+    def __init__(self, authority):
+        super().__init__(authority)
         import daqp
 
         self._solve = daqp.solve
@@ -340,7 +345,6 @@ class Direct(Strategy):
 
     def allocate_batch(self, cfg, tau):
         """Vectorised :meth:`allocate`: rows grouped by case and by binding facet; the rare QP rows one by one."""
-        k = len(tau)
         f = tau @ cfg.B_pinv.T
         L, U = np.asarray(cfg.L), np.asarray(cfg.U)
         inside = np.all((f >= L) & (f <= U), axis=1)
