@@ -12,8 +12,8 @@ call to the last reply, stepped as ``dp-run`` steps (``Runner._run_until``): in
 chunks of ``--chunk`` steps, each begun only once the recorder is within
 ``RECORDER_MAX_LAG`` steps, so a recorder that falls behind slows the rate as
 it would in a run (``--chunk 0``: one call per segment). ``median_with_drained``
-also counts the wait, after a segment, until the recorder holds all of it. With ``--recorder alternate`` the real recorder
-(``python -m dp_bringup.recorder``) is started before every other segment, waited
+also counts the wait, after a segment, until the recorder holds all of it. With ``--recorder alternate`` the
+real recorder (``python -m dp_bringup.recorder``) is started before every other segment, waited
 for until every topic is matched with it, and stopped after it, in the order
 none, with, with, none, none, with ... so that a drift of the machine over
 time falls on both sides alike.
@@ -205,7 +205,7 @@ def run_until(graph: Graph, runner, k: int, stepper: TopicStepper | None = None)
 
 def apply_setpoint(graph: Graph, runner, eta, k: int) -> None:
     runner.publish_setpoint(eta, k)
-    graph.wait_for(lambda: runner.setpoint_acknowledged(eta, k), f"the set-point at step {k} to be acknowledged")
+    graph.wait_for(runner.setpoint_acknowledged, f"the set-point at step {k} to be acknowledged")
 
 
 def main(argv=None) -> int:

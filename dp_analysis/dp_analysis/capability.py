@@ -3,7 +3,7 @@
 ::
 
     dp-capability [--vehicle V.yaml] [--controller C.yaml] [--methods scaled,direct,...]
-                  [--level static|dynamic] [--step-deg 10] [--out DIR] [--json FILE]
+                  [--level static|dynamic] [--step-deg 10] [--out DIR] [--json]
                   [--scheduler ADDRESS] [--load current|wind] [--current-speed 0.5]
                   [--duration 120] [--position-tol 1] [--heading-tol-deg 5] [--workers N] [--no-progress]
 
@@ -15,8 +15,10 @@ distributed cluster with ``--scheduler tcp://HOST:PORT``; the answers do not
 depend on which.
 
 Outputs: ``--out DIR`` gets ``capability.json`` and ``capability_<method>.png``
-(polar, one curve per failure case); ``--json FILE`` the JSON alone. Without
-either, a table on stdout. Exit codes: 0 done, 2 bad input (a file that does
+(polar, one curve per failure case); ``--json`` prints that JSON on stdout as
+one object instead of the table, as ``--json`` does for every dp- command.
+The older ``--json FILE`` still writes the JSON to FILE, with a deprecation
+warning on stderr; it goes in the next release. Exit codes: 0 done, 2 bad input (a file that does
 not load, a vehicle not fully actuated, an unknown or refused method, a bad
 number, ``--load wind`` without wind data, an unreachable scheduler, an
 ``--out`` that holds files); nothing is written unless everything succeeded.
@@ -136,6 +138,20 @@ def run_jobs(jobs, executor_cm, progress: bool) -> list:
 # ---------------------------------------------------------------- outputs
 
 
+#: The legend's note on the ▲ markers of :func:`polar_figure`.
+LOWER_BOUND_NOTE = "upper end held: a lower bound"
+
+
+def case_label(case: cap.Case) -> str:
+    """A curve's legend entry: the health case, and what its speeds are not (the limit, where ▲ marks them)."""
+    label = "intact" if case.failed is None else f"{case.failed} failed"
+    below = case.lower_bound
+    if below.any():
+        # The bisection's upper end held there: the curve is a floor, not the limit.
+        label += f" (▲ lower bound at {int(below.sum())}/{len(below)})"
+    return label + (" (not fully actuated)" if case.note else "")
+
+
 def polar_figure(result: cap.Capability, method: str, path: Path, title: str) -> None:
     """One method's curves, one per failure case, bow up and directions clockwise (the DNV convention)."""
     import matplotlib
@@ -151,20 +167,25 @@ def polar_figure(result: cap.Capability, method: str, path: Path, title: str) ->
     styles = ("--", ":", "-.", (0, (5, 1, 1, 1)), (0, (3, 2)))
     for j, case in enumerate(c for c in result.cases if c.method == method):
         r = np.where(np.isfinite(case.speed), case.speed, np.nan)
-        label = "intact" if case.failed is None else f"{case.failed} failed"
+        label = case_label(case)
         # Symmetric failures give the same curve: distinct dashes keep every one visible.
         style = (
             {"linewidth": 2.2, "color": "black"}
             if case.failed is None
             else {"linewidth": 1.4, "linestyle": styles[(j - 1) % len(styles)]}
         )
-        ax.plot(theta, np.append(r, r[0]), label=label + (" (not fully actuated)" if case.note else ""), **style)
+        line = ax.plot(theta, np.append(r, r[0]), label=label, **style)
+        below = case.lower_bound
+        if below.any():
+            ax.plot(theta[:-1][below], r[below], "^", color=line[0].get_color(), markersize=5)
     what = (
         "current speed (toward)"
         if result.load == "current"
         else f"wind speed (from), with {result.current_speed:g} m/s current"
     )
     ax.set_title(f"{title}\n{method}, {result.level}: {what} [m/s]", fontsize=10)
+    if any(c.lower_bound.any() for c in result.cases if c.method == method):
+        ax.plot([], [], "^", color="grey", markersize=5, label=LOWER_BOUND_NOTE)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2, fontsize=8, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -174,8 +195,8 @@ def polar_figure(result: cap.Capability, method: str, path: Path, title: str) ->
 def format_table(result: cap.Capability) -> str:
     unit = "m/s current" if result.load == "current" else "m/s wind"
     lines = [
-        f"{result.level} capability ({unit}); directions {result.directions_deg[0]:g}..{result.directions_deg[-1]:g} deg "
-        f"from the bow, clockwise",
+        f"{result.level} capability ({unit}); directions "
+        f"{result.directions_deg[0]:g}..{result.directions_deg[-1]:g} deg from the bow, clockwise",
         f"{'method':8s} {'failed':18s} {'min':>8s} {'at deg':>7s} {'max':>8s} {'mean':>8s}",
     ]
     for c in result.cases:
@@ -183,7 +204,9 @@ def format_table(result: cap.Capability) -> str:
         i = int(np.nanargmin(finite)) if np.isfinite(finite).any() else 0
         lines.append(
             f"{c.method:8s} {str(c.failed or 'none'):18s} {np.nanmin(finite):8.3f} {result.directions_deg[i]:7g} "
-            f"{np.nanmax(finite):8.3f} {np.nanmean(finite):8.3f}" + (f"  ({c.note[:60]})" if c.note else "")
+            f"{np.nanmax(finite):8.3f} {np.nanmean(finite):8.3f}"
+            + (f"  ({c.note[:60]})" if c.note else "")
+            + (f"  (lower bound at {int(c.lower_bound.sum())} directions)" if c.lower_bound.any() else "")
         )
     return "\n".join(lines)
 
@@ -238,9 +261,15 @@ def compute(args) -> tuple[cap.Capability, object]:
     return assemble(results), vehicle
 
 
+JSON_FILE_DEPRECATION = (
+    f"{PROG}: DeprecationWarning: --json FILE is deprecated and goes in the next release; "
+    "use --json (the JSON on stdout, e.g. --json > FILE) or --out DIR (DIR/capability.json and the plots)"
+)
+
+
 def run(args) -> int:
     out = Path(args.out) if args.out else None
-    json_file = Path(args.json) if args.json else None
+    json_file = Path(args.json_file) if getattr(args, "json_file", None) else None
     _check_out(out)
     if json_file is not None and json_file.is_dir():
         raise CapabilityError(f"--json {json_file} is a directory")
@@ -275,10 +304,11 @@ def run(args) -> int:
             tmp = json_file.with_name(json_file.name + ".part")
             shutil.copyfile(stage / "capability.json", tmp)
             os.replace(tmp, json_file)
-    print(format_table(result))
+    print(json.dumps(doc) if args.json else format_table(result))
     print(
-        f"{PROG}: {result.level} {result.load} capability of {len(methods)} method(s) x {len(result.cases) // max(1, len(methods))} "
-        f"health cases x {len(result.directions_deg)} directions in {time.monotonic() - started:.1f} s",
+        f"{PROG}: {result.level} {result.load} capability of {len(methods)} method(s) x "
+        f"{len(result.cases) // max(1, len(methods))} health cases x {len(result.directions_deg)} directions "
+        f"in {time.monotonic() - started:.1f} s",
         file=sys.stderr,
     )
     return 0
@@ -322,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--heading-tol-deg", type=float, default=5.0, help="dynamic: heading tolerance (deg, default 5)")
     p.add_argument("--out", help="directory for capability.json and capability_<method>.png")
-    p.add_argument("--json", help="write the JSON to this file")
+    p.add_argument("--json", action="store_true", help="print the JSON on stdout, one object, instead of the table")
     p.add_argument("--scheduler", help="run the dynamic jobs on a Dask distributed cluster, e.g. tcp://HOST:8786")
     p.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="local worker processes (default: CPU count)"
@@ -331,8 +361,33 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def split_json_file(argv: list[str]) -> tuple[list[str], str | None]:
+    """The deprecated ``--json FILE`` (or ``--json=FILE``) taken out of ``argv``: ``(the rest, FILE or None)``.
+
+    ``--json`` followed by an option, or last, is the flag. dp-capability has no positional
+    argument, so a word after ``--json`` can only be the old form's FILE.
+    """
+    rest, json_file = [], None
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg.startswith("--json="):
+            json_file = arg.split("=", 1)[1]
+        elif arg == "--json" and i + 1 < len(argv) and not argv[i + 1].startswith("-"):
+            json_file = argv[i + 1]
+            i += 1
+        else:
+            rest.append(arg)
+        i += 1
+    return rest, json_file
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv, json_file = split_json_file(sys.argv[1:] if argv is None else list(argv))
     args = build_parser().parse_args(argv)
+    args.json_file = json_file
+    if json_file is not None:
+        print(JSON_FILE_DEPRECATION, file=sys.stderr)
     try:
         return run(args)
     except CapabilityError as exc:

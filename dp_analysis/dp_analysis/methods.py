@@ -133,7 +133,10 @@ def measures(mr: MethodRun) -> dict:
 
 
 def first_demand(run: RunData, allocator) -> dict | None:
-    """At the last set-point change: ``tau_uc``, its angle to the nearest worst-gain direction and direct's gain along it."""
+    """At the last set-point change: ``tau_uc``, its angle to the nearest worst-gain direction, direct's gain along it.
+
+    A zero ``tau_uc`` has no direction: its angle and gain are None.
+    """
     changes = np.flatnonzero(np.any(np.diff(run.eta_ref, axis=0) != 0, axis=1)) + 1
     if not len(changes):
         return None
@@ -145,16 +148,12 @@ def first_demand(run: RunData, allocator) -> dict | None:
     gains = np.array([cfg.pinv_box.gauge(c) for c in corners])
     worst = corners[gains >= gains.max() - 1e-9] / a
     x = tau / a
+    out = {"t": float(k * run.dt), "tau_uc": tau.tolist(), "normalised": x.tolist(), "worst_gain": float(gains.max())}
+    if not np.any(x):
+        return {**out, "angle_deg": None, "gain": None}
     cos = worst @ x / (np.linalg.norm(worst, axis=1) * np.linalg.norm(x))
     gain = cfg.pinv_box.gauge(tau) / cfg.ams.slabs.gauge(tau)
-    return {
-        "t": float(k * run.dt),
-        "tau_uc": tau.tolist(),
-        "normalised": x.tolist(),
-        "angle_deg": float(np.degrees(np.arccos(np.clip(cos.max(), -1.0, 1.0)))),
-        "gain": float(gain),
-        "worst_gain": float(gains.max()),
-    }
+    return {**out, "angle_deg": float(np.degrees(np.arccos(np.clip(cos.max(), -1.0, 1.0)))), "gain": float(gain)}
 
 
 # ---------------------------------------------------------------- running

@@ -26,6 +26,20 @@ from dp_core.rundata import RunData
 # ---------------------------------------------------------------- markdown
 
 
+def _demand_text(d: dict) -> str:
+    """The worst-direction case's reason, from :func:`dp_analysis.methods.first_demand`."""
+    at = f"at the step (t = {d['t']:g} s) τ_uc = ({', '.join(f'{v:.0f}' for v in d['tau_uc'])}) (N, N, N m)"
+    if d["gain"] is None:
+        return f"Why this case: {at} is zero, so it has no direction to compare with where direct gains most."
+    xn = ", ".join(f"{v:.2f}" for v in d["normalised"])
+    return (
+        f"Why this case: {at}, ({xn}) in authority units, lies {d['angle_deg']:.1f}° from a direction where direct "
+        f"gains most ({d['worst_gain']:.3f}×); along τ_uc itself direct reaches {d['gain']:.3f} times "
+        f"what scaled reaches. The step is half of experiment 1's, so the thrusters saturate for a "
+        f"shorter part of the transient."
+    )
+
+
 def _six_text(six: dict) -> str:
     flat = six["volume_ratio"] < 1e-12
     text = (
@@ -231,15 +245,7 @@ def render(comp: Comparison, methods=tuple(METHODS), report_dir: Path | None = N
         lines += [f"### {case.title} (`{comp.scenarios[key].name}`)", ""]
         if key == "worst" and comp.demand:
             d = comp.demand
-            xn = ", ".join(f"{v:.2f}" for v in d["normalised"])
-            lines += [
-                f"Why this case: at the step (t = {d['t']:g} s) τ_uc = ({', '.join(f'{v:.0f}' for v in d['tau_uc'])}) "
-                f"(N, N, N m), ({xn}) in authority units, lies {d['angle_deg']:.1f}° from a direction where direct "
-                f"gains most ({d['worst_gain']:.3f}×); along τ_uc itself direct reaches {d['gain']:.3f} times "
-                f"what scaled reaches. The step is half of experiment 1's, so the thrusters saturate for a "
-                f"shorter part of the transient.",
-                "",
-            ]
+            lines += [_demand_text(d), ""]
         if key == "six" and comp.six:
             lines += [_six_text(comp.six), ""]
         lines += _table(comp, key, methods) + [""]

@@ -170,10 +170,6 @@ class ProcessGroup:
             if proc.popen.poll() is None:
                 _send(proc, signal.SIGKILL)
 
-    @property
-    def pids(self) -> list[int]:
-        return [p.popen.pid for p in self.processes]
-
     def __enter__(self) -> ProcessGroup:
         return self
 
@@ -197,13 +193,3 @@ def _wait_all(procs: list[NodeProcess], timeout: float, hurry: threading.Event |
         pause.wait(REAP_POLL_S)
         live = [p for p in live if p.popen.poll() is None]
     return live
-
-
-def alive(pid: int) -> bool:
-    """Whether ``pid`` is a live (not zombie) process."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            state = f.read().rsplit(")", 1)[1].split()[0]
-        return state not in ("Z", "X")
-    except (OSError, IndexError):
-        return False

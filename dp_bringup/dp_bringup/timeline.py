@@ -144,7 +144,7 @@ class Timeline:
                 node.publish_setpoint(value, k)
                 self.recording.setpoints_sent += 1
                 self.waiter.wait_for(
-                    lambda value=value: node.setpoint_acknowledged(value, k),
+                    node.setpoint_acknowledged,
                     f"the controller to acknowledge the set-point at t = {t_k} s",
                 )
             else:

@@ -72,7 +72,7 @@ class VehicleSimNode(Node):
         self.command_timeout = params.command_timeout
         self.names = list(vehicle.thrusters.names)
         self.thrusters = vehicle.thrusters
-        self.configurations = vehicle.allocator()  # only to tell whether the working set is fully actuated
+        self.configurations = vehicle.configurations()  # only to tell whether the working set is fully actuated
         self.plant = Plant(
             vehicle.model, vehicle.thrusters, params.current, params.eta0, feedback=params.feedback, wind=params.wind
         )
