@@ -15,7 +15,7 @@ PACKAGES = ("src", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysi
 
 #: (file, name) that vulture cannot see used, and why.
 USED_UNSEEN = {
-    ("dp_bringup/dp_bringup/run.py", "signum"),  # a signal handler's signature
+    ("dp_bringup/dp_bringup/signals.py", "signum"),  # a signal handler's signature
     ("dp_control/dp_control/cli.py", "setpoint_main"),  # the dp-setpoint entry point (pyproject)
     ("dp_control/dp_control/fault_detector.py", "last_action"),  # a FaultDetectorStatus message field
     ("dp_graph/dp_graph/ros.py", "integer_range"),  # ParameterDescriptor fields, read by ROS

@@ -59,6 +59,7 @@ from dp_bringup.graph_spec import (  # noqa: E402
 )
 from dp_bringup.runner import Runner  # noqa: E402
 from dp_bringup.supervisor import MAX_RESPAWNS, RESPAWNED  # noqa: E402
+from dp_bringup.waits import EXIT_USAGE  # noqa: E402
 from dp_core.config import load_scenario  # noqa: E402
 from dp_core.errors import ConfigError  # noqa: E402
 from dp_graph import names  # noqa: E402
@@ -144,54 +145,54 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.cold_respawn and not args.respawn:
         print("dp-run: --cold-respawn needs --respawn", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     try:
         local_nodes = parse_nodes(args.nodes, args.realtime, args.no_timeline)
     except ValueError as exc:
         print(f"dp-run: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if args.respawn and not args.realtime:
         print("dp-run: --respawn needs --realtime (a lock-step run cannot lose a step and stay exact)", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     try:
         namespace = names.namespace_of(args.namespace)
     except ValueError as exc:
         print(f"dp-run: --namespace: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if args.record_timeout is not None and not args.record_timeout > 0:
         print(f"dp-run: --record-timeout must be positive, got {args.record_timeout}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if args.viz_rate is not None and not (0.0 <= args.viz_rate <= 100.0):
         print(f"dp-run: --viz-rate must lie in 0..100 Hz, got {args.viz_rate}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     try:
         scenario = load_scenario(args.scenario)
     except ConfigError as exc:
         print(f"dp-run: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if local_nodes is not None:
         if DETECTOR[0] in local_nodes and not scenario.fault_detection:
             print(f"dp-run: --nodes: {DETECTOR[0]} runs only in a scenario with fault_detection: true", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
         if VISUALIZER[0] in local_nodes and args.viz_rate == 0:
             print(f"dp-run: --nodes: {VISUALIZER[0]} named but --viz-rate is 0", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
         if VISUALIZER[0] not in local_nodes and args.viz_rate is None:
             args.viz_rate = 0.0  # markers only on the host that names the visualizer
     try:
         extra = load_node_parameters(args.params) if args.params is not None else {}
     except ConfigError as exc:
         print(f"dp-run: --params: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     out = args.out or Path("runs") / scenario.name
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         if not args.force:
             print(f"dp-run: {out} exists; not overwriting it without --force", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
         shutil.rmtree(out) if out.is_dir() else out.unlink()
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         print(f"dp-run: --domain-id must lie in 0..232, got {args.domain_id}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     domain_id = args.domain_id if args.domain_id is not None else fresh_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     where = f" in namespace {namespace}" if namespace else ""
