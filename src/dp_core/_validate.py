@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
 from .errors import InputError
+
+
+def as3(values: Iterable[float]) -> tuple[float, float, float]:
+    """Exactly three values (surge, sway, yaw) as a fixed-length tuple; ValueError for any other count."""
+    a, b, c = values
+    return a, b, c
 
 
 def vector(name: str, value, size: int) -> np.ndarray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+from ._validate import as3
 from .allocation import Allocation, Allocator, AllocatorConfiguration, direction_metrics
 from .errors import InputError
 from .inputs import clamp_estimates
@@ -32,7 +33,7 @@ class Accommodation:
         self._columns = allocator.config.B.T.tolist()
         self._L = allocator.config.L.tolist()
         self._U = allocator.config.U.tolist()
-        self._bias = None
+        self._bias: tuple[float, float, float] | None = None
 
     @property
     def healthy(self) -> tuple[bool, ...]:
@@ -58,7 +59,7 @@ class Accommodation:
         self.effectiveness = e
         self.known_force = f
         bias = [sum(c[j] * fi for c, fi in zip(self._columns, f)) for j in range(3)]
-        self._bias = tuple(bias) if any(fi != 0.0 for fi in f) else None
+        self._bias = as3(bias) if any(fi != 0.0 for fi in f) else None
         return configuration
 
     def set(self, index: int, effectiveness: float, known_force: float = 0.0) -> AllocatorConfiguration:
@@ -81,7 +82,7 @@ class Accommodation:
             return self.allocator.allocate(tau_uc, anti_windup)
         X, Y, N = (float(v) for v in tau_uc)
         a = self.allocator.allocate((X - bias[0], Y - bias[1], N - bias[2]), anti_windup)
-        tau_d = tuple(t + b for t, b in zip(a.tau_d, bias))
+        tau_d = as3(t + b for t, b in zip(a.tau_d, bias))
         # The strategy's alpha scales tau_uc - tau_s; what is reported is tau_d against tau_uc. A scale back
         # on the others is still a limit shaping u, even where tau_s makes up for it along tau_uc.
         scale, angle = direction_metrics((X, Y, N), tau_d, self.allocator.authority)

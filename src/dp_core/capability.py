@@ -151,7 +151,7 @@ def check_methods(vehicle: VehicleConfig, methods) -> list[str]:
 def health_cases(vehicle: VehicleConfig) -> list[tuple[str | None, tuple[bool, ...], str]]:
     """``(failed name or None, healthy mask, refusal or "")``: the intact vehicle and every single failure."""
     names = vehicle.thrusters.names
-    out = [(None, (True,) * len(names), "")]
+    out: list[tuple[str | None, tuple[bool, ...], str]] = [(None, (True,) * len(names), "")]
     allocator = vehicle.configurations()
     for i, name in enumerate(names):
         mask = tuple(j != i for j in range(len(names)))
@@ -340,6 +340,8 @@ def holds(
         vc = np.stack([speeds * np.cos(angles), speeds * np.sin(angles)], axis=1)
         wind = None
     else:
+        if vehicle.wind is None:
+            raise ConfigError(f"{vehicle.source}: a wind load needs the vehicle file's wind: section")
         # The current flows the way the wind blows: toward gamma + pi.
         vc = -current_speed * np.stack([np.cos(angles), np.sin(angles)], axis=1)
         wind = np.array([WindLoad(vehicle.wind, Wind(float(v), float(g))).terms for v, g in zip(speeds, angles)])

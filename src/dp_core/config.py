@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from ._validate import as3
 from .allocation import DEFAULT_MAX_CONDITION, METHODS, Allocator, QPSettings, strategy_class
 from .controller import ControllerGains
 from .errors import ConfigError, TuningError, UnderactuatedError
@@ -255,7 +256,7 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
             }
         dof_sec.done()
     model_sec.done()
-    model = VehicleModel(tuple(values[d]["mass"] for d in DOF), tuple(values[d]["damping"] for d in DOF))
+    model = VehicleModel(as3(values[d]["mass"] for d in DOF), as3(values[d]["damping"] for d in DOF))
 
     thrusters = []
     for item in root.items("thrusters"):
@@ -372,7 +373,7 @@ def _qp_settings(alloc: _Section) -> QPSettings:
         raise sec.error("Q", f"must be 3 finite numbers > 0 (surge, sway, yaw weights of |B u - tau|^2), got {Q!r}")
     epsilon = sec.number("epsilon", QPSettings().epsilon, positive=True)
     sec.done()
-    return QPSettings(tuple(float(q) for q in Q), epsilon)
+    return QPSettings(as3(float(q) for q in Q), epsilon)
 
 
 def _wind_coefficients(sec: _Section) -> WindCoefficients:
@@ -405,7 +406,7 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
         except TuningError as exc:
             raise root.error("auto", str(exc)) from None
         return ControllerConfig(gains, True, beta, rho, str(root.file))
-    design_T_v = None
+    design_T_v: tuple[float, float, float] | None = None
     if "designed_for" in root.data:
         design = root.section("designed_for")
         values = design.raw("T_v")
@@ -418,7 +419,7 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
         ):
             raise design.error("T_v", f"must be a list of 3 finite numbers > 0 (s, surge, sway, yaw), got {values!r}")
         design.done()
-        design_T_v = tuple(float(v) for v in values)
+        design_T_v = as3(float(v) for v in values)
     root.seen.add("designed_for")
     gains_sec = root.section("gains")
     per_dof = {}
@@ -432,7 +433,7 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
         dof_sec.done()
     gains_sec.done()
     root.done()
-    gains = ControllerGains(*(tuple(per_dof[d][j] for d in DOF) for j in range(3)))
+    gains = ControllerGains(*(as3(per_dof[d][j] for d in DOF) for j in range(3)))
     if check and vehicle is not None:
         try:
             check_conditions(vehicle.model, gains, design_T_v)
@@ -531,7 +532,11 @@ class Scenario:
 
         None without a ``wind:`` key or in a calm (what the simulator node does too).
         """
-        return None if self.wind is None or self.wind.speed == 0.0 else WindLoad(self.vehicle.wind, self.wind)
+        if self.wind is None or self.wind.speed == 0.0:
+            return None
+        if self.vehicle.wind is None:  # load_scenario refuses this; a Scenario built by hand may not
+            raise ConfigError(f"{self.vehicle.source}: a wind needs the vehicle file's wind: section")
+        return WindLoad(self.vehicle.wind, self.wind)
 
 
 def load_scenario(path: Path | str) -> Scenario:
@@ -568,7 +573,7 @@ def load_scenario(path: Path | str) -> Scenario:
     if "open_loop" in root.data:
         if "setpoints" in root.data:
             raise root.error("setpoints", "must be omitted with open_loop: (the controller's loops are bypassed)")
-        force_steps = []
+        force_steps: list[ForceStep] = []
         for item in root.items("open_loop"):
             step = ForceStep(item.number("t", minimum=0.0), (item.number("X"), item.number("Y"), item.number("N")))
             item.done()
@@ -583,7 +588,7 @@ def load_scenario(path: Path | str) -> Scenario:
             raise _rekey(exc, root) from None
     root.seen.add("open_loop")
 
-    setpoints = []
+    setpoints: list[Setpoint] = []
     for item in root.items(
         "setpoints", [{"t": 0.0, **dict(zip(("n", "e"), initial[:2])), "psi_deg": math.degrees(initial[2])}]
     ):

@@ -139,7 +139,7 @@ class Plant:
         """The force a stuck thruster holds (N)."""
         return self._stuck[index]
 
-    def applied_forces(self, u_cmd) -> tuple[float, ...]:
+    def applied_forces(self, u_cmd) -> list[float]:
         """Forces that actually act: clipped to ``[L, U]``, then changed by each thruster's fault."""
         if len(u_cmd) != len(self._L):
             raise InputError(f"u_cmd must have {len(self._L)} entries (one per thruster), got {len(u_cmd)}")

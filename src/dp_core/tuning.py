@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import as3
 from .controller import ControllerGains
 from .errors import TuningError
 from .vehicle import DOF, VehicleModel
@@ -34,8 +35,8 @@ def tune(T_v, K_v, beta: float = 0.2, rho: float = 0.99) -> ControllerGains:
     if not 0.0 < rho < 1.0:
         raise TuningError("(25)", f"position factor rho must lie in (0, 1) so that 0 < P < 1/T_v, got rho = {rho}")
     gains = ControllerGains(
-        K_p=tuple(critical_gain(k, beta) for k in K_v),
-        T_I=tuple(beta * t for t in T_v),
+        K_p=as3(critical_gain(k, beta) for k in K_v),
+        T_I=as3(beta * t for t in T_v),
         P=tuple(rho / t for t in T_v),
     )
     check_conditions(VehicleModel.from_time_constants(T_v, K_v), gains)
@@ -43,13 +44,13 @@ def tune(T_v, K_v, beta: float = 0.2, rho: float = 0.99) -> ControllerGains:
 
 
 def _triple(name, values) -> tuple[float, float, float]:
-    values = tuple(float(v) for v in values)
-    if len(values) != 3:
-        raise TuningError("(22)", f"{name} needs 3 entries (surge, sway, yaw), got {len(values)}")
-    for dof, value in zip(DOF, values):
+    floats = tuple(float(v) for v in values)
+    if len(floats) != 3:
+        raise TuningError("(22)", f"{name} needs 3 entries (surge, sway, yaw), got {len(floats)}")
+    for dof, value in zip(DOF, floats):
         if not (math.isfinite(value) and value > 0.0):
             raise TuningError("(22)", f"{dof} {name} must be finite and > 0, got {value}")
-    return values
+    return as3(floats)
 
 
 def check_conditions(vehicle: VehicleModel, gains: ControllerGains, design_T_v=None, rtol: float = 1e-9) -> None:

@@ -193,10 +193,10 @@ def polytope_vertices(A, lo, hi, tol: float = 1e-9) -> np.ndarray:
             points.append(x)
     if not points:
         return np.zeros((0, 3))
-    points = np.array(points)
-    near = tol * _size(points)
-    unique = [points[0]]
-    for p in points[1:]:
+    found = np.array(points)
+    near = tol * _size(found)
+    unique = [found[0]]
+    for p in found[1:]:
         if min(np.linalg.norm(p - q) for q in unique) > near:
             unique.append(p)
     return np.array(unique)
