@@ -77,7 +77,6 @@ from .vehicle import VehicleModel
 
 #: Detector states per thruster.
 OK, SUSPECT, CONFIRMED = "ok", "suspect", "confirmed"
-STATES = (OK, SUSPECT, CONFIRMED)
 #: Channels a confirmation can come from.
 FEEDBACK, MOTION = "feedback", "motion"
 
@@ -258,7 +257,6 @@ class FaultDetector:
         self.theta_n = 0
         self.S = np.zeros(n)
         self.alpha_c = self.dt / p.current_time_constant
-        self.motion_innovation = np.zeros(3)
         # Accommodated knowledge: the expected physical force of each thruster.
         self.kind = [""] * n
         self.eff_known = np.ones(n)
@@ -323,16 +321,21 @@ class FaultDetector:
         out: list[Detection] = []
         x = np.clip(u, self.L, self.U)
         f_motion = self.expected_forces(u)
-        if self.use_feedback and f_meas is not None:
-            try:
-                y = self._vector("f_meas", f_meas, self.n, allow_nan=True)
-            except InputError:
-                y = None
+        if self.use_feedback:
+            y = None
+            if f_meas is not None:
+                try:
+                    y = self._vector("f_meas", f_meas, self.n, allow_nan=True)
+                except InputError:
+                    y = None
             if y is not None:
                 out += self._feedback(k, x, y)
                 # The motion is tested against what the thrusters say they gave: honest
                 # feedback explains the motion whatever the fault; feedback that lies does not.
                 f_motion = np.where(np.isfinite(y), y, f_motion)
+            else:
+                # No feedback this step: its history slot must not keep the samples of a window ago.
+                self.hist_ok[k % self.params.window] = False
         if self.use_motion and nu is not None:
             try:
                 v0 = self._vector("nu", nu, 3)
@@ -407,10 +410,12 @@ class FaultDetector:
         return out
 
     def _samples(self, i: int, start: int, k: int):
+        """Thruster ``i``'s valid samples of steps ``start..k``: (steps, x, y)."""
         p = self.params
-        idx = np.arange(start, k + 1) % p.window
+        steps = np.arange(start, k + 1)
+        idx = steps % p.window
         ok = self.hist_ok[idx, i]
-        return self.hist_x[idx, i][ok], self.hist_y[idx, i][ok]
+        return steps[ok], self.hist_x[idx, i][ok], self.hist_y[idx, i][ok]
 
     def _classify(self, i: int, k: int) -> Detection | None:
         p = self.params
@@ -418,9 +423,10 @@ class FaultDetector:
             # A new suspicion: its onset is the first large residual since the alarming sum left zero.
             start = int(self.zero_pos[i] if self.g_pos[i] > p.cusum_threshold else self.zero_neg[i])
             start = max(start, k - p.window + 1)
-            xs, ys = self._samples(i, start, k)
+            ks, xs, ys = self._samples(i, start, k)
             big = np.flatnonzero(np.abs(ys - xs) > (p.cusum_drift + 1.0) * p.feedback_std)
-            self.onset[i] = start + (int(big[0]) if len(big) else 0)
+            # big indexes the valid samples, not the steps: the onset is the step of the first large one.
+            self.onset[i] = int(ks[big[0]]) if len(big) else start
             self._set_state(i, SUSPECT)
         elif self.g_pos[i] == 0.0 and self.g_neg[i] == 0.0:
             # The evidence is gone (the residual fell back to noise): not a fault.
@@ -429,7 +435,7 @@ class FaultDetector:
             return None
         if k - self.onset[i] >= p.window - 1:
             self.onset[i] = k - p.window + 2
-        xs, ys = self._samples(i, int(self.onset[i]), k)
+        _, xs, ys = self._samples(i, int(self.onset[i]), k)
         n = len(xs)
         if n == 0:
             return None
@@ -519,7 +525,6 @@ class FaultDetector:
             [du * (c * self.theta[0] + s * self.theta[1]), dv * (-s * self.theta[0] + c * self.theta[1]), self.theta[2]]
         )
         eps = rho - pred
-        self.motion_innovation = eps
         sig = -self.B * f_exp  # columns: s_i = -b_i f_exp,i
         Ws = sig * self.W[:, None]
         inc = eps @ Ws - 0.5 * np.einsum("ij,ij->j", sig, Ws)

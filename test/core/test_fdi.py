@@ -81,6 +81,44 @@ def test_a_small_command_confirms_failed_once_the_efficiency_bound_is_reached(bo
     assert [(d.index, d.kind, d.step) for d in found] == [(2, "failed", k_fault + n - 1)]
 
 
+def test_onset_after_nan_feedback_is_the_fault_step():
+    # Healthy feedback, then NaN feedback, then the failure: the onset is the fault's step,
+    # not the step at which the NaN stretch began.
+    det = detector(use_motion=False)
+    u = np.array([40.0, -30.0, 50.0, 20.0])
+    k_nan, k_fault, steps = 100, 130, 200
+    forces = []
+    for k in range(steps):
+        f = u.copy()
+        if k_nan <= k < k_fault:
+            f[:] = math.nan
+        elif k >= k_fault:
+            f[2] = 0.0
+        forces.append(f)
+    found = feed(det, [u] * steps, forces)
+    assert [(d.index, d.kind, d.onset) for d in found] == [(2, "failed", k_fault)]
+
+
+def test_steps_without_feedback_do_not_bring_back_old_samples():
+    # A failure at a small command (16 samples to confirm), then a stretch of steps without any
+    # feedback, more than a window after the start: what those steps held a window ago (a healthy
+    # thruster) is not fitted; the failure is confirmed from its own samples, onset at the fault.
+    det = detector(use_motion=False)
+    p = det.params
+    u = np.array([40.0, -30.0, 10.0, 20.0])
+    k_fault = p.window + 40
+    k_gap, k_back = k_fault + 8, k_fault + 30
+    forces = []
+    for k in range(k_fault + 80):
+        f = u.copy()
+        if k >= k_fault:
+            f[2] = 0.0
+        forces.append(None if k_gap <= k < k_back else f)
+    found = feed(det, [u] * len(forces), forces)
+    assert [(d.index, d.kind, d.onset) for d in found] == [(2, "failed", k_fault)]
+    assert found[0].step == k_back + 16 - 8 - 1
+
+
 def sinusoid(steps, amplitude=80.0, period=8.0, phase=0.0):
     t = np.arange(steps) * DT
     base = amplitude * np.sin(2 * np.pi * t / period + phase)
