@@ -490,6 +490,14 @@ class Scenario:
         return None if self.wind is None or self.wind.speed == 0.0 else WindLoad(self.vehicle.wind, self.wind)
 
 
+#: Why a scenario with wind cannot have the fault detector on.
+WIND_WITH_DETECTION = (
+    "fault detection is not supported in wind: the detector's motion channel models the current only, "
+    "so the wind load would be read as a thruster fault; remove wind: (or give it speed 0) "
+    "or set fault_detection: false"
+)
+
+
 def load_scenario(path: Path | str) -> Scenario:
     path = Path(path)
     root = _read(path)
@@ -591,6 +599,8 @@ def load_scenario(path: Path | str) -> Scenario:
         root.integer("feedback_seed", vehicle.feedback.seed, minimum=0),
     )
     fault_detection = root.boolean("fault_detection", False)
+    if fault_detection and wind is not None and wind.speed > 0.0:
+        raise root.error("fault_detection", WIND_WITH_DETECTION)
     root.done()
     _check_faults(faults, vehicle)
     return Scenario(

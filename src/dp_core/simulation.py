@@ -24,9 +24,9 @@ import numpy as np
 
 from .accommodation import Accommodation
 from .allocation import Allocator
-from .config import Fault, Scenario
+from .config import WIND_WITH_DETECTION, Fault, Scenario
 from .controller import MotionController
-from .errors import UnderactuatedError
+from .errors import ConfigError, UnderactuatedError
 from .fdi import Detection, DetectorParams, FaultDetector
 from .kinematics import as_transmitted
 from .plant import Plant
@@ -62,6 +62,8 @@ class ClosedLoop:
         self.k = 0
         enabled = scenario.fault_detection if fault_detection is None else fault_detection
         self.detector: FaultDetector | None = None
+        if enabled and scenario.wind_load is not None:
+            raise ConfigError(WIND_WITH_DETECTION, file=scenario.source, key="fault_detection")
         if enabled:
             self.detector = FaultDetector(
                 vehicle.thrusters,

@@ -11,7 +11,7 @@ from dp_core.config import load_scenario, load_vehicle
 from dp_core.errors import ConfigError
 from dp_core.metrics import summary
 from dp_core.plant import Plant
-from dp_core.simulation import simulate
+from dp_core.simulation import ClosedLoop, simulate
 from dp_core.vehicle import RHO_AIR, Wind, WindCoefficients, WindLoad
 
 from .conftest import CONFIG, REPO, read_yaml, write_yaml
@@ -141,6 +141,23 @@ def test_scenario_wind_key(tmp_path):
     with pytest.raises(ConfigError) as info:
         load_scenario(_scenario(tmp_path, wind={"speed": 5.0}))
     assert info.value.key == "wind.direction_deg"
+
+
+def test_fault_detection_in_wind_is_refused_with_file_key_and_reason(tmp_path):
+    # The detector's motion channel models the current, not the wind: refused, not silently wrong.
+    path = _scenario(tmp_path, fault_detection=True)
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    assert info.value.key == "fault_detection" and info.value.file == str(path)
+    assert "wind" in info.value.reason and "current only" in info.value.reason
+    assert str(path) in str(info.value) and "key 'fault_detection'" in str(info.value)
+    # A calm (speed 0: no load) or no detection is accepted.
+    assert load_scenario(_scenario(tmp_path, wind={"speed": 0.0, "direction_deg": 0.0}, fault_detection=True))
+    windy = load_scenario(_scenario(tmp_path, fault_detection=False))
+    # The same pair built in code is refused by the loop too.
+    with pytest.raises(ConfigError, match="current only"):
+        ClosedLoop(windy, fault_detection=True)
+    ClosedLoop(windy)  # detection off: runs
 
 
 def test_closed_loop_holds_station_in_wind_and_without_it_drifts(tmp_path):

@@ -11,7 +11,7 @@ import numpy as np
 from dp_core.config import load_scenario
 from dp_sim.analysis import load_run, read_messages
 
-from .helpers import alive, children_of, dp_run, wait_until, write_scenario
+from .helpers import BIN, REPO, alive, children_of, dp_run, run_cli, wait_until, write_scenario
 
 SETPOINT = {"t": 2.0, "n": 4.0, "e": 3.0, "psi_deg": 30.0}
 DETECTED = dict(
@@ -93,3 +93,18 @@ def test_killed_detector_does_not_stop_the_graph_and_is_reported(tmp_path, procs
     # It died during the run, so its status stops short of the end.
     assert summary["messages"].get("/dp/fault_detector/status", 0) < scenario.steps
     assert not [p for p in nodes if alive(p)], "node processes outlived dp-run"
+
+
+def test_dp_run_refuses_fault_detection_in_wind(tmp_path, domain_id):
+    """The motion channel models the current only: a windy scenario with the detector on exits 2 (file, key)."""
+    scenario_file = write_scenario(
+        tmp_path / "windy.yaml",
+        fault_detection=True,
+        wind={"speed": 12.0, "direction_deg": 30.0},
+        vehicle=str(REPO / "test" / "data" / "vehicles" / "workboat.yaml"),
+        controller=str(REPO / "config" / "controller_auto.yaml"),
+    )
+    run = run_cli([BIN / "dp-run", scenario_file, "--out", tmp_path / "run", "--no-progress"], domain_id)
+    assert run.returncode == 2, run.stderr
+    assert str(scenario_file) in run.stderr and "key 'fault_detection'" in run.stderr and "wind" in run.stderr
+    assert not (tmp_path / "run" / "summary.json").exists()
