@@ -55,6 +55,8 @@ DESCRIPTIONS = {
     "motion_margin": "how far the best thruster's CUSUM must lead the next to isolate it",
     "current_time_constant": "s, time constant of the current (bias) estimate",
     "motion_warmup": "s, channel 2 confirms nothing before this (the bias estimate settles)",
+    "provisional_hold": "s, least time since the onset before a loss is confirmed (as failed) with its kind open",
+    "provisional_wait": "s, longest such a confirmation waits for the command energy that gives the efficiency",
 }
 
 
@@ -246,6 +248,7 @@ class FaultDetectorNode(Node):
             f"confirmed on step {k} ({detection.channel}): {self.names[detection.index]} {detection.kind}"
             f"{f' at efficiency {detection.efficiency:.3f}' if detection.kind == 'degraded' else ''}"
             f"{f' holding {detection.force:.1f} N' if detection.kind == 'stuck' else ''}; onset step {detection.onset}"
+            f"{' (a loss, kind still open: out until the commands tell)' if detection.provisional else ''}"
         )
         self._busy = True
         if not self.client.service_is_ready():

@@ -17,13 +17,16 @@ two-sided CUSUM (Page's test)::
 the first large residual since the alarming sum left zero. From the onset on,
 the samples ``(x_j, y_j) = (f_exp, f_meas)`` are fitted by each kind's model
 of ``y``: healthy ``x``, failed ``0``, stuck ``F`` (least squares: the mean of
-``y``) and degraded ``e x`` (``e = Σxy / Σx²``). A kind is *confirmed* when
+``y``) and degraded ``e x`` (``e = Σxy / Σx²``, fitted inside ``[0, 1]``: a
+thruster that gives more than asked, or pushes the other way, is not
+degraded). A kind is *confirmed* when
 healthy is rejected by ``confirm_margin`` (twice the log-likelihood ratio,
 in units of ``sigma²``), the kind fits (chi-square), and it beats the others:
 
 - ``failed`` when a ``failed_bound``-sigma bound on ``|e|`` (2: one-sided
   97.7 %) is below ``failed_efficiency`` and a 3-sigma one on ``|F|`` below
-  ``stuck_min_force``: the thruster gives nothing. The efficiency bound is
+  ``stuck_min_force``, and zero or a constant fits: the thruster gives nothing
+  (or a few N whatever it is asked). The efficiency bound is
   what a small command makes slow (``Σx² >= (failed_bound sigma /
   failed_efficiency)²``: 1600 N² at 2 sigma, 3600 N² at 3); 2 sigma still
   keeps a thruster at twice ``failed_efficiency`` ``2 + failed_efficiency /
@@ -33,6 +36,23 @@ in units of ``sigma²``), the kind fits (chi-square), and it beats the others:
 - ``degraded`` when the proportional model beats the constant by the margin
   and ``e`` is known to ``efficiency_std``, inside
   ``(failed_efficiency, max_degraded_efficiency)``.
+
+**Steady commands.** Holding position, a thruster is asked for nearly the same
+force step after step: its loss is plain (the proportional model beats
+healthy by the margin, and ``e + 3 se_e < max_degraded_efficiency``), but
+stuck at ``F`` and degraded to ``F / x`` then fit alike. When the command
+spread since the onset cannot separate them (``e² Σ(x - x̄)² / sigma² <
+confirm_margin``), the loss is confirmed *provisionally* as ``failed``
+(:attr:`Detection.provisional`) once it has been seen ``provisional_hold``
+seconds and either ``se_e <= efficiency_std`` (a later degraded would have
+its efficiency) or ``provisional_wait`` seconds have passed. Failed is the
+reading that is safe for the allocator: nothing is planned from the thruster
+and no force is counted that it may not give; if it is stuck, what it holds
+is an unplanned force no larger than what it gave at the confirmation. The
+thruster stays watched: taken out, it is commanded 0 N, and that change of
+command is what tells the kinds apart (a degraded one falls to 0, a stuck one
+keeps its force), with no dither. The refined kind is a second detection;
+failed, the one already accommodated, is not repeated.
 
 The online efficiency of each thruster is also estimated by recursive least
 squares with forgetting (``e = Σλ xy / Σλ x²``, restarted at an onset), for
@@ -131,6 +151,10 @@ class DetectorParams:
     current_time_constant: float = 30.0
     #: s, channel 2 waits this long after start before it may confirm (the bias estimate settles).
     motion_warmup: float = 2.0
+    #: s, the least time since the onset before a loss of effectiveness is confirmed with its kind still open.
+    provisional_hold: float = 2.0
+    #: s, the longest that confirmation waits for the command energy that would give the efficiency.
+    provisional_wait: float = 4.0
 
     #: (low, high) of every numeric parameter, inclusive; the node declares the same ranges.
     RANGES = {
@@ -153,6 +177,8 @@ class DetectorParams:
         "motion_margin": (0.0, 1e6),
         "current_time_constant": (0.1, 1e5),
         "motion_warmup": (0.0, 1e4),
+        "provisional_hold": (0.0, 1e4),
+        "provisional_wait": (0.0, 1e4),
     }
 
     def __post_init__(self):
@@ -172,6 +198,11 @@ class DetectorParams:
             raise ConfigError("min_samples, window and delay_steps must be integers", key="min_samples")
         if self.min_samples >= self.window:
             raise ConfigError(f"must be < window ({self.window}), got {self.min_samples}", key="min_samples")
+        if self.provisional_wait < self.provisional_hold:
+            raise ConfigError(
+                f"must be >= provisional_hold ({self.provisional_hold}), got {self.provisional_wait}",
+                key="provisional_wait",
+            )
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -185,6 +216,10 @@ class Detection:
     ``efficiency`` is the estimate (0 for failed and stuck), ``force`` the
     stuck force (N, stuck only), ``onset`` the estimated first faulty step and
     ``effective_step`` the step from which its accommodation acts.
+    ``provisional``: a loss of effectiveness confirmed while its kind was
+    still open (the commands had not moved enough to tell stuck from
+    degraded), accommodated as ``failed``; a later detection of the same
+    thruster gives the kind once the commands tell it (none if it is failed).
     """
 
     step: int
@@ -195,6 +230,7 @@ class Detection:
     onset: int
     effective_step: int
     channel: str
+    provisional: bool = False
 
     @property
     def effectiveness(self) -> float:
@@ -259,6 +295,7 @@ class FaultDetector:
         self.alpha_c = self.dt / p.current_time_constant
         # Accommodated knowledge: the expected physical force of each thruster.
         self.kind = [""] * n
+        self.provisional = np.zeros(n, dtype=bool)  # confirmed as a loss, kind still open: still watched
         self.eff_known = np.ones(n)
         self.force_known = np.zeros(n)
         self.state = [OK] * n
@@ -299,6 +336,7 @@ class FaultDetector:
     def reset(self, index: int) -> None:
         """Thruster ``index`` was restored (repaired): forget what was known and found of it."""
         self.kind[index] = ""
+        self.provisional[index] = False
         self.eff_known[index] = 1.0
         self.force_known[index] = 0.0
         self._clear(index)
@@ -386,7 +424,7 @@ class FaultDetector:
         p = self.params
         slot = k % p.window
         valid = np.isfinite(y)
-        watch = valid & np.array([s != CONFIRMED for s in self.state])
+        watch = valid & (np.array([s != CONFIRMED for s in self.state]) | self.provisional)
         yv = np.where(valid, y, 0.0)
         self.hist_x[slot] = x
         self.hist_y[slot] = yv
@@ -428,7 +466,7 @@ class FaultDetector:
             # big indexes the valid samples, not the steps: the onset is the step of the first large one.
             self.onset[i] = int(ks[big[0]]) if len(big) else start
             self._set_state(i, SUSPECT)
-        elif self.g_pos[i] == 0.0 and self.g_neg[i] == 0.0:
+        elif self.g_pos[i] == 0.0 and self.g_neg[i] == 0.0 and not self.provisional[i]:
             # The evidence is gone (the residual fell back to noise): not a fault.
             self.onset[i] = -1
             self._set_state(i, OK)
@@ -449,7 +487,10 @@ class FaultDetector:
         F = Sy / n
         sse_s = max(0.0, Syy - Sy * Sy / n) / s2
         e = Sxy / Sxx if Sxx > 0.0 else 0.0
-        sse_d = max(0.0, Syy - Sxy * e) / s2 if Sxx > 0.0 else sse_f
+        # A degraded thruster gives a fraction of its command: the proportional model is fitted with
+        # e in [0, 1], so that a thruster giving more than asked (or the opposite) is stuck, not degraded.
+        e_d = min(max(e, 0.0), 1.0)
+        sse_d = max(0.0, Syy - 2.0 * e_d * Sxy + e_d * e_d * Sxx) / s2
         # The online estimate restarts at the onset: the new behaviour, not the old.
         self.rls_xx[i] = Sxx
         self.rls_xy[i] = Sxy
@@ -467,7 +508,7 @@ class FaultDetector:
         if (
             abs(e) + p.failed_bound * se_e <= p.failed_efficiency
             and abs(F) + 3.0 * se_F <= p.stuck_min_force
-            and sse_f <= fits
+            and min(sse_f, sse_s) <= fits
         ):
             kind, e, F = "failed", 0.0, 0.0
         elif (
@@ -484,11 +525,29 @@ class FaultDetector:
             and e + 3.0 * se_e < p.max_degraded_efficiency
         ):
             kind, F = "degraded", 0.0
-        if kind is None:
-            return None
-        return self._confirm(i, k, kind, e, F, FEEDBACK)
+        if self.provisional[i]:
+            if kind == "failed":  # what was accommodated: nothing to change, the kind is now known
+                self.provisional[i] = False
+                self.onset[i] = -1
+                return None
+            return None if kind is None else self._confirm(i, k, kind, e, F, FEEDBACK)
+        if kind is not None:
+            return self._confirm(i, k, kind, e, F, FEEDBACK)
+        # The kind is open, the loss is not: confirm it as failed (the safe reading) once it has been
+        # seen long enough and the commands cannot separate stuck from degraded.
+        hold = math.ceil(p.provisional_hold / self.dt - 1e-9)
+        wait = math.ceil(p.provisional_wait / self.dt - 1e-9)
+        loss = sse_h - sse_d >= p.confirm_margin and e_d + 3.0 * se_e < p.max_degraded_efficiency
+        spread = max(0.0, Sxx - float(xs.sum()) ** 2 / n)  # sum of (x - mean x)^2
+        separable = e_d * e_d * spread / s2 >= p.confirm_margin
+        known = se_e <= p.efficiency_std  # the efficiency a later degraded would need is in the data
+        if loss and not separable and n >= max(hold, p.min_samples) and (known or n >= wait):
+            return self._confirm(i, k, "failed", 0.0, 0.0, FEEDBACK, provisional=True)
+        return None
 
-    def _confirm(self, i: int, k: int, kind: str, e: float, F: float, channel: str) -> Detection:
+    def _confirm(
+        self, i: int, k: int, kind: str, e: float, F: float, channel: str, provisional: bool = False
+    ) -> Detection:
         detection = Detection(
             k,
             i,
@@ -498,12 +557,15 @@ class FaultDetector:
             int(self.onset[i]) if self.onset[i] >= 0 else k,
             k + self.params.delay_steps,
             channel,
+            provisional,
         )
         self.kind[i] = kind
         self.eff_known[i] = e if kind == "degraded" else 0.0
         self.force_known[i] = F if kind == "stuck" else 0.0
         self._set_state(i, CONFIRMED)
-        self.onset[i] = -1
+        self.provisional[i] = provisional
+        if not provisional:
+            self.onset[i] = -1  # done with it; a provisional one keeps its samples for the kind
         self.S[:] = 0.0  # the motion model changes: every hypothesis starts afresh
         self.detections.append(detection)
         return detection

@@ -272,7 +272,10 @@ def test_stuck_accommodation_subtracts_the_held_force():
 def test_degraded_accommodation_uses_the_estimated_efficiency():
     sc = scenario([fault("degraded", index=0, efficiency=0.5)], duration=80.0)
     loop, _ = run(sc)
-    assert [(d.index, d.kind) for d in loop.accommodated] == [(0, "degraded")]
+    # Saturated at first (a steady command): possibly taken out while the kind is open, then degraded.
+    assert {d.index for d in loop.accommodated} == {0}
+    assert [d.kind for d in loop.accommodated if not d.provisional] == ["degraded"]
+    assert loop.accommodated[-1].kind == "degraded"
     e = loop.allocator.effectiveness
     assert abs(e[0] - 0.5) < 0.05 and e[1:] == (1.0, 1.0, 1.0)
 
