@@ -72,7 +72,8 @@ def test_matrix_scaled_scales_the_set_inversely(index, s):
 def test_methods_first_demand_of_a_zero_tau_uc_has_no_direction():
     from types import SimpleNamespace
 
-    from dp_analysis.methods_markdown import _demand_text, first_demand
+    from dp_analysis.methods import first_demand
+    from dp_analysis.methods_markdown import _demand_text
 
     allocator = load_vehicle().allocator()
     eta_ref = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [5.0, 0.0, 0.0]])
