@@ -21,8 +21,6 @@ USED_UNSEEN = {
     ("dp_graph/dp_graph/ros.py", "integer_range"),  # ParameterDescriptor fields, read by ROS
     ("dp_graph/dp_graph/ros.py", "floating_point_range"),
     ("src/dp_core/tuning.py", "omega_at_min"),  # a field of the positive-realness result
-    ("src/dp_core/fdi.py", "STATES"),  # the detector's states, documented with it
-    ("src/dp_core/fdi.py", "motion_innovation"),
 }
 
 

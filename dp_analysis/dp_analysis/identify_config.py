@@ -7,7 +7,7 @@ from pathlib import Path
 
 import yaml
 
-from dp_core.config import _Loader, load_controller, load_vehicle
+from dp_core.config import Loader, load_controller, load_vehicle
 from dp_core.errors import ConfigError, TuningError
 from dp_core.identification import Identification
 from dp_core.tuning import check_conditions, tune
@@ -31,7 +31,7 @@ def _comment_number(value) -> str:
 
 def vehicle_yaml(ident: Identification, source_file: Path, what: str) -> str:
     """The identified vehicle file: model (22) per DOF, thrusters, allocation and wind of ``source_file``."""
-    raw = yaml.load(Path(source_file).read_text(), Loader=_Loader)
+    raw = yaml.load(Path(source_file).read_text(), Loader=Loader)
     lines = [
         f"# Identified by dp-identify ({what}).",
         f"# Thrusters, allocation and wind are those of {Path(source_file).resolve()}.",

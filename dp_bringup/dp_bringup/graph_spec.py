@@ -14,7 +14,7 @@ import yaml
 
 from dp_core.config import Scenario
 from dp_core.errors import ConfigError
-from dp_core.fdi import DetectorParams
+from dp_core.fdi_params import DetectorParams
 from dp_graph import names
 
 #: name -> module of every process of the graph, in start order. The

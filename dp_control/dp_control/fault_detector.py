@@ -26,7 +26,8 @@ from rclpy.node import Node
 
 from dp_core.config import load_vehicle
 from dp_core.errors import InputError
-from dp_core.fdi import DetectorParams, FaultDetector
+from dp_core.fdi import FaultDetector
+from dp_core.fdi_params import DetectorParams
 from dp_graph import diagnostics, ros
 from dp_interfaces.msg import FaultDetectorStatus, ThrusterCommand, ThrusterHealth
 from dp_interfaces.srv import SetThrusterFault

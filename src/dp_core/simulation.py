@@ -27,7 +27,8 @@ from .allocation import Allocator
 from .config import WIND_WITH_DETECTION, Fault, Scenario
 from .controller import MotionController
 from .errors import ConfigError, UnderactuatedError
-from .fdi import Detection, DetectorParams, FaultDetector
+from .fdi import FaultDetector
+from .fdi_params import Detection, DetectorParams
 from .kinematics import as_transmitted
 from .plant import Plant
 from .rundata import RunData

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from dp_core.accommodation import Accommodation
 from dp_core.config import CONFIG_DIR, Fault, load_scenario, load_vehicle
 from dp_core.errors import ConfigError
-from dp_core.fdi import CONFIRMED, OK, DetectorParams, FaultDetector
+from dp_core.fdi import FaultDetector
+from dp_core.fdi_params import CONFIRMED, OK, DetectorParams
 from dp_core.plant import Feedback
 from dp_core.simulation import ClosedLoop
 

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from dp_core.config import CONFIG_DIR, Fault, Setpoint, load_scenario, load_vehicle
-from dp_core.fdi import CONFIRMED, OK, DetectorParams, FaultDetector
+from dp_core.fdi import FaultDetector
+from dp_core.fdi_params import CONFIRMED, OK, DetectorParams
 from dp_core.plant import Feedback
 from dp_core.simulation import ClosedLoop
 from dp_core.vehicle import Current

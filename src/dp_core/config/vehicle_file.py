@@ -1,0 +1,275 @@
+"""The vehicle file (model, thrusters, allocation, feedback, wind) and the controller file."""
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .._validate import as3
+from ..allocation import DEFAULT_MAX_CONDITION, METHODS, Allocator, QPSettings, strategy_class
+from ..controller import ControllerGains
+from ..errors import ConfigError, TuningError, UnderactuatedError
+from ..plant import Feedback
+from ..thrusters import Thruster, ThrusterConfig
+from ..tuning import check_conditions, tune
+from ..vehicle import DOF, VehicleModel, WindCoefficients
+from .files import DEFAULT_CONTROLLER, DEFAULT_VEHICLE
+from .sections import Section, read_section, rekey
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """The vehicle file: model (5)/(22), thrusters (8), allocation weights (9) and optional wind data."""
+
+    model: VehicleModel
+    thrusters: ThrusterConfig
+    weights: tuple[float, ...]
+    max_condition: float = DEFAULT_MAX_CONDITION
+    source: str = ""
+    #: Allocation strategy, a name of ``dp_core.allocation.METHODS``.
+    method: str = "scaled"
+    qp: QPSettings = QPSettings()
+    #: The thrusters' force feedback (/dp/sim/thruster_force): present, noise, seed.
+    feedback: Feedback = Feedback()
+    #: Wind load coefficients (``wind:``), or None for a vehicle without wind data.
+    wind: WindCoefficients | None = None
+    #: The file named ``allocation.method``; False: ``method`` is the default, checked only where it runs.
+    method_given: bool = True
+
+    def allocator(self, method: str | None = None) -> Allocator:
+        """A fresh allocator; ``method`` overrides the file's ``allocation.method``."""
+        if method is None:
+            check_vehicle_method(self)
+        W = [[w if i == j else 0.0 for j, w in enumerate(self.weights)] for i in range(len(self.weights))]
+        return Allocator(self.thrusters, W, self.max_condition, method or self.method, self.qp)
+
+    def configurations(self) -> Allocator:
+        """An allocator for its configurations alone (``B``, ``B†``, the AMS, full actuation), not to allocate.
+
+        Those do not depend on the method, so any method these thrusters accept serves (the vehicle's own
+        first): a node that only swaps or checks configurations must not fail on a method it never runs.
+        """
+        accepted = [name for name in METHODS if _accepts(name, self.thrusters)]
+        return self.allocator(self.method if self.method in accepted else accepted[0])
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The controller file: Table 1 gains, or ``auto`` gains from rules (22)-(25)."""
+
+    gains: ControllerGains
+    auto: bool = False
+    beta: float = 0.2
+    rho: float = 0.99
+    source: str = ""
+    #: ``designed_for.T_v``: the model the gains were tuned for, when given
+    #: (s, surge, sway, yaw); (20) and (21) are checked against it and (29)
+    #: against the vehicle's own ``m`` and ``d``.
+    design_T_v: tuple[float, float, float] | None = None
+
+
+def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
+    root = read_section(Path(path))
+    model_sec = root.section("model")
+    values: dict[str, dict[str, float]] = {}
+    for dof in DOF:
+        dof_sec = model_sec.section(dof)
+        has_tk = "T_v" in dof_sec.data or "K_v" in dof_sec.data
+        has_md = "mass" in dof_sec.data or "damping" in dof_sec.data
+        if has_tk == has_md:
+            raise dof_sec.error(None, "give either T_v and K_v, or mass and damping")
+        if has_tk:
+            T_v = dof_sec.number("T_v", positive=True)
+            K_v = dof_sec.number("K_v", positive=True)
+            values[dof] = {"mass": T_v / K_v, "damping": 1.0 / K_v}
+        else:
+            values[dof] = {
+                "mass": dof_sec.number("mass", positive=True),
+                "damping": dof_sec.number("damping", positive=True),
+            }
+        dof_sec.done()
+    model_sec.done()
+    model = VehicleModel(as3(values[d]["mass"] for d in DOF), as3(values[d]["damping"] for d in DOF))
+
+    thrusters = []
+    for item in root.items("thrusters"):
+        name = item.string("name")
+        direction = math.radians(item.number("direction_deg"))
+        position = (item.number("x"), item.number("y"))
+        lower, upper = item.number("lower"), item.number("upper")
+        try:
+            thrusters.append(Thruster(name, position, (math.cos(direction), math.sin(direction)), lower, upper))
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, file=str(root.file), key=item.path) from None
+        item.done()
+    try:
+        config = ThrusterConfig(tuple(thrusters))
+    except ConfigError as exc:
+        raise rekey(exc, root) from None
+
+    alloc = root.section("allocation", {})
+    weights = alloc.raw("weights", [1.0] * len(config))
+    if not isinstance(weights, list) or len(weights) != len(config):
+        raise alloc.error("weights", f"must be a list of {len(config)} numbers (diagonal of W, one per thruster)")
+    if not all(isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) and w > 0 for w in weights):
+        raise alloc.error("weights", f"every weight must be finite and > 0 (W positive definite), got {weights}")
+    max_condition = alloc.number("max_condition", DEFAULT_MAX_CONDITION, positive=True)
+    method_given = "method" in alloc.data
+    method = alloc.string("method", "scaled")
+    # An explicit method is checked here; the default only where it runs (a scenario's or a tool's
+    # choice replaces it, and the default must not veto that choice).
+    if method_given:
+        check_method(method, config, alloc, "method")
+    qp = _qp_settings(alloc)
+    alloc.done()
+    fb = root.section("feedback", {})
+    feedback = Feedback(
+        fb.boolean("present", True), fb.number("noise_std", 0.0, minimum=0.0), fb.integer("seed", 0, minimum=0)
+    )
+    fb.done()
+    wind = _wind_coefficients(root.section("wind")) if "wind" in root.data else None
+    root.seen.add("wind")
+    root.done()
+    vehicle = VehicleConfig(
+        model,
+        config,
+        tuple(float(w) for w in weights),
+        max_condition,
+        str(root.file),
+        method=method,
+        qp=qp,
+        feedback=feedback,
+        wind=wind,
+        method_given=method_given,
+    )
+    try:
+        vehicle.configurations()
+    except UnderactuatedError as exc:
+        raise root.error("thrusters", str(exc)) from None
+    return vehicle
+
+
+def check_method(method: str, thrusters: ThrusterConfig, section: Section, key: str) -> None:
+    """An unknown method, or limits the method cannot use, is an error naming the file and the key."""
+    try:
+        cls = strategy_class(method)
+    except ConfigError as exc:
+        raise section.error(key, exc.reason) from None
+    try:
+        cls.check_thrusters(thrusters)
+    except ConfigError as exc:
+        raise ConfigError(f"{section.key(key)} = {method}: {exc.reason}", file=str(section.file), key=exc.key) from None
+
+
+def _accepts(method: str, thrusters: ThrusterConfig) -> bool:
+    try:
+        strategy_class(method).check_thrusters(thrusters)
+    except ConfigError:
+        return False
+    return True
+
+
+def check_vehicle_method(vehicle: VehicleConfig) -> None:
+    """The method ``vehicle`` will run must accept its thrusters; a refused default says how to choose another."""
+    try:
+        strategy_class(vehicle.method).check_thrusters(vehicle.thrusters)
+    except ConfigError as exc:
+        if vehicle.method_given:
+            raise
+        raise ConfigError(
+            f"allocation.method is not given, so the default {vehicle.method} runs, and it refuses these thrusters: "
+            f"{exc.reason}; choose one in the vehicle file (allocation.method) or the scenario (allocation:)",
+            file=vehicle.source or None,
+            key=exc.key,
+        ) from None
+
+
+def with_method(vehicle: VehicleConfig, method: str) -> VehicleConfig:
+    """``vehicle`` with its allocation method replaced; raises :class:`ConfigError` when it cannot be used."""
+    cls = strategy_class(method)
+    cls.check_thrusters(vehicle.thrusters)
+    return dataclasses.replace(vehicle, method=method, method_given=True)
+
+
+def _qp_settings(alloc: Section) -> QPSettings:
+    """``allocation.qp``: ``Q`` per DOF and ``epsilon`` of the qp method."""
+    if "qp" not in alloc.data:
+        alloc.seen.add("qp")
+        return QPSettings()
+    sec = alloc.section("qp")
+    Q = sec.raw("Q", [1.0, 1.0, 1.0])
+    if (
+        not isinstance(Q, list)
+        or len(Q) != 3
+        or not all(isinstance(q, (int, float)) and not isinstance(q, bool) and math.isfinite(q) and q > 0 for q in Q)
+    ):
+        raise sec.error("Q", f"must be 3 finite numbers > 0 (surge, sway, yaw weights of |B u - tau|^2), got {Q!r}")
+    epsilon = sec.number("epsilon", QPSettings().epsilon, positive=True)
+    sec.done()
+    return QPSettings(as3(float(q) for q in Q), epsilon)
+
+
+def _wind_coefficients(sec: Section) -> WindCoefficients:
+    values = {}
+    for name in ("area_frontal", "area_lateral", "length"):
+        values[name] = sec.number(name, positive=True)
+    for name in ("c_x", "c_y", "c_n"):
+        values[name] = sec.number(name, minimum=0.0)
+    sec.done()
+    return WindCoefficients(**values)
+
+
+def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfig | None = None) -> ControllerConfig:
+    """Read a controller file; ``auto: true`` derives the gains from ``vehicle`` with (22)-(25)."""
+    root = read_section(Path(path))
+    auto = root.boolean("auto", False)
+    beta = root.number("beta", 0.2, positive=True)
+    rho = root.number("rho", 0.99, positive=True)
+    check = root.boolean("check_stability", True)
+    if auto:
+        if "gains" in root.data:
+            raise root.error("gains", "must be omitted when auto: true (the gains are derived)")
+        if "designed_for" in root.data:
+            raise root.error("designed_for", "must be omitted when auto: true (the gains are tuned for this vehicle)")
+        root.done()
+        if vehicle is None:
+            raise root.error("auto", "auto: true needs the vehicle model to tune against")
+        try:
+            gains = tune(vehicle.model.T_v, vehicle.model.K_v, beta=beta, rho=rho)
+        except TuningError as exc:
+            raise root.error("auto", str(exc)) from None
+        return ControllerConfig(gains, True, beta, rho, str(root.file))
+    design_T_v: tuple[float, float, float] | None = None
+    if "designed_for" in root.data:
+        design = root.section("designed_for")
+        values = design.raw("T_v")
+        if (
+            not isinstance(values, list)
+            or len(values) != 3
+            or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in values
+            )
+        ):
+            raise design.error("T_v", f"must be a list of 3 finite numbers > 0 (s, surge, sway, yaw), got {values!r}")
+        design.done()
+        design_T_v = as3(float(v) for v in values)
+    root.seen.add("designed_for")
+    gains_sec = root.section("gains")
+    per_dof = {}
+    for dof in DOF:
+        dof_sec = gains_sec.section(dof)
+        per_dof[dof] = (
+            dof_sec.number("K_p", positive=True),
+            dof_sec.number("T_I", positive=True),
+            dof_sec.number("P", positive=True),
+        )
+        dof_sec.done()
+    gains_sec.done()
+    root.done()
+    gains = ControllerGains(*(as3(per_dof[d][j] for d in DOF) for j in range(3)))
+    if check and vehicle is not None:
+        try:
+            check_conditions(vehicle.model, gains, design_T_v)
+        except TuningError as exc:
+            raise root.error("gains", str(exc)) from None
+    return ControllerConfig(gains, False, beta, rho, str(root.file), design_T_v)
