@@ -12,7 +12,7 @@ from dp_core.errors import ConfigError
 from dp_core.metrics import summary
 from dp_core.plant import Plant
 from dp_core.simulation import simulate
-from dp_core.vehicle import RHO_AIR, Wind, WindCoefficients, WindLoad
+from dp_core.vehicle import RHO_AIR, Current, Wind, WindCoefficients, WindLoad
 
 from .conftest import CONFIG, REPO, read_yaml, write_yaml
 
@@ -80,15 +80,62 @@ def test_drifting_vehicle_reaches_the_terminal_velocity_of_the_wind():
     assert abs(plant.nu[1]) < 1e-12 and abs(plant.eta[2]) < 1e-12
 
 
-def test_no_wind_is_bit_identical_to_the_plain_integrator():
+def _first_order(x0, target, T, t):
+    """``x(t)`` and its integral from 0 of ``T x' + x = target``, ``x(0) = x0``: the exact solution."""
+    decay = math.exp(-t / T)
+    return target + (x0 - target) * decay, target * t + (x0 - target) * T * (1.0 - decay)
+
+
+def test_no_wind_follows_the_closed_form_response():
+    """Without wind, heading held at 0 (no yaw moment), each body velocity relaxes to ``nu_c + tau / d``.
+
+    The workboat's file gives m_u = 8000 kg, d_u = 1000 N s/m (T_v = 8 s) and m_v = 16000 kg,
+    d_v = 1600 N s/m (T_v = 10 s): with psi = 0 the body axes are north and east, so
+    ``M nu_dot + D (nu - nu_c) = tau`` is two independent first-order lags, solved exactly here.
+    """
     vehicle = load_vehicle(WORKBOAT)
-    a = Plant(vehicle.model, vehicle.thrusters)
-    b = Plant(vehicle.model, vehicle.thrusters, wind=None)
+    assert vehicle.model.mass[:2] == (8000.0, 16000.0) and vehicle.model.damping[:2] == (1000.0, 1600.0)
+    current = Current(0.4, math.radians(200.0))
+    vn, ve = 0.4 * math.cos(math.radians(200.0)), 0.4 * math.sin(math.radians(200.0))
+    X, Y = 900.0, -400.0
+    B = vehicle.thrusters.B
+    u_cmd = tuple(np.linalg.pinv(B) @ np.array([X, Y, 0.0]))
+    plant = Plant(vehicle.model, vehicle.thrusters, current, nu=(0.2, 0.1, 0.0), wind=None)
+    np.testing.assert_allclose(plant.generalised_force(u_cmd), [X, Y, 0.0], atol=1e-9)
+    for k in range(1, 401):  # 20 s, 2.5 T_v in surge
+        plant.step(u_cmd, 0.05, 10)
+        t = 0.05 * k
+        u, n = _first_order(0.2, vn + X / 1000.0, 8.0, t)
+        v, e = _first_order(0.1, ve + Y / 1600.0, 10.0, t)
+        np.testing.assert_allclose(plant.x, [n, e, 0.0, u, v, 0.0], rtol=0, atol=1e-9, err_msg=f"t = {t}")
+    assert abs(plant.eta[2]) < 1e-12 and abs(plant.nu[2]) < 1e-12
+
+
+def test_no_wind_yaw_follows_the_closed_form_response():
+    """A pure yaw moment from rest: r relaxes to N / d_r (T_v = 5 s), the vehicle turns on the spot."""
+    vehicle = load_vehicle(WORKBOAT)
+    assert vehicle.model.mass[2] == 150000.0 and vehicle.model.damping[2] == 30000.0
+    N = 3000.0
+    u_cmd = tuple(np.linalg.pinv(vehicle.thrusters.B) @ np.array([0.0, 0.0, N]))
+    plant = Plant(vehicle.model, vehicle.thrusters)
+    for k in range(1, 201):
+        plant.step(u_cmd, 0.05, 10)
+        r, psi = _first_order(0.0, N / 30000.0, 5.0, 0.05 * k)
+        np.testing.assert_allclose(plant.x, [0.0, 0.0, psi, 0.0, 0.0, r], rtol=0, atol=1e-9)
+
+
+def test_a_calm_wind_moves_the_vehicle_as_no_wind():
+    """Wind of speed 0 puts no load on the hull: the run is the one without a wind section."""
+    vehicle = load_vehicle(WORKBOAT)
+    current = Current(0.3, 1.0)
+    calm = Plant(vehicle.model, vehicle.thrusters, current, wind=WindLoad(COEFF, Wind(0.0, 0.7)))
+    none = Plant(vehicle.model, vehicle.thrusters, current, wind=None)
     for k in range(50):
         u = (100.0 * math.sin(k), -50.0, 30.0, 10.0 * k)
-        a.step(u, 0.05, 10)
-        b.x = vehicle.model.integrate(b.x, b.generalised_force(b.applied_forces(u)), 0.05, 10, b._vc)
-    assert a.x == b.x
+        calm.step(u, 0.05, 10)
+        none.step(u, 0.05, 10)
+    assert abs(none.eta[2]) > 1e-3  # turning: the load, had it any, would vary with psi
+    np.testing.assert_allclose(calm.x, none.x, rtol=1e-12, atol=1e-12)
 
 
 def test_vehicle_wind_section_is_read_and_checked(tmp_path):
