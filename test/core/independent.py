@@ -57,3 +57,13 @@ def quadprog_box_lsq(B, L, U, tau, Q, epsilon, W) -> np.ndarray:
     C = np.hstack([np.eye(n), -np.eye(n)])
     b = np.r_[np.asarray(L, dtype=float), -np.asarray(U, dtype=float)]
     return quadprog.solve_qp(G, a, C, b, 0)[0]
+
+
+def quadprog_min_norm_exact(B, L, U, tau, W) -> np.ndarray:
+    """``argmin u^T W u`` s.t. ``B u = tau`` exactly, ``L <= u <= U`` (quadprog, three equality rows first)."""
+    B = np.asarray(B, dtype=float)
+    n = B.shape[1]
+    G = 2.0 * np.asarray(W, dtype=float)
+    C = np.hstack([B.T, np.eye(n), -np.eye(n)])
+    b = np.r_[np.asarray(tau, dtype=float), np.asarray(L, dtype=float), -np.asarray(U, dtype=float)]
+    return quadprog.solve_qp(G, np.zeros(n), C, b, B.shape[0])[0]

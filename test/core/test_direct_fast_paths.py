@@ -2,7 +2,8 @@
 
 - The closed-form minimum-W-norm ``u`` along ``null(B)`` (four thrusters in
   use, ``tau_uc`` in the AMS but ``B† tau_uc`` outside the box) equals the
-  equality-constrained QP's (daqp) to 1e-9 N.
+  equality-constrained QP's to 1e-9 N, solved by quadprog (an independent
+  solver, not the DAQP problem the strategy itself would set up).
 - ``allocate_batch`` (rows grouped by case and binding facet) equals
   ``allocate`` row by row, for the paper's vehicle (every single failure) and
   the six-thruster one.
@@ -21,6 +22,8 @@ import pytest
 from dp_core.allocation import Slabs
 from dp_core.config import load_vehicle
 from dp_core.errors import UnderactuatedError
+
+from .independent import quadprog_min_norm_exact
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
@@ -52,7 +55,7 @@ def test_closed_form_minimum_norm_equals_the_qp():
     for r in rows:
         tau = tuple(taus[r].tolist())
         fast = np.array(strategy.allocate(cfg, tau).u)
-        qp = np.array(strategy._min_norm(cfg, tau))
+        qp = quadprog_min_norm_exact(cfg.B, cfg.L, cfg.U, tau, cfg.W)
         worst = max(worst, float(np.abs(fast - qp).max()))
         assert np.all(fast >= cfg.L - 1e-9) and np.all(fast <= cfg.U + 1e-9)
         np.testing.assert_allclose(cfg.B @ fast, tau, atol=1e-9)
