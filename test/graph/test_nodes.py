@@ -292,10 +292,13 @@ def test_realtime_allocator_takes_the_accommodation_from_health_until_configured
 def test_fault_manager_resends_a_stuck_force_to_a_restarted_allocator(domain_id):
     """The health message has no known force: on an allocator restart the fault manager sends it again."""
     from dp_control.fault_manager import FaultManagerNode
+    from dp_interfaces.msg import ThrusterHealth
     from dp_interfaces.srv import SetThrusterFault
 
     params = [Parameter("lockstep", value=False), Parameter("control_rate", value=20.0)]
     h = Harness(domain_id, AllocatorNode, params)
+    h.listen(ros.TOPIC_HEALTH, ThrusterHealth, ros.QOS_LATCHED)
+    h.listen(ros.TOPIC_ALLOCATION, AllocationStatus, ros.QOS_MONITOR)
     fm = FaultManagerNode(context=h.context, parameter_overrides=params)
     h.executor.add_node(fm)
     allocator = h.node
@@ -309,7 +312,11 @@ def test_fault_manager_resends_a_stuck_force_to_a_restarted_allocator(domain_id)
             k += 1
             return False
 
-        wait_until(lambda: step() or fm._learned, 10, "the fault manager to learn the allocator's state")
+        # Real time: the fault manager announces no health until the allocator's first report has
+        # told it the state (a restarted fault manager must not claim "all healthy" over a live one).
+        health = h.got[ros.TOPIC_HEALTH]
+        wait_until(lambda: step() or health, 10, "the fault manager's first health, learned from the allocator")
+        assert list(health[-1].effectiveness) == [1.0] * 4
         reply = h.call(
             SetThrusterFault,
             ros.SRV_FAULT,
@@ -319,9 +326,18 @@ def test_fault_manager_resends_a_stuck_force_to_a_restarted_allocator(domain_id)
         )
         assert reply.success, reply.message
         assert allocator.accommodation.known_force[2] == 40.0
-        for _ in range(5):
-            step()
-        wait_until(lambda: (fm._last_step or 0) >= 3, 10, "allocations after the fault")
+        wait_until(lambda: list(health[-1].effectiveness) == [1.0, 1.0, 0.0, 1.0], 10, "the accommodated health")
+        # Allocations from the old allocator without stern_port, counted up to step 3 at least: the
+        # fault manager (on the same topic, the same QoS) sees the step count that the restart resets.
+        allocations = h.got[ros.TOPIC_ALLOCATION]
+        mark = len(allocations)
+        wait_until(
+            lambda: (
+                step() or any(m.step >= 3 and list(m.effectiveness) == [1.0, 1.0, 0.0, 1.0] for m in allocations[mark:])
+            ),
+            10,
+            "allocations after the fault",
+        )
         # The restart: a new allocator in its place, with the fault manager's latched health only.
         h.executor.remove_node(allocator)
         allocator.destroy_node()
