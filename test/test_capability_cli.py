@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -29,43 +30,65 @@ def cli(*args, timeout=600):
     )
 
 
-def _free_port() -> int:
+@contextlib.contextmanager
+def _closed_port():
+    """A loopback port that nothing listens on, for as long as the block runs.
+
+    The socket stays bound (never listening): no other process can take the
+    port meanwhile, and a connection to it is refused, so "cannot reach" is
+    certain, with no window between choosing the port and using it.
+    """
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+        yield s.getsockname()[1]
 
 
-def _wait_port(port: int, timeout: float) -> None:
+def _scheduler_address(path: Path, proc: subprocess.Popen, timeout: float) -> str:
+    """The address the scheduler chose (``--port 0``), from the file it writes once it listens."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.2)
-    raise TimeoutError(f"nothing listens on 127.0.0.1:{port}")
+        if proc.poll() is not None:
+            raise RuntimeError(f"the Dask scheduler exited with code {proc.returncode}")
+        try:
+            return json.loads(path.read_text())["address"]
+        except (OSError, ValueError, KeyError):
+            time.sleep(0.2)  # not written yet, or half written
+    raise TimeoutError(f"the Dask scheduler wrote no {path.name} in {timeout} s")
 
 
 @pytest.fixture
-def dask_cluster():
-    port = _free_port()
+def dask_cluster(tmp_path):
+    """A scheduler on a port of its own choosing, and two workers that find it through its file."""
+    info = tmp_path / "scheduler.json"
     procs = []
     try:
         procs.append(
             subprocess.Popen(
-                [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                [
+                    str(BIN / "dask"),
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--scheduler-file",
+                    str(info),
+                    "--no-dashboard",
+                ],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
                 start_new_session=True,
             )
         )
-        _wait_port(port, 60)
+        address = _scheduler_address(info, procs[0], 60)
         for _ in range(2):
             procs.append(
                 subprocess.Popen(
                     [
                         str(BIN / "dask"),
                         "worker",
-                        f"tcp://127.0.0.1:{port}",
+                        "--scheduler-file",
+                        str(info),
                         "--nthreads",
                         "1",
                         "--nworkers",
@@ -81,9 +104,9 @@ def dask_cluster():
             )
         from distributed import Client
 
-        with Client(f"tcp://127.0.0.1:{port}", timeout=60) as client:
+        with Client(address, timeout=60) as client:
             client.wait_for_workers(2, timeout=120)
-        yield f"tcp://127.0.0.1:{port}"
+        yield address
     finally:
         for p in reversed(procs):
             if p.poll() is None:
@@ -146,9 +169,10 @@ def test_bad_input_exit_2_and_no_output(tmp_path, args, message):
 """
     )
     bad.write_text(text)
-    args = [str(bad) if a == "UNDERACTUATED" else a.replace("PORT", str(_free_port())) for a in args]
     out, js = tmp_path / "out", tmp_path / "cap.json"
-    res = cli(*args, "--out", out, "--json", js, timeout=120)
+    with _closed_port() as port:
+        args = [str(bad) if a == "UNDERACTUATED" else a.replace("PORT", str(port)) for a in args]
+        res = cli(*args, "--out", out, "--json", js, timeout=120)
     assert res.returncode == 2, (res.returncode, res.stderr)
     assert message in res.stderr
     assert "Traceback" not in res.stderr
