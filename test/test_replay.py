@@ -432,6 +432,96 @@ def test_namespaced_run(short_run, tmp_path):
     assert "ERROR  fleet/vessel2/allocator: thruster stern_port" in listed.stdout
 
 
+# ---------------------------------------------------------------- repair
+
+
+def flushed_messages(mcap: Path) -> tuple[dict[str, list[tuple[int, bytes]]], int, int]:
+    """What a (possibly truncated) MCAP file holds in its complete chunks: ``{topic: [(log_time, data)]}``
+    in file order, the offset where the last complete chunk ends, and where the last complete record ends.
+
+    Read straight from the record layout of the MCAP specification (opcode, u64 length, body),
+    without the mcap library the repair itself uses: an oracle of what was on disk.
+    """
+    import struct
+
+    raw = mcap.read_bytes()
+    assert raw[:8] == b"\x89MCAP0\r\n", f"{mcap}: not an MCAP file"
+    topics: dict[int, str] = {}
+    out: dict[str, list[tuple[int, bytes]]] = {}
+
+    def records(buf: bytes, pos: int, end: int):
+        while pos + 9 <= end:
+            op, length = buf[pos], struct.unpack_from("<Q", buf, pos + 1)[0]
+            if pos + 9 + length > end:
+                return  # an incomplete record: the file ends inside it
+            yield op, pos + 9, pos + 9 + length
+            pos += 9 + length
+
+    def string(buf: bytes, pos: int) -> tuple[str, int]:
+        (n,) = struct.unpack_from("<I", buf, pos)
+        return buf[pos + 4 : pos + 4 + n].decode(), pos + 4 + n
+
+    def inner(buf: bytes, start: int, end: int) -> None:
+        for op, a, b in records(buf, start, end):
+            if op == 0x04:  # Channel: id u16, schema_id u16, topic, ...
+                (cid,) = struct.unpack_from("<H", buf, a)
+                topics[cid], _ = string(buf, a + 4)
+                out.setdefault(topics[cid], [])
+            elif op == 0x05:  # Message: channel_id u16, sequence u32, log_time u64, publish_time u64, data
+                cid, _, log_time = struct.unpack_from("<HIQ", buf, a)
+                out[topics[cid]].append((log_time, bytes(buf[a + 22 : b])))
+
+    chunks_end = complete_end = 8
+    for op, a, b in records(raw, 8, len(raw)):
+        complete_end = b
+        if op == 0x06:  # Chunk: start u64, end u64, uncompressed size u64, crc u32, compression, records
+            compression, pos = string(raw, a + 28)
+            assert compression == "", f"{mcap}: compressed chunk ({compression})"
+            (size,) = struct.unpack_from("<Q", raw, pos)
+            inner(raw, pos + 8, pos + 8 + size)
+            chunks_end = b
+        elif op in (0x03, 0x04, 0x05):
+            inner(raw, a - 9, b)
+    return out, chunks_end, complete_end
+
+
+def bag_messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """``{topic: [(log_time, raw data)]}`` of a bag as rosbags reads it (every connection, even empty ones)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        for c in reader.connections:
+            out.setdefault(c.topic, [])
+        for conn, t, raw in reader.messages():
+            out[conn.topic].append((t, bytes(raw)))
+    return out
+
+
+def step_stamps(messages: dict[str, list]) -> dict[str, list[float]]:
+    """Per topic, the step time of each decoded message (``/clock``'s clock, else the header stamp)."""
+    out = {}
+    for topic, msgs in messages.items():
+        stamps = [m.clock if topic == "/clock" else m.header.stamp for m in msgs]
+        out[topic] = [s.sec + s.nanosec * 1e-9 for s in stamps]
+    return out
+
+
+def assert_whole_steps_from_zero(bag: Path, dt: float = 1.0 / 20.0) -> int:
+    """Every per-step and per-state topic of ``bag`` holds steps 0, 1, .., in order, none missing;
+    the per-step topics stop at most one step apart. Returns the number of whole steps."""
+    topics = set(PER_STEP_TOPICS) | set(PER_STATE_TOPICS)
+    messages, _ = read_messages(bag, topics)
+    for topic, stamps in step_stamps({t: messages.get(t, []) for t in topics}).items():
+        np.testing.assert_allclose(stamps, np.arange(len(stamps)) * dt, rtol=0, atol=1e-9, err_msg=topic)
+    for topic in ("/dp/allocation", "/dp/controller/status"):
+        assert [m.step for m in messages.get(topic, [])] == list(range(len(messages.get(topic, [])))), topic
+    lengths = [len(messages.get(t, [])) for t in PER_STEP_TOPICS]
+    assert max(lengths) - min(lengths) <= 1, dict(zip(PER_STEP_TOPICS, lengths))
+    return min(lengths)
+
+
 # ---------------------------------------------------------------- bad input
 
 
@@ -476,17 +566,48 @@ def test_missing_topics_draw_what_can_be_drawn(short_run, tmp_path):
     assert set(json.loads(as_json.stdout)["missing_topics"]) == {"/dp/allocation", "/dp/sim/thruster_force"}
 
 
-def test_truncated_mcap_suggests_repair(short_run, tmp_path):
+@pytest.mark.parametrize("cut", ["inside the chunk", "inside the index"])
+def test_truncated_mcap_suggests_repair(short_run, tmp_path, cut):
+    """A truncated MCAP: dp-replay says --repair; the repair gives back exactly the complete chunks' messages.
+
+    The short run's bag is one chunk followed by its index and summary. Cut inside the
+    chunk, nothing was complete and nothing comes back (and dp-replay says which topics
+    the analysis misses); cut after it, in the index, every message comes back, bit for bit.
+    """
     bag = tmp_path / "bag"
     shutil.copytree(short_run["bag"], bag)
     mcap = next(bag.glob("*.mcap"))
+    whole, chunks_end, _ = flushed_messages(mcap)
+    size = mcap.stat().st_size
+    assert chunks_end < size  # the index and summary follow the chunks
+    at = size // 2 if cut == "inside the chunk" else chunks_end + (size - chunks_end) // 2
     with mcap.open("r+b") as f:
-        f.truncate(mcap.stat().st_size // 2)
+        f.truncate(at)
+    flushed, _, complete_end = flushed_messages(mcap)
+    expected = {topic: len(msgs) for topic, msgs in flushed.items()}
     result = replay(bag)
     assert result.returncode == 2 and "--repair" in result.stderr
     fixed = replay("--repair", bag, "--json")
     assert fixed.returncode == 0, fixed.stderr
-    assert json.loads(fixed.stdout)["recovered"] >= 0
+    report = json.loads(fixed.stdout)
+    # What the repair says it recovered, and what the repaired bag holds: the complete chunks' messages.
+    assert report["per_topic"] == expected and report["recovered"] == sum(expected.values())
+    assert report["truncated_bytes"] == at - complete_end
+    assert message_counts(bag) == expected
+    assert bag_messages(bag) == flushed
+    if cut == "inside the chunk":
+        assert at < chunks_end and report["recovered"] == 0
+        assert expected == {}  # the chunk held the channels too: no topic survives, nor any message
+        empty = replay(bag, "--json")
+        assert empty.returncode == 2 and set(json.loads(empty.stdout)["missing_topics"]) >= {"/dp/sim/odom"}
+    else:
+        assert expected == short_run["summary"]["messages"] and flushed == whole
+        assert assert_whole_steps_from_zero(bag) == short_run["summary"]["steps"]
+        run, ref = load_run(bag), load_run(short_run["bag"])
+        for field in ("t", "eta", "nu", "tau_uc", "tau_d", "alpha", "u_cmd", "u_applied"):
+            np.testing.assert_array_equal(getattr(run, field), getattr(ref, field), err_msg=field)
+        again = replay(bag, "--json")
+        assert again.returncode == 0, again.stderr
 
 
 # ---------------------------------------------------------------- crash safety
@@ -571,18 +692,24 @@ def test_recorder_killed_mid_run_is_repaired(tmp_path):
     assert not (out / "summary.json").exists()
     broken = replay(bag)
     assert broken.returncode == 2 and "--repair" in broken.stderr, broken.stderr
+    # What the killed recorder had flushed: the complete chunks on disk, read from the file's own bytes.
+    flushed, _, _ = flushed_messages(mcap)
+    assert sum(map(len, flushed.values())) > 0
     fixed = replay("--repair", bag)
     assert fixed.returncode == 0, fixed.stderr
     assert "recovered" in fixed.stdout
     recovered = int(fixed.stdout.split("recovered")[1].split()[0])
-    assert recovered > 0, fixed.stdout
+    assert recovered == sum(map(len, flushed.values())), fixed.stdout
     run = load_run(bag)
     counts = message_counts(bag)
-    assert sum(counts.values()) == recovered
+    # Per topic, the repaired bag holds exactly the flushed messages, in order, bit for bit.
+    assert counts == {topic: len(msgs) for topic, msgs in flushed.items()}
+    assert bag_messages(bag) == flushed
     # Whole steps only: every per-step topic holds the steps 0 .. k of a prefix of the run.
     assert run.steps > 0, counts
     np.testing.assert_allclose(run.t, np.arange(run.steps + 1) / 20.0, rtol=0, atol=1e-9)
     assert run.steps == min(min(counts[t] for t in PER_STEP_TOPICS), counts["/dp/sim/odom"] - 1), counts
+    assert assert_whole_steps_from_zero(bag) == run.steps
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["ros_distro"] == "jazzy"
     assert meta["custom_data"]["dp_run"]  # the run description survives
