@@ -13,8 +13,10 @@ shorter run with ``--cold-respawn`` measures the same without spares.
 
 Keys: ``respawn_recovery_s`` ({node: median over the kills}),
 ``respawn_recovery_s_max`` (the largest of those medians), the individual
-kills, dp-run's own recovery figures (from the death it saw), and the cold
-run's medians (``respawn_recovery_s_cold``).
+kills, dp-run's own recovery figures (from the death it saw), the cold
+run's medians (``respawn_recovery_s_cold``), and the warm run's real-time
+factor, sim time over wall time (``respawn_real_time_factor``: a real-time
+graph's pacing, the tests assert only that it is never ahead of the clock).
 """
 
 from __future__ import annotations
@@ -132,7 +134,7 @@ class DpRun:
             self.lines.append((time.monotonic(), line.rstrip()))
 
     def wait_line(self, text: str, after: float, timeout: float) -> float | None:
-        """Monotonic time of the first stderr line containing ``text`` read after ``after``; None on time-out or exit."""
+        """Monotonic time of the first stderr line with ``text`` read after ``after``; None on time-out or exit."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             for t, line in list(self.lines):
@@ -208,6 +210,7 @@ def one_run(workdir: Path, domain_id: int, env: dict, rounds: int, duration: flo
         result["dp_run_restarts"] = s.get("restarts")
         result["final_error"] = s.get("final_error")
         result["thrust_limit_violations"] = s.get("thrust_limit_violations")
+        result["real_time_factor"] = s.get("real_time_factor")
     else:
         result["error"] = f"dp-run exit {rc}: {run.tail()}"
     return result
@@ -234,6 +237,8 @@ def run(res: dict, quick: bool, workdir: Path, domain_id: int) -> None:
     for r in warm.get("dp_run_restarts") or []:
         seen.setdefault(r["node"], []).append(r["recovery_s"])
     res["respawn_dp_run_recovery_s"] = seen or None  # from the death dp-run saw, per kill
+    # Sim time over wall time of this real-time run: its pacing, which test_realtime.py does not bound.
+    res["respawn_real_time_factor"] = warm.get("real_time_factor")
     log(f"respawn: cold restarts (--cold-respawn), {rounds} round(s)")
     cold = one_run(workdir, domain_id, env, rounds, duration=25.0 + 15.0 * rounds, cold=True)
     res["respawn_runs"]["cold"] = cold

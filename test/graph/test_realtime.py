@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 import pytest
 
@@ -14,16 +15,38 @@ SETPOINT = {"t": 0.0, "n": 2.0, "e": -1.5, "psi_deg": 15.0}
 
 
 def test_realtime_closed_loop_reaches_setpoint(tmp_path, procs, domain_id):
-    scenario = write_scenario(tmp_path / "rt.yaml", duration=25.0, setpoints=[SETPOINT])
+    """Every step of the scenario taken on the wall clock, and the set-point reached.
+
+    How close to 1 the real-time factor is depends on the host's load: the bench
+    measures it (``respawn_real_time_factor``, ``partition_shore_steps_per_s``).
+    """
+    from dp_analysis.analysis import read_messages
+
+    duration, rate = 25.0, 20.0
+    scenario = write_scenario(tmp_path / "rt.yaml", duration=duration, setpoints=[SETPOINT])
+    launched = time.time()
     run = dp_run(procs, scenario, tmp_path / "out", domain_id, "--realtime")
     _, stderr = run.communicate(timeout=120)
+    ended = time.time()
     assert run.returncode == 0, stderr
     result = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert result["mode"] == "realtime"
+    N = round(duration * rate)
+    assert result["steps"] == N
     assert result["final_error"]["n"] < 0.05 and result["final_error"]["e"] < 0.05
     assert result["final_error"]["psi"] < 0.5 * 3.141592653589793 / 180
-    assert 0.5 < result["real_time_factor"] < 1.5
     assert result["thrust_limit_violations"] == 0
+    # The states are stamped by the wall clock (not sim time from 0, as in lock-step): in order,
+    # each after the one before, all between dp-run's launch and its exit ...
+    messages, _ = read_messages(tmp_path / "out" / "bag", {"/dp/sim/odom"})
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in messages["/dp/sim/odom"]]
+    assert len(stamps) == N + 1  # the initial state and one per step
+    assert launched < stamps[0] and stamps[-1] < ended
+    assert all(b > a for a, b in zip(stamps, stamps[1:])), "a state stamped out of order or twice"
+    # ... and the steps were paced by it: a timer at the control rate never runs ahead of the
+    # clock (a late tick delays the rest; none is made up), so N steps span N - 2 periods at
+    # least, whatever the load. A lock-step run would take a fraction of that.
+    assert stamps[-1] - stamps[0] >= (N - 2) / rate, f"{N} steps in {stamps[-1] - stamps[0]:.2f} s"
 
 
 @pytest.fixture
@@ -89,7 +112,9 @@ def test_bad_fault_requests_change_nothing(domain_id, running_graph):
         assert reply.returncode == 1, reply.stdout + reply.stderr
         assert "success: False" in reply.stdout and expect in reply.stdout
         assert "stern_port=NO" in reply.stdout and "bow_port=yes" in reply.stdout
-        wait_until(lambda: probe.count("/dp/allocation") > mark + 5, 10, "allocations after a refused request")
+        wait_until(
+            lambda mark=mark: probe.count("/dp/allocation") > mark + 5, 10, "allocations after a refused request"
+        )
         assert all(list(m.healthy) == [True, True, False, True] for m in probe.since("/dp/allocation", mark))
     # A physical fault injected in the simulator still acts although accommodation was refused
     # (the simulator's own mask: stern_port was only accommodated, never physically failed).
