@@ -19,6 +19,7 @@ import yaml
 
 from dp_analysis import report
 from dp_analysis.plots import FIGURES, PIXELS, png_size
+from dp_core.config import load_vehicle
 from dp_core.rundata import RunData
 
 REPO = Path(__file__).resolve().parents[1]
@@ -300,6 +301,28 @@ def _section(text: str, heading: str) -> str:
     return text[start:] if end < 0 else text[start:end]
 
 
+def _cells(line: str) -> list[str]:
+    """The cells of one markdown table row (``\\|`` inside a cell is not a separator)."""
+    return [c.strip() for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
+
+
+def _table(text: str, first_header: str) -> dict[str, dict[str, str]]:
+    """The markdown table in ``text`` whose header starts with ``first_header``: ``{first cell: {header: cell}}``."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("|") and _cells(line)[0] == first_header)
+    headers = _cells(lines[start])
+    assert set(lines[start + 1].replace("|", "").strip()) <= set("-: "), lines[start + 1]  # the separator row
+    rows = {}
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
+            break
+        cells = _cells(line)
+        if len(cells) != len(headers):  # a row that says why a run is missing spans fewer cells
+            cells = cells + [""] * (len(headers) - len(cells))
+        rows[cells[0]] = dict(zip(headers, cells))
+    return rows
+
+
 @pytest.mark.timeout(END_TO_END_TIMEOUT)
 def test_report_compares_the_methods(paper_out):
     out = paper_out["out"]
@@ -315,28 +338,41 @@ def test_report_compares_the_methods(paper_out):
     cases = {"exp1": "(`short-1`)", "exp3": "(`short-3`)", "worst": "(`short-worst`)"}
     for key, name in cases.items():
         part = _section(text, f"### {report_case_title(key)} {name}")
-        rows = {m: re.search(rf"^\| {m} \|(.*)$", part, flags=re.M) for m in COMPARED}
-        assert all(rows.values()) and "not run" not in part, part
-        cells = {m: [c.strip() for c in re.split(r"(?<!\\)\|", r.group(1).rstrip(" |"))] for m, r in rows.items()}
+        table = _table(part, "method")
+        assert set(COMPARED) <= set(table) and "not run" not in part, part
         # Direction error: 0 for the direction-preserving methods, > 0 for clipped once it clips.
-        assert cells["scaled"][5] == "0" and cells["direct"][5] == "0"
-        assert float(cells["clipped"][5]) > 0.0
+        direction = {m: table[m]["max direction error [deg]"] for m in COMPARED}
+        assert direction["scaled"] == "0" and direction["direct"] == "0", direction
+        assert float(direction["clipped"]) > 0.0, direction
         # Each method ran as itself, through the graph, equal to its reference simulation.
         for m in COMPARED:
-            run_dir = out / cells[m][-1].split("`")[1]
+            run_dir = out / table[m]["run"].split("`")[1]
             assert json.loads((run_dir / "summary.json").read_text())["allocation"] == m
-            ref = re.fullmatch(r"from step \d+, rel\. (\S+), max \\\|Δη\\\| (\S+)", cells[m][8])
-            assert cells[m][8] == "identical" or (float(ref.group(1)) < 1e-9 and float(ref.group(2)) < 1e-6), cells[m][
-                8
-            ]
+            versus = table[m]["graph vs reference"]
+            ref = re.fullmatch(r"from step \d+, rel\. (\S+), max \\\|Δη\\\| (\S+)", versus)
+            assert versus == "identical" or (ref and float(ref.group(1)) < 1e-9 and float(ref.group(2)) < 1e-6), versus
     # The six-thruster vehicle: scaled refuses it by name, the others run it and direct keeps the direction.
     part = _section(text, f"### {report_case_title('six')} (`short-six`)")
-    assert re.search(r"^\| scaled \| \*\*not run\*\*: .*jet_port", part, flags=re.M), part
-    assert "volume ratio 0.0e+00" in part or "is flat" in part
+    table = _table(part, "method")
+    assert table["scaled"]["IAE n [m s]"].startswith("**not run**:") and "jet_port" in table["scaled"]["IAE n [m s]"]
+    # Its two antiparallel one-way jets: B† gives them forces of opposite signs, so within [0, U] both
+    # are 0 and the scaled set lies in the plane where they would act: flat, its volume 0 in exact
+    # arithmetic (the report prints the computed ratio, round-off of order 1e-17, and calls it flat).
+    six = load_vehicle(CONFIG / "vehicle_six.yaml").thrusters
+    rows = np.linalg.pinv(six.B)
+    one_way = [i for i in range(len(six)) if six.L[i] == 0.0 or six.U[i] == 0.0]
+    assert any(
+        np.allclose(rows[i], -c * rows[j]) and c > 0
+        for i in one_way
+        for j in one_way
+        if i < j
+        for c in [np.linalg.norm(rows[i]) / np.linalg.norm(rows[j])]
+    ), "no antiparallel pair of one-way thrusters in B†: the scaled set would not be flat"
+    flat = re.search(r"Its scaled set is flat \(volume ratio (\S+) to the AMS\)", part)
+    assert flat and float(flat.group(1)) < 1e-12, part
     for m in ("clipped", "direct"):
-        row = re.search(rf"^\| {m} \|(.*)$", part, flags=re.M)
-        assert row and "not run" not in row.group(1)
-    assert re.search(r"^\| direct \|([^|]*\|){5} 0 \|", part, flags=re.M), part
+        assert m in table and "not run" not in " ".join(table[m].values()), table.get(m)
+    assert table["direct"]["max direction error [deg]"] == "0", table["direct"]
     # After the failure B is square: direct gives what scaled gives, and the report says so.
     assert "direct gains nothing here" in _section(text, f"### {report_case_title('exp3')}")
     assert "direct gains nothing here" not in _section(text, f"### {report_case_title('exp1')}")
@@ -360,20 +396,15 @@ def test_experiment_5_section(paper_out):
     out = paper_out["out"]
     text = (out / "report.md").read_text()
     section = text[text.index("## Experiment 5") :]
-    rows = {
-        key: re.search(rf"^\| {label} \|(.*)$", section, flags=re.M)
-        for key, label in (
-            ("none", "no detection"),
-            ("feedback", "detection with feedback"),
-            ("motion", "motion-only detection"),
-        )
-    }
-    assert all(rows.values()), section
-    assert "no detector" in rows["none"].group(1)
+    table = _table(section, "run")
+    labels = {"none": "no detection", "feedback": "detection with feedback", "motion": "motion-only detection"}
+    assert set(labels.values()) <= set(table), section
+    assert "no detector" in " ".join(table[labels["none"]].values())
     for key in ("feedback", "motion"):
-        cells = [c.strip() for c in rows[key].group(1).split("|")]
-        assert re.fullmatch(r"\d+\.\d\d s", cells[0]) and float(cells[0].split()[0]) <= 5.0, cells
-        assert cells[2] == "failed", cells
+        row = table[labels[key]]
+        detection = row["detection time"]
+        assert re.fullmatch(r"\d+\.\d\d s", detection) and float(detection.split()[0]) <= 5.0, row
+        assert row["kind found"] == "failed", row
         assert f"{LABEL[key]}: stern_port confirmed **failed**" in section
     assert "without detection" in section and "no healthy thruster was blamed" in section
     for key in ("none", "feedback", "motion"):
