@@ -15,7 +15,7 @@ SETPOINT = {"t": 0.0, "n": 2.0, "e": -1.5, "psi_deg": 15.0}
 
 
 def test_realtime_closed_loop_reaches_setpoint(tmp_path, procs, domain_id):
-    """Every step of the scenario taken on the wall clock, and the set-point reached.
+    """Every simulator step of the scenario taken on the wall clock, and the set-point reached.
 
     How close to 1 the real-time factor is depends on the host's load: the bench
     measures it (``respawn_real_time_factor``, ``partition_shore_steps_per_s``).
@@ -32,7 +32,9 @@ def test_realtime_closed_loop_reaches_setpoint(tmp_path, procs, domain_id):
     result = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert result["mode"] == "realtime"
     N = round(duration * rate)
-    assert result["steps"] == N
+    # The simulator took every step: N applied forces (the controller, computing on the latest
+    # odometry, may skip a state on a loaded host, so the summary's step count may be lower).
+    assert result["messages"]["/dp/sim/thruster_force"] == N
     assert result["final_error"]["n"] < 0.05 and result["final_error"]["e"] < 0.05
     assert result["final_error"]["psi"] < 0.5 * 3.141592653589793 / 180
     assert result["thrust_limit_violations"] == 0
