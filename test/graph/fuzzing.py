@@ -488,7 +488,7 @@ def draw_campaign(examples_per_target: int, rounds: int = 1) -> list:
             )
             @given(actions(name))
             def collect(action):
-                drawn.append(action)
+                drawn.append(action)  # noqa: B023 - called at once, in this iteration
 
             # A fixed seed of each target and round (derandomize alone would give them all one).
             hypothesis_seed(zlib.crc32(f"{name}/{r}".encode()))(collect)()
