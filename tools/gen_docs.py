@@ -291,7 +291,8 @@ def performance_page(res: dict, targets: list[tuple]) -> str:
     if warm:
         lines += [
             "**Respawn** (`respawn`): SIGKILL of a node in a real-time run under `dp-run --respawn`, from the "
-            "kill to `dp-run`'s *back*; medians of the kills (target ≤ 2 s for the slowest node).",
+            "kill to `dp-run`'s *back*; medians of the kills (target ≤ 2 s for the slowest node). The warm "
+            f"run's real-time factor: {fmt(g('respawn_real_time_factor'), '×')} (`respawn_real_time_factor`).",
             "",
         ]
         lines += table(
@@ -433,6 +434,20 @@ def performance_page(res: dict, targets: list[tuple]) -> str:
                 f"{fmt(g('fdi_latency_motion_only_s'), 's')} / {fmt(g('fdi_latency_motion_only_p95_s'), 's')}",
             ),
             ("smallest loss of efficiency detected", fmt(g("fdi_smallest_loss_detected"))),
+            (
+                "steady hold: observable → confirmed, median / p95; → right kind, median",
+                f"{fmt(g('fdi_latency_steady_s'), 's')} / {fmt(g('fdi_latency_steady_p95_s'), 's')}; "
+                f"{fmt(g('fdi_latency_steady_kind_s'), 's')}",
+            ),
+            (
+                "steady hold: distance from the set-point after the fault, median / largest",
+                f"{fmt(g('fdi_steady_excursion_median_m'), 'm')} / {fmt(g('fdi_steady_excursion_max_m'), 'm')}",
+            ),
+            ("steady hold: observable faults missed", fmt(g("fdi_missed_steady"))),
+            (
+                f"steady hold: false alarms in {fmt(g('fdi_steady_fault_free_hours'), 'h')} fault-free",
+                fmt(g("fdi_steady_false_alarms")),
+            ),
         ],
     )
     return "\n".join(lines).rstrip() + "\n"
