@@ -560,6 +560,7 @@ class Fuzzer(SpunNode):
         self.failures: list[str] = []  # a service that did not refuse what it must, or did not answer
         self.fault_manager_effectiveness = [1.0] * 4
         #: (monotonic time of the reply, thruster index, kind or None): the simulator's physical faults.
+        #: (wall-clock s of the reply, thruster index, kind or None for a repair) of every physical fault.
         self.sim_faults: list[tuple[float, int, str | None]] = []
         self._last_stamp: dict[str, object] = {}
         self._last_policy: dict[str, str] = {}
@@ -733,7 +734,7 @@ class Fuzzer(SpunNode):
             self.fault_manager_effectiveness = [float(e) for e in reply.effectiveness]
         if name == "srv_sim_failure" and reply.success:
             index = NAMES.index(c["thruster"].strip()) if c["thruster"].strip() in NAMES else int(c["thruster"].strip())
-            self.sim_faults.append((time.monotonic(), index, (c["kind"] or "failed") if c["failed"] else None))
+            self.sim_faults.append((time.time(), index, (c["kind"] or "failed") if c["failed"] else None))
         return bool(reply.success)
 
     # ------------------------------------------------------------ the campaign
@@ -841,7 +842,7 @@ def limit_violations(watcher: Watcher, fuzzer: Fuzzer) -> tuple[list[str], dict]
     for key in ("cmd", "force", "allocation"):
         msgs = watcher.graph_messages(key)
         seen[key] = len(msgs)
-        for t, msg in msgs:
+        for _, msg in msgs:
             forces = list(msg.force)
             if len(forces) != 4 or list(msg.names) != NAMES:
                 bad.append(f"{key}: {len(forces)} forces, names {list(msg.names)[:5]}")
@@ -856,14 +857,17 @@ def limit_violations(watcher: Watcher, fuzzer: Fuzzer) -> tuple[list[str], dict]
                     if e == 0.0 and forces[i] != 0.0:
                         bad.append(f"allocation: thruster {i} removed (accommodated) but commanded {forces[i]} N")
             if key == "force":
-                # Physically failed (kind failed): exactly 0 N, judged from 0.15 s after the reply
-                # (the step after it, with delivery) until the next change of that thruster.
+                # Physically failed (kind failed): exactly 0 N in every step stamped two steps (0.1 s
+                # at 20 Hz) after the reply, until the next change of that thruster. Judged by the
+                # step's stamp (the wall clock in real time), not by arrival: a loaded host may
+                # deliver a step computed before the fault well after the reply.
+                stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
                 for i in range(4):
                     last = None
                     for when, index, kind in fuzzer.sim_faults:
-                        if index == i and when < t:
+                        if index == i and when < stamp:
                             last = (when, kind)
-                    if last is not None and last[1] == "failed" and t - last[0] > 0.15 and forces[i] != 0.0:
+                    if last is not None and last[1] == "failed" and stamp - last[0] > 0.1 and forces[i] != 0.0:
                         bad.append(f"force: thruster {i} physically failed but gives {forces[i]} N")
     return bad, seen
 

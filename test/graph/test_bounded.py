@@ -18,6 +18,8 @@ import time
 import pytest
 from nav_msgs.msg import Odometry
 
+from dp_analysis.analysis import message_counts
+
 from .helpers import BIN, Probe, alive, children_of, dp_run, run_cli, wait_until, write_scenario
 
 EXIT_INCOMPLETE = 7
@@ -87,9 +89,16 @@ def test_stopped_recorder_ends_the_run_on_its_bound(tmp_path, procs, domain_id):
     # The bag is closed (its recorder got SIGCONT with its SIGINT) and agrees with the summary.
     assert (out / "bag" / "metadata.yaml").is_file()
     assert summary["messages"]["/dp/sim/odom"] == odom["recorded"]
+    # Readable: its index gives every topic's count, as the summary has them. (dp-replay's metrics
+    # may still refuse it: a recorder stopped early may hold no message of a topic they need.)
+    counts = message_counts(out / "bag")
+    assert counts["/dp/sim/odom"] == odom["recorded"]
+    assert all(counts.get(t, 0) == c["recorded"] for t, c in incomplete["topics"].items()), (counts, incomplete)
     replay = run_cli([BIN / "dp-replay", out / "bag", "--json"], domain_id, timeout=120)
-    assert replay.returncode == 0, replay.stderr
-    assert json.loads(replay.stdout)["messages"]["/dp/sim/odom"] == odom["recorded"]
+    if replay.returncode == 0:
+        assert json.loads(replay.stdout)["messages"]["/dp/sim/odom"] == odom["recorded"]
+    else:
+        assert replay.returncode == 2 and "missing topics" in replay.stderr, replay.stderr
     print(
         f"stopped recorder: exit {run.returncode} {ended_s:.1f} s after SIGSTOP; the wait lasted "
         f"{incomplete['waited_s']:.2f} s for a bound of {RECORD_TIMEOUT_S:g} s "

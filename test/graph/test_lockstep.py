@@ -145,7 +145,12 @@ def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, proc
         for _ in range(scenario.steps):
             loop.step()
         reference = simulate(scenario)
-        assert len(loop.accommodated) == len(faults), (kind_case, loop.detector.detections)
+        # Every faulted thruster is accommodated; a loss confirmed while its kind was open (a
+        # provisional "failed") is accommodated again when the kind is known. The last word per
+        # thruster is what holds at the end.
+        names = scenario.vehicle.thrusters.names
+        final = {d.index: d for d in loop.accommodated}
+        assert sorted(final) == sorted(names.index(f["thruster"]) for f in faults), (kind_case, loop.accommodated)
         out = tmp_path / f"run-{len(faults)}"
         run = dp_run(procs, scenario_file, out, domain_id)
         stdout, stderr = run.communicate(timeout=300)
@@ -159,10 +164,14 @@ def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, proc
         messages, _ = read_messages(out / "bag", {"/dp/fault_detector/status", "/dp/thruster_health"})
         status = {m.step: m for m in messages["/dp/fault_detector/status"]}
         assert len(status) == scenario.steps
-        for d in loop.accommodated:
-            last = status[scenario.steps - 1]
+        last = status[scenario.steps - 1]
+        for d in final.values():
             assert last.state[d.index] == "confirmed" and last.kind[d.index] == d.kind
             assert last.changed_step[d.index] == d.step
+        first = {}
+        for d in loop.accommodated:
+            first.setdefault(d.index, d)
+        for d in first.values():
             assert status[d.step - 1].state[d.index] != "confirmed"
         # /dp/thruster_health is stamped with the sim time of the step the change acts from.
         stamps = sorted(
@@ -175,9 +184,9 @@ def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, proc
         assert list(health[0].effectiveness) == [1.0] * 4
         for d, m in zip(loop.accommodated, health[1:]):
             assert m.effectiveness[d.index] == pytest.approx(d.effectiveness, abs=1e-12)
-        results[kind_case] = [(d.kind, d.step) for d in loop.accommodated]
-    assert [k for k, _ in results["degraded+stuck"]] == ["degraded", "stuck"]
-    assert [k for k, _ in results["failed"]] == ["failed"]
+        results[kind_case] = [final[names.index(f["thruster"])].kind for f in faults]
+    assert results["degraded+stuck"] == ["degraded", "stuck"]
+    assert results["failed"] == ["failed"]
 
 
 WORKBOAT = dict(

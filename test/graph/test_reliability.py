@@ -65,11 +65,17 @@ def test_drives_zero_thrust_when_commands_stop_and_resume(tmp_path, procs, domai
         assert run.poll() is None, run.communicate()[1]
         procs.track_children(run)
         allocator = node_pid(run, "dp_control.allocator")
-        assert any(
-            abs(f) > 1.0
-            for m in probe.since("/dp/sim/thruster_force", probe.count("/dp/sim/thruster_force") - 5)
-            for f in m.force
-        ), "the vehicle is holding station against the current with thrust"
+        # Holding station against the current takes thrust (a loaded host may time the drives out
+        # for a moment at the start: wait for thrust in the latest steps, not for the first ones).
+        wait_until(
+            lambda: any(
+                abs(f) > 1.0
+                for m in probe.since("/dp/sim/thruster_force", probe.count("/dp/sim/thruster_force") - 5)
+                for f in m.force
+            ),
+            10,
+            "the vehicle to hold station against the current with thrust",
+        )
 
         # Time-outs before the stop (one at the start, should the first command be late on a loaded host).
         earlier = wait_until(lambda: timeout_statuses(probe, 0), 5, "the drives' command-timeout status")
