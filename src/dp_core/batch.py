@@ -37,6 +37,7 @@ from .allocation import Allocator, AllocatorConfiguration
 from .config import Scenario, VehicleConfig
 from .controller import ControllerGains
 from .errors import InputError
+from .integrator import rk4
 
 TWO_PI = 2.0 * math.pi
 
@@ -117,9 +118,7 @@ class BatchLoop:
         )
         # What each row's allocator knows (removed columns): by default what failed.
         self.known = self.failed.copy() if known is None else _rows("known", known, n_thr, K).astype(bool)
-        m = np.array(vehicle.model.mass)
-        d = np.array(vehicle.model.damping)
-        self._m, self._d = m, d
+        self._m, self._d = vehicle.model.mass, vehicle.model.damping  # floats, as in the single run
         self._B = vehicle.thrusters.B  # the physical B (the plant's)
         self._L = vehicle.thrusters.L
         self._U = vehicle.thrusters.U
@@ -134,8 +133,7 @@ class BatchLoop:
             self._events.setdefault(int(ev.k), []).append(ev)
         self._configs: dict[tuple[bool, ...], AllocatorConfiguration] = {}
         self._refresh_groups()
-        self._sign = np.array([[-1.0], [1.0]])
-        self._load_cache = None
+        self._wind_terms = False  # the rows' wind for the integrator, found on first use
         #: The last step's signals, (3, K) / (K,) / (K, n): tau_uc, tau_d, alpha, u commanded, u applied.
         self.tau_uc = np.zeros((3, K))
         self.tau_d = np.zeros((3, K))
@@ -204,7 +202,7 @@ class BatchLoop:
                 events[k] = kept
         self._events = events
         self.K = len(idx)
-        self._load_cache = None
+        self._wind_terms = False
         self._refresh_groups()
 
     def _refresh_groups(self) -> None:
@@ -311,54 +309,28 @@ class BatchLoop:
         return np.ascontiguousarray(tau_d.T), u
 
     def _integrate(self, x, tau):
-        """``sim_substeps`` RK4 steps of (1), (5) with the wind load, as :meth:`VehicleModel._integrate_wind`, per row.
+        """``sim_substeps`` RK4 steps of (1), (5) in each row's current and wind: :func:`dp_core.integrator.rk4`.
 
-        The same stages and weights as the single run's integrator, arranged for
-        numpy: the state is one ``(6, K)`` array and each stage one derivative
-        of it. The loads are regrouped once per control step,
-        ``nu_dot = A + B cos(psi) + C sin(psi) - (d/m) nu`` (current and wind
-        rotate with the heading, :func:`_load_terms`), and the stages' headings
-        differ from the step's first by at most ``dt r``, so their cosine and
-        sine come from one exact pair and a Taylor series of the offset
-        (:func:`_rotate`), exact to round-off; numpy's trigonometry costs as
-        much as fifteen multiplications.
+        The single run's integrator, run on the rows' arrays: ``x`` (6, K) and
+        ``tau`` (3, K); returns the new (6, K) state.
         """
-        h = self.dt / self.substeps
-        A, Bc, Cs, E2, F2, D = self._loads(tau)
-        psi0 = x[2].copy()
-        cs0 = np.stack([np.cos(psi0), np.sin(psi0)])
-        sign = self._sign
-        k = np.empty_like(x)
-        acc = np.empty_like(x)
-        x0 = x
-        for _ in range(self.substeps):
-            xs = x
-            for stage, (frac, weight) in enumerate(((0.0, 1.0), (0.5, 2.0), (0.5, 2.0), (1.0, 1.0))):
-                if stage:
-                    xs = x + (frac * h) * k
-                cs = cs0 if xs is x0 else _rotate(cs0, xs[2] - psi0)
-                c, s = cs
-                V = xs[3:5]
-                k[0:2] = V * c + sign * (V[::-1] * s)  # (c u - s v, s u + c v)
-                k[2] = xs[5]
-                k[3:5] = A[0:2] + Bc * c + Cs * s - D[0:2] * V
-                if E2 is None:
-                    k[5] = A[2] - D[2] * xs[5]
-                else:
-                    k[5] = A[2] + E2 * (c * c - s * s) + F2 * (c * s) - D[2] * xs[5]
-                if stage == 0:
-                    np.multiply(k, weight, out=acc)
-                else:
-                    acc += weight * k
-            x = x + (h / 6.0) * acc
-        return x
-
-    def _loads(self, tau):
-        """This control step's ``A`` (3, K), and the rows' constant ``B``, ``C`` (2, K), yaw wind terms and ``d/m``."""
-        if self._load_cache is None:
-            self._load_cache = _load_terms(self._m, self._d, self.vc, self.wind)
-        Bc, Cs, E2, F2, D = self._load_cache
-        return tau / self._m[:, None], Bc, Cs, E2, F2, D
+        wind = self._wind_terms
+        if wind is False:
+            # Rows without wind have k = 0 (no load): integrate without it when no row has any.
+            wind = self._wind_terms = tuple(self.wind) if np.any(self.wind[:3] != 0.0) else None
+        out = rk4(
+            tuple(x),
+            tuple(tau),
+            self.dt / self.substeps,
+            self.substeps,
+            self._m,
+            self._d,
+            tuple(self.vc),
+            wind,
+            np.cos,
+            np.sin,
+        )
+        return np.stack(out)
 
     # ------------------------------------------------------------ views
 
@@ -371,58 +343,6 @@ class BatchLoop:
     def nu(self) -> np.ndarray:
         """``(K, 3)``: u, v (m/s), r (rad/s)."""
         return self.x[3:].T
-
-
-def _rotate(cs0: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """``(cos, sin)`` of ``psi0 + delta`` from those of ``psi0``; Taylor series in ``delta`` when it is small.
-
-    For ``|delta| <= 0.05`` rad the series to ``delta^6`` and ``delta^7`` leave
-    less than ``0.05^8 / 8! < 1e-15``; larger offsets (yaw rates above
-    1 rad/s at 20 Hz) take numpy's functions.
-    """
-    if not len(delta) or max(delta.max(), -delta.min()) > 0.05:
-        psi = np.arctan2(cs0[1], cs0[0]) + delta
-        return np.stack([np.cos(psi), np.sin(psi)])
-    d2 = delta * delta
-    # [cos, sin / delta] of delta as one (2, K) Horner evaluation.
-    poly = _TAYLOR[3] * d2
-    poly += _TAYLOR[2]
-    poly *= d2
-    poly += _TAYLOR[1]
-    poly *= d2
-    poly += _TAYLOR[0]
-    poly[1] *= delta
-    out = cs0 * poly[0]
-    out += _SWAP * (cs0[::-1] * poly[1])
-    return out
-
-
-#: Taylor coefficients of (cos d, sin d / d) in d^2, as (2, 1) columns for the Horner scheme of :func:`_rotate`.
-_TAYLOR = np.array([[1.0, 1.0], [-0.5, -1.0 / 6.0], [1.0 / 24.0, 1.0 / 120.0], [-1.0 / 720.0, -1.0 / 5040.0]])[
-    :, :, None
-]
-#: cos(a + d) = c cos d - s sin d, sin(a + d) = s cos d + c sin d.
-_SWAP = np.array([[-1.0], [1.0]])
-
-
-def _load_terms(m, d, vc, wind):
-    """The rows' constant load terms of ``nu_dot = A + B cos(psi) + C sin(psi) - (d/m) nu`` (+ the yaw wind's).
-
-    From (5) and :class:`~dp_core.vehicle.WindLoad` with ``gamma = beta_w - psi``:
-    the current gives ``d (c vn + s ve, c ve - s vn)`` in surge and sway, the
-    wind ``(k_X cos gamma, k_Y sin gamma, k_N sin 2 gamma)``, and
-    ``sin 2 gamma = sin 2 beta_w cos 2 psi - cos 2 beta_w sin 2 psi``.
-    """
-    vn, ve = vc
-    k_x, k_y, k_n, cb, sb = wind
-    Bc = np.stack([(k_x * cb + d[0] * vn) / m[0], (k_y * sb + d[1] * ve) / m[1]])
-    Cs = np.stack([(k_x * sb + d[0] * ve) / m[0], (-k_y * cb - d[1] * vn) / m[1]])
-    E2 = F2 = None
-    if np.any(k_n != 0.0):
-        E2 = k_n * (2.0 * sb * cb) / m[2]
-        F2 = -2.0 * k_n * (cb * cb - sb * sb) / m[2]
-    D = (d / m)[:, None]
-    return Bc, Cs, E2, F2, D
 
 
 def _rows(name: str, value, width: int, K: int | None = None) -> np.ndarray:

@@ -13,6 +13,7 @@ import numpy as np
 
 from . import _validate
 from .errors import ConfigError
+from .integrator import rk4
 
 DOF = ("surge", "sway", "yaw")
 
@@ -200,11 +201,7 @@ class VehicleModel:
         return np.array(x[:3]), np.array(x[3:])
 
     def _rhs(self, x, tau, vc):
-        """Right-hand side on a flat tuple state ``(n, e, psi, u, v, r)``.
-
-        Plain floats rather than numpy: the reference simulation calls this
-        40 times per control step, where numpy's per-call overhead dominates.
-        """
+        """Right-hand side on a flat tuple state ``(n, e, psi, u, v, r)``, without wind (:meth:`derivative` adds it)."""
         _, _, psi, u, v, r = x
         m_u, m_v, m_r = self.mass
         d_u, d_v, d_r = self.damping
@@ -243,147 +240,10 @@ class VehicleModel:
         return np.array(x[:3]), np.array(x[3:])
 
     def integrate(self, x, tau, dt, substeps, vc, wind=None):
-        """Fixed-step RK4 on the flat state tuple; the unchecked inner loop of :meth:`step`.
+        """Fixed-step RK4 on the flat state tuple ``(n, e, psi, u, v, r)``; the unchecked inner loop of :meth:`step`.
 
-        Written out by hand over plain floats (the same arithmetic as
-        :meth:`_rhs`): the reference simulation and the simulator node spend
-        most of their time here, and loops over tuples cost twice as much.
-        ``wind`` is :attr:`WindLoad.terms` or None; without wind this loop is
-        untouched (bit-identical results, no extra cost), with it
-        :meth:`_integrate_wind` runs.
+        ``vc`` is :attr:`Current.ned` and ``wind`` :attr:`WindLoad.terms` or
+        None. The integrator is :func:`dp_core.integrator.rk4` on plain floats,
+        the one the batch simulation runs on arrays. Returns a tuple.
         """
-        if wind is not None:
-            return self._integrate_wind(x, tau, dt, substeps, vc, wind)
-        m_u, m_v, m_r = self.mass
-        d_u, d_v, d_r = self.damping
-        X, Y, N = tau
-        vn, ve = vc
-        cos = math.cos
-        sin = math.sin
-        h = dt / substeps
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        n, e, psi, u, v, r = x
-        for _ in range(substeps):
-            # k1
-            c = cos(psi)
-            s = sin(psi)
-            a1 = c * u - s * v
-            b1 = s * u + c * v
-            p1 = r
-            u1 = (X - d_u * (u - (c * vn + s * ve))) / m_u
-            v1 = (Y - d_v * (v - (c * ve - s * vn))) / m_v
-            r1 = (N - d_r * r) / m_r
-            # k2
-            uu = u + h2 * u1
-            vv = v + h2 * v1
-            rr = r + h2 * r1
-            c = cos(psi + h2 * p1)
-            s = sin(psi + h2 * p1)
-            a2 = c * uu - s * vv
-            b2 = s * uu + c * vv
-            p2 = rr
-            u2 = (X - d_u * (uu - (c * vn + s * ve))) / m_u
-            v2 = (Y - d_v * (vv - (c * ve - s * vn))) / m_v
-            r2 = (N - d_r * rr) / m_r
-            # k3
-            uu = u + h2 * u2
-            vv = v + h2 * v2
-            rr = r + h2 * r2
-            c = cos(psi + h2 * p2)
-            s = sin(psi + h2 * p2)
-            a3 = c * uu - s * vv
-            b3 = s * uu + c * vv
-            p3 = rr
-            u3 = (X - d_u * (uu - (c * vn + s * ve))) / m_u
-            v3 = (Y - d_v * (vv - (c * ve - s * vn))) / m_v
-            r3 = (N - d_r * rr) / m_r
-            # k4
-            uu = u + h * u3
-            vv = v + h * v3
-            rr = r + h * r3
-            c = cos(psi + h * p3)
-            s = sin(psi + h * p3)
-            a4 = c * uu - s * vv
-            b4 = s * uu + c * vv
-            p4 = rr
-            u4 = (X - d_u * (uu - (c * vn + s * ve))) / m_u
-            v4 = (Y - d_v * (vv - (c * ve - s * vn))) / m_v
-            r4 = (N - d_r * rr) / m_r
-            n += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            e += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-            psi += h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
-            u += h6 * (u1 + 2.0 * u2 + 2.0 * u3 + u4)
-            v += h6 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
-            r += h6 * (r1 + 2.0 * r2 + 2.0 * r3 + r4)
-        return (n, e, psi, u, v, r)
-
-    def _integrate_wind(self, x, tau, dt, substeps, vc, wind):
-        """:meth:`integrate` with the wind load of :class:`WindLoad` added in every RK4 stage.
-
-        ``gamma = beta_w - psi`` at the stage's heading: ``cos gamma = cb c + sb s``,
-        ``sin gamma = sb c - cb s`` and ``sin 2 gamma = 2 sin gamma cos gamma``
-        reuse the stage's ``c = cos psi``, ``s = sin psi``.
-        """
-        m_u, m_v, m_r = self.mass
-        d_u, d_v, d_r = self.damping
-        X, Y, N = tau
-        vn, ve = vc
-        k_x, k_y, k_n, cb, sb = wind
-        cos = math.cos
-        sin = math.sin
-        h = dt / substeps
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        n, e, psi, u, v, r = x
-
-        def accel(c, s, uu, vv, rr):
-            cg = cb * c + sb * s
-            sg = sb * c - cb * s
-            return (
-                (X + k_x * cg - d_u * (uu - (c * vn + s * ve))) / m_u,
-                (Y + k_y * sg - d_v * (vv - (c * ve - s * vn))) / m_v,
-                (N + k_n * 2.0 * sg * cg - d_r * rr) / m_r,
-            )
-
-        for _ in range(substeps):
-            c = cos(psi)
-            s = sin(psi)
-            a1 = c * u - s * v
-            b1 = s * u + c * v
-            p1 = r
-            u1, v1, r1 = accel(c, s, u, v, r)
-            uu = u + h2 * u1
-            vv = v + h2 * v1
-            rr = r + h2 * r1
-            c = cos(psi + h2 * p1)
-            s = sin(psi + h2 * p1)
-            a2 = c * uu - s * vv
-            b2 = s * uu + c * vv
-            p2 = rr
-            u2, v2, r2 = accel(c, s, uu, vv, rr)
-            uu = u + h2 * u2
-            vv = v + h2 * v2
-            rr = r + h2 * r2
-            c = cos(psi + h2 * p2)
-            s = sin(psi + h2 * p2)
-            a3 = c * uu - s * vv
-            b3 = s * uu + c * vv
-            p3 = rr
-            u3, v3, r3 = accel(c, s, uu, vv, rr)
-            uu = u + h * u3
-            vv = v + h * v3
-            rr = r + h * r3
-            c = cos(psi + h * p3)
-            s = sin(psi + h * p3)
-            a4 = c * uu - s * vv
-            b4 = s * uu + c * vv
-            p4 = rr
-            u4, v4, r4 = accel(c, s, uu, vv, rr)
-            n += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            e += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-            psi += h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
-            u += h6 * (u1 + 2.0 * u2 + 2.0 * u3 + u4)
-            v += h6 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
-            r += h6 * (r1 + 2.0 * r2 + 2.0 * r3 + r4)
-        return (n, e, psi, u, v, r)
+        return rk4(x, tau, dt / substeps, substeps, self.mass, self.damping, vc, wind)
