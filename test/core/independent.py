@@ -1,14 +1,23 @@
-"""Independent solvers for the allocation tests: an LP (HiGHS) and a QP (quadprog).
+"""Independent solvers for the tests: an LP (HiGHS), a QP (quadprog), and a textbook RK4 of the vehicle.
 
-They know nothing of dp_core's facets, slabs or DAQP, so agreement with them
-checks the closed forms rather than restating them.
+They know nothing of dp_core's facets, slabs, DAQP or hand-written RK4
+stages, so agreement with them checks the closed forms and the integrator
+rather than restating them. The vehicle's right-hand side here is eqs. (1)
+and (5) with matrices, ``M nu_dot = tau + tau_wind - D (nu - R^T(psi) v_c)``,
+and the wind load Fossen's formula in the relative angle ``gamma``, evaluated
+as written (not in dp_core's regrouped form).
 """
 
 from __future__ import annotations
 
+import math
+
 import highspy
 import numpy as np
 import quadprog
+
+#: Density of air (kg/m^3) of the wind load.
+RHO_AIR = 1.225
 
 
 def lp_direct_alpha(B, L, U, tau) -> tuple[float, np.ndarray]:
@@ -57,3 +66,51 @@ def quadprog_box_lsq(B, L, U, tau, Q, epsilon, W) -> np.ndarray:
     C = np.hstack([np.eye(n), -np.eye(n)])
     b = np.r_[np.asarray(L, dtype=float), -np.asarray(U, dtype=float)]
     return quadprog.solve_qp(G, a, C, b, 0)[0]
+
+
+def rk4(f, x, h: float, steps: int) -> np.ndarray:
+    """``steps`` classical RK4 steps of size ``h`` of ``x' = f(x)`` on a numpy vector."""
+    x = np.array(x, dtype=float)
+    for _ in range(steps):
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def wind_tau(psi: float, speed: float, direction: float, c_x, c_y, c_n, area_frontal, area_lateral, length):
+    """Fossen's wind load at zero speed: ``-q [c_x A_F cos g, c_y A_L sin g, c_n A_L L sin 2g]``, g = beta_w - psi."""
+    q = 0.5 * RHO_AIR * speed**2
+    g = direction - psi
+    return -q * np.array(
+        [
+            c_x * area_frontal * math.cos(g),
+            c_y * area_lateral * math.sin(g),
+            c_n * area_lateral * length * math.sin(2.0 * g),
+        ]
+    )
+
+
+def vehicle_rk4(mass, damping, x, tau, dt: float, substeps: int, current_ned, wind=None) -> np.ndarray:
+    """The state ``(n, e, psi, u, v, r)`` after ``dt`` with ``tau`` held, by :func:`rk4` on eqs. (1), (5).
+
+    ``current_ned`` is ``(V_n, V_e)`` (m/s); ``wind`` is None or a dict of
+    :func:`wind_tau`'s keyword arguments but ``psi``.
+    """
+    M = np.diag(np.asarray(mass, dtype=float))
+    D = np.diag(np.asarray(damping, dtype=float))
+    v_c = np.array([current_ned[0], current_ned[1], 0.0])
+    tau = np.asarray(tau, dtype=float)
+
+    def f(state):
+        psi = state[2]
+        c, s = math.cos(psi), math.sin(psi)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        nu = state[3:]
+        load = tau if wind is None else tau + wind_tau(psi, **wind)
+        nu_dot = np.linalg.solve(M, load - D @ (nu - R.T @ v_c))
+        return np.concatenate([R @ nu, nu_dot])
+
+    return rk4(f, x, dt / substeps, substeps)

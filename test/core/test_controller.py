@@ -11,27 +11,17 @@ from dp_core.controller import ControllerGains, MotionController
 from dp_core.errors import ConfigError, InputError
 from dp_core.kinematics import rotated_error, rotation, wrap_angle
 
+from .independent import rk4
+
 TABLE1 = ControllerGains(K_p=(1718.0, 2160.0, 1894.0), T_I=(0.6077, 0.7077, 0.2513), P=(0.3258, 0.2798, 0.7879))
 DT = 0.05
 
 
 def rk4_filter(x0, tau_d, T_I, dt, steps=2000):
     """Fine RK4 integration of T_I x_dot = tau_d - x with tau_d held."""
-    x = np.array(x0, dtype=float)
     tau_d = np.array(tau_d, dtype=float)
     T = np.array(T_I, dtype=float)
-    h = dt / steps
-
-    def f(x):
-        return (tau_d - x) / T
-
-    for _ in range(steps):
-        k1 = f(x)
-        k2 = f(x + 0.5 * h * k1)
-        k3 = f(x + 0.5 * h * k2)
-        k4 = f(x + h * k3)
-        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+    return rk4(lambda x: (tau_d - x) / T, x0, dt / steps, steps)
 
 
 @pytest.mark.parametrize("dt", [0.01, 0.05, 0.3])

@@ -6,15 +6,23 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from dp_core.errors import ConfigError, InputError
-from dp_core.vehicle import Current, VehicleModel
+from dp_core.integrator import rk4
+from dp_core.vehicle import Current, VehicleModel, Wind, WindCoefficients, WindLoad
+
+from .conftest import HYPOTHESIS
+from .independent import vehicle_rk4
 
 # Table 1 read with T_v and K_v swapped (NOTES §1).
 T_V = (3.0384, 3.5383, 1.2564)
 K_V = (0.0105, 0.0083, 0.0095)
 NOTES_MASS = (289.4, 426.3, 132.3)
 NOTES_DAMPING = (95.24, 120.5, 105.3)
+#: A surface vehicle's wind data (test_wind's workboat).
+COEFF = WindCoefficients(area_frontal=10.0, area_lateral=25.0, length=12.0, c_x=0.6, c_y=0.8, c_n=0.1)
 
 
 @pytest.fixture
@@ -48,34 +56,44 @@ def test_non_positive_mass_rejected():
     assert "mass.sway" in str(info.value)
 
 
-def reference_rk4(model, x, tau, dt, substeps, vc):
-    """Textbook RK4 on ``VehicleModel._rhs``."""
-    x = np.array(x, dtype=float)
-    h = dt / substeps
-
-    def f(state):
-        return np.array(model._rhs(tuple(state), tuple(tau), vc))
-
-    for _ in range(substeps):
-        k1 = f(x)
-        k2 = f(x + 0.5 * h * k1)
-        k3 = f(x + 0.5 * h * k2)
-        k4 = f(x + h * k3)
-        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
+MODEL = VehicleModel.from_time_constants(T_V, K_V)
+STATE = st.tuples(
+    *(st.floats(-lim, lim) for lim in (30.0, 30.0, math.pi, 3.0, 3.0, 1.5))
+)  # n, e (m), psi (rad), u, v (m/s), r (rad/s)
+FORCE = st.tuples(st.floats(-400.0, 400.0), st.floats(-400.0, 400.0), st.floats(-400.0, 400.0))
+CURRENT = st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
 
 
-def test_integrate_is_rk4_on_rhs(model):
-    rng = np.random.default_rng(1234)
-    for _ in range(60):
-        x = tuple(rng.uniform(-3, 3, 6) * np.array([10, 10, 1, 1, 1, 0.5]))
-        tau = tuple(rng.uniform(-400, 400, 3))
-        vc = tuple(rng.uniform(-1, 1, 2))
-        dt = float(rng.uniform(0.001, 0.5))
-        substeps = int(rng.integers(1, 12))
-        got = model.integrate(x, tau, dt, substeps, vc)
-        want = reference_rk4(model, x, tau, dt, substeps, vc)
-        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+@HYPOTHESIS
+@given(x=STATE, tau=FORCE, vc=CURRENT, dt=st.floats(0.001, 0.5), substeps=st.integers(1, 12))
+def test_integrate_is_a_textbook_rk4_of_eqs_1_and_5(x, tau, vc, dt, substeps):
+    got = MODEL.integrate(x, tau, dt, substeps, vc)
+    want = vehicle_rk4(MODEL.mass, MODEL.damping, x, tau, dt, substeps, vc)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+@HYPOTHESIS
+@given(
+    rows=st.lists(st.tuples(STATE, FORCE, CURRENT, st.booleans()), min_size=1, max_size=6),
+    wind_speed=st.floats(0.0, 25.0),
+    wind_direction=st.floats(-math.pi, math.pi),
+)
+def test_rk4_on_the_rows_arrays_is_rk4_on_each_row(rows, wind_speed, wind_direction):
+    """The batch simulation's call (arrays, one entry per row) and the single run's (floats) agree row by row.
+
+    Rows with and without wind in one call: a row without wind has zero load terms, as the batch gives it.
+    """
+    load = WindLoad(COEFF, Wind(wind_speed, wind_direction)).terms
+    calm = (0.0, 0.0, 0.0, 1.0, 0.0)
+    x = np.array([r[0] for r in rows]).T
+    tau = np.array([r[1] for r in rows]).T
+    vc = np.array([r[2] for r in rows]).T
+    wind = np.array([load if r[3] else calm for r in rows]).T
+    h, n = 0.005, 10
+    got = rk4(tuple(x), tuple(tau), h, n, MODEL.mass, MODEL.damping, tuple(vc), tuple(wind), np.cos, np.sin)
+    for i, (xi, ti, ci, windy) in enumerate(rows):
+        want = rk4(xi, ti, h, n, MODEL.mass, MODEL.damping, ci, load if windy else None)
+        np.testing.assert_allclose([g[i] for g in got], want, rtol=1e-13, atol=1e-13)
 
 
 def test_step_agrees_with_integrate_and_derivative(model):
@@ -124,7 +142,7 @@ def test_sway_and_yaw_steps_are_first_order(model, dof):
     tau[dof] = 20.0
     nu = np.zeros(3)
     eta = np.zeros(3)
-    for k in range(1, 41):
+    for _ in range(1, 41):
         eta, nu = model.step(eta, nu, tau, 0.05, substeps=10)
     t = 40 * 0.05
     want = K_V[dof] * tau[dof] * (1.0 - math.exp(-t / T_V[dof]))

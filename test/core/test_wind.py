@@ -2,22 +2,27 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from dp_core.config import load_scenario, load_vehicle
 from dp_core.errors import ConfigError
 from dp_core.metrics import summary
 from dp_core.plant import Plant
 from dp_core.simulation import simulate
-from dp_core.vehicle import RHO_AIR, Wind, WindCoefficients, WindLoad
+from dp_core.vehicle import RHO_AIR, Current, Wind, WindCoefficients, WindLoad
 
-from .conftest import CONFIG, REPO, read_yaml, write_yaml
+from .conftest import CONFIG, HYPOTHESIS, REPO, read_yaml, write_yaml
+from .independent import vehicle_rk4
 
 WORKBOAT = REPO / "test" / "data" / "vehicles" / "workboat.yaml"
 COEFF = WindCoefficients(area_frontal=10.0, area_lateral=25.0, length=12.0, c_x=0.6, c_y=0.8, c_n=0.1)
+WORKBOAT_VEHICLE = load_vehicle(WORKBOAT)
 
 
 def q(speed):
@@ -43,29 +48,24 @@ def test_known_answers_of_the_load():
     assert WindLoad(COEFF, Wind(V, 0.3)).tau(np.zeros((5,))).shape == (5, 3)
 
 
-def test_hand_written_rk4_equals_a_plain_rk4_of_the_derivative():
-    vehicle = load_vehicle(WORKBOAT)
-    load = WindLoad(vehicle.wind, Wind(12.0, math.radians(30.0)))
-    model = vehicle.model
-    eta, nu, tau = np.array([1.0, -2.0, 0.4]), np.array([0.3, -0.1, 0.05]), np.array([500.0, -200.0, 1500.0])
-    from dp_core.vehicle import Current
-
-    current = Current(0.4, math.radians(200.0))
+@HYPOTHESIS
+@given(
+    speed=st.floats(0.0, 25.0),
+    direction=st.floats(-math.pi, math.pi),
+    psi=st.floats(-math.pi, math.pi),
+    r=st.floats(-0.5, 0.5),
+    current=st.tuples(st.floats(0.0, 1.0), st.floats(-math.pi, math.pi)),
+)
+def test_step_in_wind_is_a_textbook_rk4_of_the_wind_load(speed, direction, psi, r, current):
+    """The wind load, evaluated at every stage's heading, against Fossen's formula integrated by a plain RK4."""
+    model = WORKBOAT_VEHICLE.model
+    load = WindLoad(COEFF, Wind(speed, direction))
+    eta, nu, tau = np.array([1.0, -2.0, psi]), np.array([0.3, -0.1, r]), np.array([500.0, -200.0, 1500.0])
+    current = Current(*current)
     got_eta, got_nu = model.step(eta, nu, tau, 0.5, 5, current, load)
-    x = np.concatenate([eta, nu])
-    h = 0.1
-
-    def f(x):
-        de, dn = model.derivative(x[:3], x[3:], tau, current, load)
-        return np.concatenate([de, dn])
-
-    for _ in range(5):
-        k1 = f(x)
-        k2 = f(x + h / 2 * k1)
-        k3 = f(x + h / 2 * k2)
-        k4 = f(x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    np.testing.assert_allclose(np.concatenate([got_eta, got_nu]), x, rtol=1e-12, atol=1e-12)
+    wind = dict(speed=speed, direction=direction, **dataclasses.asdict(COEFF))
+    want = vehicle_rk4(model.mass, model.damping, np.r_[eta, nu], tau, 0.5, 5, current.ned, wind)
+    np.testing.assert_allclose(np.concatenate([got_eta, got_nu]), want, rtol=1e-12, atol=1e-12)
 
 
 def test_drifting_vehicle_reaches_the_terminal_velocity_of_the_wind():
@@ -80,15 +80,17 @@ def test_drifting_vehicle_reaches_the_terminal_velocity_of_the_wind():
     assert abs(plant.nu[1]) < 1e-12 and abs(plant.eta[2]) < 1e-12
 
 
-def test_no_wind_is_bit_identical_to_the_plain_integrator():
-    vehicle = load_vehicle(WORKBOAT)
-    a = Plant(vehicle.model, vehicle.thrusters)
-    b = Plant(vehicle.model, vehicle.thrusters, wind=None)
-    for k in range(50):
-        u = (100.0 * math.sin(k), -50.0, 30.0, 10.0 * k)
-        a.step(u, 0.05, 10)
-        b.x = vehicle.model.integrate(b.x, b.generalised_force(b.applied_forces(u)), 0.05, 10, b._vc)
-    assert a.x == b.x
+@HYPOTHESIS
+@given(direction=st.floats(-math.pi, math.pi), seed=st.integers(0, 2**32 - 1))
+def test_a_calm_row_integrates_exactly_as_no_wind(direction, seed):
+    """A batch row without wind carries zero load terms: its state is bit for bit the one integrated without wind."""
+    model = WORKBOAT_VEHICLE.model
+    rng = np.random.default_rng(seed)
+    x = tuple(rng.uniform(-1.0, 1.0, 6).tolist())
+    tau = tuple(rng.uniform(-2000.0, 2000.0, 3).tolist())
+    vc = tuple(rng.uniform(-1.0, 1.0, 2).tolist())
+    calm = (0.0, 0.0, 0.0, math.cos(direction), math.sin(direction))
+    assert model.integrate(x, tau, 0.05, 10, vc, calm) == model.integrate(x, tau, 0.05, 10, vc)
 
 
 def test_vehicle_wind_section_is_read_and_checked(tmp_path):
