@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .allocation import Allocator, AllocatorConfiguration
+from .allocation import Allocator, AllocatorConfiguration, direction_metrics_batch
 from .config import Scenario, VehicleConfig
 from .controller import ControllerGains
 from .errors import InputError
@@ -295,7 +295,8 @@ class BatchLoop:
                 uu = np.clip(f, cfg.L, cfg.U)
                 limited = np.any(uu != f, axis=1)
                 td = np.where(limited[:, None], uu @ cfg.B.T, t)
-                a = np.ones(len(t))
+                # As the single run reports it: 1 when no thruster is limited, else the scale of tau_d along tau_uc.
+                a = np.where(limited, direction_metrics_batch(t, td, strategy.authority)[0], 1.0)
             else:  # qp, and any strategy without a vectorised form: one row at a time
                 out = [strategy.allocate(cfg, row) for row in map(tuple, t.tolist())]
                 uu = np.array([o.u for o in out]).reshape(len(t), n)

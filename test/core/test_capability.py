@@ -169,6 +169,22 @@ def test_batch_equals_single_runs(method, wind):
         np.testing.assert_allclose(traj[:, i], single, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("method", ["scaled", "clipped", "qp", "direct"])
+def test_batch_reports_the_single_runs_alpha(method):
+    """Per step and row, the batch's alpha is the single run's: for clipped and qp the scale of tau_d along tau_uc."""
+    scenarios = _scenarios(method, seed=11)
+    batch = BatchLoop.from_scenarios(scenarios)
+    alpha = []
+    for _ in range(scenarios[0].steps):
+        batch.step()
+        alpha.append(batch.alpha.copy())
+    alpha = np.array(alpha)  # (N, K)
+    for i, sc in enumerate(scenarios):
+        run = simulate(sc)
+        assert np.any(run.alpha < 0.99), "the scenario should saturate the thrusters"
+        np.testing.assert_allclose(alpha[:, i], run.alpha, rtol=0, atol=1e-9)
+
+
 def test_batch_refuses_what_it_does_not_model():
     sc = load_scenario(CONFIG_DIR / "scenarios" / "paper-1-nominal-aw.yaml")
     with pytest.raises(InputError, match="fault_detection"):

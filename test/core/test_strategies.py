@@ -14,7 +14,14 @@ import pytest
 from hypothesis import Phase, assume, given
 from hypothesis import strategies as st
 
-from dp_core.allocation import METHODS, Allocator, QPSettings, direction_metrics, polytope_volume
+from dp_core.allocation import (
+    METHODS,
+    Allocator,
+    QPSettings,
+    direction_metrics,
+    direction_metrics_batch,
+    polytope_volume,
+)
 from dp_core.config import load_vehicle
 from dp_core.errors import ConfigError, UnderactuatedError
 from dp_core.thrusters import Thruster, ThrusterConfig, x_configuration
@@ -174,7 +181,7 @@ def test_qp_agrees_with_quadprog(layout, taus, Q, epsilon):
 @given(st.lists(thruster_st, min_size=3, max_size=7), st.lists(tau_st, min_size=1, max_size=4))
 def test_clipped_clips_per_thruster_and_feeds_back_what_it_achieves(layout, taus):
     clipped = allocators(layout)["clipped"]
-    for mask in itertools.islice(fully_actuated_masks(clipped), 8):
+    for _mask in itertools.islice(fully_actuated_masks(clipped), 8):
         cfg = clipped.active
         for tau in taus:
             a = clipped.allocate(tau)
@@ -184,6 +191,21 @@ def test_clipped_clips_per_thruster_and_feeds_back_what_it_achieves(layout, taus
             scale, angle = direction_metrics(tau, a.tau_d, clipped.authority)
             assert (a.alpha, a.direction_error) == pytest.approx((scale, angle))
             assert 0.0 <= a.direction_error <= math.pi
+
+
+_component = st.one_of(st.just(0.0), st.floats(-1e4, 1e4), st.floats(-1e-6, 1e-6))
+
+
+@HYPOTHESIS
+@given(st.lists(st.tuples(st.tuples(*[_component] * 3), st.tuples(*[_component] * 3)), min_size=1, max_size=8))
+def test_direction_metrics_batch_is_direction_metrics_row_by_row(pairs):
+    """The batch simulation's scale and angle (clipped rows) are the single run's, zero demands and zero forces too."""
+    authority = (424.0, 424.0, 85.0)
+    tau_uc = np.array([p[0] for p in pairs])
+    tau_d = np.array([p[1] for p in pairs])
+    scale, angle = direction_metrics_batch(tau_uc, tau_d, authority)
+    for i, (x, y) in enumerate(pairs):
+        assert (scale[i], angle[i]) == pytest.approx(direction_metrics(x, y, authority), rel=1e-12, abs=1e-12)
 
 
 def test_anti_windup_off_is_the_unconstrained_pseudo_inverse_for_every_method():

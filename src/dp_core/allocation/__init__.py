@@ -17,7 +17,15 @@ from .configuration import (
     weighted_pseudo_inverse,
 )
 from .slabs import Slabs, scaling_factor
-from .strategies import METHODS, Allocation, QPSettings, Strategy, direction_metrics, strategy_class
+from .strategies import (
+    METHODS,
+    Allocation,
+    QPSettings,
+    Strategy,
+    direction_metrics,
+    direction_metrics_batch,
+    strategy_class,
+)
 
 __all__ = [
     "DEFAULT_MAX_CONDITION",
@@ -31,6 +39,7 @@ __all__ = [
     "Strategy",
     "Zonotope",
     "direction_metrics",
+    "direction_metrics_batch",
     "polytope_volume",
     "reconfigure",
     "scaling_factor",

@@ -78,6 +78,30 @@ def direction_metrics(tau_uc, tau_d, authority) -> tuple[float, float]:
     return xy / xx, math.acos(cos)
 
 
+def direction_metrics_batch(tau_uc: np.ndarray, tau_d: np.ndarray, authority) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`direction_metrics` for ``(k, 3)`` arrays, row by row with the same arithmetic: ``(scale, angle)`` (k,)."""
+    a = np.asarray(authority, dtype=float)
+    # Overflow to inf and the divisions of the rows the np.where below replaces: as Python's floats do.
+    with np.errstate(all="ignore"):
+        x = tau_uc / a
+        y = tau_d / a
+        m = np.abs(x).max(axis=1)
+        still = m == 0.0
+        m = np.where(still, 1.0, m)[:, None]
+        x = x / m
+        y = y / m
+        xx = x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2]
+        yy = y[:, 0] * y[:, 0] + y[:, 1] * y[:, 1] + y[:, 2] * y[:, 2]
+        xy = x[:, 0] * y[:, 0] + x[:, 1] * y[:, 1] + x[:, 2] * y[:, 2]
+        cos = np.clip(xy / (np.sqrt(xx) * np.sqrt(yy)), -1.0, 1.0)
+        scale = xy / xx
+    nothing = yy == 0.0
+    degenerate = still | nothing
+    scale = np.where(still, 1.0, np.where(nothing, 0.0, scale))
+    angle = np.where(degenerate, 0.0, np.arccos(np.where(degenerate, 1.0, cos)))
+    return scale, angle
+
+
 @dataclass(frozen=True)
 class QPSettings:
     """Weights of the ``qp`` method: ``Q`` per DOF (surge, sway, yaw) and ``epsilon`` on ``|u|_W^2``."""
@@ -340,7 +364,6 @@ class Direct(Strategy):
 
     def allocate_batch(self, cfg, tau):
         """Vectorised :meth:`allocate`: rows grouped by case and by binding facet; the rare QP rows one by one."""
-        k = len(tau)
         f = tau @ cfg.B_pinv.T
         L, U = np.asarray(cfg.L), np.asarray(cfg.U)
         inside = np.all((f >= L) & (f <= U), axis=1)
