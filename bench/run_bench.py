@@ -5,7 +5,9 @@ existing results file; ``--quick`` is a fast smoke run with small sizes, written
 to ``bench/results-quick.json`` unless ``--out`` says otherwise):
 
 - ``alloc``: α-scaling plus allocation per call (``Allocator.allocate``) on
-  10 000 seeded random τ, against a box-constrained QP on the same τ through
+  10 000 seeded random τ, by the paper's α on its symmetric limits
+  (``alloc_alpha_us``) and by the general slab law on the same set and τ
+  (``alloc_alpha_slab_us``), against a box-constrained QP on the same τ through
   ``qpsolvers`` (daqp; quadprog as a second point; daqp called directly as the
   solver's floor). The QP is
 
@@ -140,6 +142,7 @@ DOMAINS = {
 TARGETS = [
     ("alloc_alpha_us", 3.0, "<=", "µs", "α + allocation per call"),
     ("alloc_daqp_ratio", 5.0, ">=", "×", "speed-up over daqp (daqp / α)"),
+    ("alloc_alpha_slab_us", 3.0, "<=", "µs", "α by the general slab law + allocation per call"),
     ("alloc_batch_per_s", 1.0e6, ">=", "/s", "batch allocation"),
     ("alloc_direct_us", 5.0, "<=", "µs", "direct allocation per call"),
     ("alloc_direct_lp_ratio", 10.0, ">=", "×", "direct's speed-up over the LP (LP / direct)"),
@@ -300,6 +303,16 @@ def bench_alloc(res: dict, quick: bool) -> None:
         for tau in tau_list[lo:hi]:
             allocate(tau)
 
+    # The general slab law (any L <= 0 <= U, what limits other than the paper's symmetric ones take)
+    # on the same configuration and tau, through the same Allocator.allocate as run_alpha.
+    slab_allocator = vehicle.allocator()
+    slab_allocator.strategy.allocate = slab_allocator.strategy.allocate_slabs
+    allocate_slabs = slab_allocator.allocate
+
+    def run_alpha_slab(lo, hi):
+        for tau in tau_list[lo:hi]:
+            allocate_slabs(tau)
+
     def run_qp(solver):
         def run(lo, hi):
             for q in qs[lo:hi]:
@@ -311,7 +324,13 @@ def bench_alloc(res: dict, quick: bool) -> None:
         for q in qs[lo:hi]:
             daqp.solve(P, q, A0, U, L, sense)
 
-    methods = {"alpha": run_alpha, "daqp": run_qp("daqp"), "quadprog": run_qp("quadprog"), "daqp_direct": run_direct}
+    methods = {
+        "alpha": run_alpha,
+        "alpha_slab": run_alpha_slab,
+        "daqp": run_qp("daqp"),
+        "quadprog": run_qp("quadprog"),
+        "daqp_direct": run_direct,
+    }
     per: dict[str, list[float]] = {m: [] for m in methods}
     for _ in range(passes):
         for lo in range(0, n, chunk):
@@ -321,6 +340,8 @@ def bench_alloc(res: dict, quick: bool) -> None:
                 fn(lo, hi)
                 per[m].append((time.perf_counter() - t0) * 1e6 / (hi - lo))
     res["alloc_alpha_us"] = median(per["alpha"])
+    res["alloc_alpha_slab_us"] = median(per["alpha_slab"])
+    res["alloc_alpha_slab_daqp_ratio"] = median([q / a for q, a in zip(per["daqp"], per["alpha_slab"])])
     res["alloc_daqp_us"] = median(per["daqp"])
     res["alloc_quadprog_us"] = median(per["quadprog"])
     res["alloc_daqp_direct_us"] = median(per["daqp_direct"])
@@ -1291,7 +1312,8 @@ def table(res: dict) -> str:
             "µs",
         ),
         (
-            "publishers' extra CPU per step, recorder now / before [recorder_(before_)extra_publisher_cpu_per_step_us_events]",
+            "publishers' extra CPU per step, recorder now / before "
+            "[recorder_(before_)extra_publisher_cpu_per_step_us_events]",
             f"{fmt(res.get('recorder_extra_publisher_cpu_per_step_us_events'), 'µs')} / "
             f"{fmt(res.get('recorder_before_extra_publisher_cpu_per_step_us_events'), 'µs')}",
             "µs",
@@ -1407,7 +1429,8 @@ def main(argv=None) -> int:
     res["loadavg_start"] = os.getloadavg()[0]
     if res["loadavg_start"] > 1.0:
         log(
-            f"warning: load average {res['loadavg_start']:.2f} before start: other work on this machine skews the figures"
+            f"warning: load average {res['loadavg_start']:.2f} before start: "
+            "other work on this machine skews the figures"
         )
     fns = {
         "alloc": lambda: bench_alloc(res, args.quick),

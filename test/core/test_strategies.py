@@ -208,6 +208,43 @@ def test_direction_metrics_batch_is_direction_metrics_row_by_row(pairs):
         assert (scale[i], angle[i]) == pytest.approx(direction_metrics(x, y, authority), rel=1e-12, abs=1e-12)
 
 
+@HYPOTHESIS
+@given(
+    upper=st.tuples(*[st.floats(5.0, 400.0, **finite)] * 4),
+    astern=st.one_of(st.just(None), st.tuples(*[st.floats(0.1, 1.0, **finite)] * 4)),
+    failed=st.sampled_from([None, 0, 1, 2, 3]),
+    taus=st.lists(tau_st, min_size=1, max_size=5),
+)
+def test_scaled_keeps_the_direction_and_the_limits_with_the_largest_alpha(upper, astern, failed, taus):
+    """The paper's alpha, on symmetric limits (its own loop) or not (the general slab law): the same answer.
+
+    ``u = alpha B† tau`` in ``[L, U]``, ``tau_d = alpha tau``, and alpha the largest: 1, or a thruster at a limit.
+    Symmetric limits: the paper's loop and the slab law agree to the last bit.
+    """
+    r = math.sqrt(0.5)
+    layout = (((0.4, -0.6), (r, -r)), ((0.4, 0.6), (r, r)), ((-0.4, -0.6), (-r, -r)), ((-0.4, 0.6), (-r, r)))
+    lower = [-u for u in upper] if astern is None else [-u * k for u, k in zip(upper, astern)]
+    config = ThrusterConfig(
+        tuple(Thruster(f"t{i}", p, d, lo, hi) for i, ((p, d), lo, hi) in enumerate(zip(layout, lower, upper)))
+    )
+    allocator = Allocator(config, method="scaled")
+    if failed is not None:
+        allocator.set_healthy([i != failed for i in range(4)])
+    cfg = allocator.active
+    assert (cfg.pinv_box.symmetric_rows is not None) == (astern is None or lower == [-u for u in upper])
+    for tau in taus:
+        a = allocator.allocate(tau)
+        assert a == allocator.strategy.allocate_slabs(cfg, tuple(float(t) for t in tau))
+        f = cfg.B_pinv @ np.array(tau)
+        np.testing.assert_allclose(a.u, a.alpha * f, rtol=1e-15, atol=1e-12)
+        assert a.tau_d == pytest.approx(tuple(a.alpha * t for t in tau), rel=1e-15, abs=1e-12)
+        u = np.array(a.u)
+        assert np.all(u <= cfg.U + 1e-9) and np.all(u >= cfg.L - 1e-9)
+        if a.alpha < 1.0:
+            at_limit = np.isclose(u, cfg.U, rtol=1e-12, atol=1e-9) | np.isclose(u, cfg.L, rtol=1e-12, atol=1e-9)
+            assert np.any(at_limit & (f != 0.0))
+
+
 def test_anti_windup_off_is_the_unconstrained_pseudo_inverse_for_every_method():
     vehicle = load_vehicle(CONFIG / "vehicle_six.yaml")
     tau = (2000.0, -900.0, 800.0)

@@ -6,7 +6,7 @@ import numpy as np
 
 from .. import _validate
 from ..errors import InputError
-from ..inputs import check_demand
+from ..inputs import DEMAND_LIMIT, check_demand
 from ..thrusters import ThrusterConfig
 from .configuration import DEFAULT_MAX_CONDITION, AllocatorConfiguration, ConfigurationCache
 from .strategies import Allocation, QPSettings, Strategy, strategy_class
@@ -29,7 +29,7 @@ class Allocator:
         W=None,
         max_condition: float = DEFAULT_MAX_CONDITION,
         method: str = "scaled",
-        qp: QPSettings = QPSettings(),
+        qp: QPSettings = QPSettings(),  # noqa: B008 (frozen, immutable)
     ):
         self.config = config
         cls = strategy_class(method)
@@ -85,8 +85,13 @@ class Allocator:
         ``u = B† tau_uc`` and ``tau_d = tau_uc`` (the paper's experiments 2
         and 4): ``u`` may leave the limits.
         """
-        tau = _validate.finite3("tau_uc", tau_uc)
-        check_demand(tau)  # 1e308 is finite, but B-dagger tau overflows and the command becomes NaN
+        tau = X, Y, N = _validate.finite3("tau_uc", tau_uc)
+        if not (
+            -DEMAND_LIMIT <= X <= DEMAND_LIMIT
+            and -DEMAND_LIMIT <= Y <= DEMAND_LIMIT
+            and -DEMAND_LIMIT <= N <= DEMAND_LIMIT
+        ):
+            check_demand(tau)  # 1e308 is finite, but B-dagger tau overflows and the command becomes NaN
         if not anti_windup:
             return Allocation(1.0, tau, tau, tuple(self.active.pinv_box.project(tau)))
         return self.strategy.allocate(self.active, tau)

@@ -34,11 +34,11 @@ def _alpha(f, lo, hi) -> tuple[float, int]:
     """``alpha`` of the module docstring and the index of the binding slab (-1 when none binds)."""
     alpha = 1.0
     binding = -1
-    for i, (fi, l, h) in enumerate(zip(f, lo, hi)):
-        if fi > h:
-            r = h / fi
-        elif fi < l:
-            r = l / fi
+    for i, (fi, lo_i, hi_i) in enumerate(zip(f, lo, hi)):
+        if fi > hi_i:
+            r = hi_i / fi
+        elif fi < lo_i:
+            r = lo_i / fi
         else:
             continue
         if r < alpha:
@@ -50,7 +50,7 @@ def _alpha(f, lo, hi) -> tuple[float, int]:
 class Slabs:
     """A polytope ``{tau : lo <= A tau <= hi}`` with ``lo <= 0 <= hi``, and the alpha law on it."""
 
-    __slots__ = ("A", "lo", "hi", "_rows", "lo_values", "hi_values")
+    __slots__ = ("A", "lo", "hi", "_rows", "lo_values", "hi_values", "bounded_rows", "symmetric_rows")
 
     def __init__(self, A, lo, hi):
         A = np.array(A, dtype=float, copy=True).reshape(-1, 3)
@@ -66,6 +66,14 @@ class Slabs:
         self._rows = tuple(tuple(r) for r in A.tolist())
         self.lo_values = tuple(lo.tolist())
         self.hi_values = tuple(hi.tolist())
+        #: ``(a, b, c, lo, hi)`` per slab: the per-step loops read a slab's row and bounds at once.
+        self.bounded_rows = tuple((*r, lo_i, hi_i) for r, lo_i, hi_i in zip(self._rows, self.lo_values, self.hi_values))
+        #: ``(a, b, c, hi)`` per slab when every slab is symmetric (``lo = -hi``, the paper's limits), else None.
+        self.symmetric_rows = (
+            tuple((*r, hi_i) for r, hi_i in zip(self._rows, self.hi_values))
+            if all(lo_i == -hi_i for lo_i, hi_i in zip(self.lo_values, self.hi_values))
+            else None
+        )
 
     def __len__(self) -> int:
         return len(self._rows)
@@ -77,8 +85,20 @@ class Slabs:
 
     def scale(self, tau) -> tuple[float, list[float], int]:
         """``(alpha, A tau, binding slab)`` for one ``tau``; binding is -1 when ``alpha = 1``."""
-        f = self.project(tau)
-        alpha, binding = _alpha(f, self.lo_values, self.hi_values)
+        X, Y, N = tau
+        f = []
+        alpha, binding = 1.0, -1
+        for i, (a, b, c, lo, hi) in enumerate(self.bounded_rows):
+            v = a * X + b * Y + c * N
+            f.append(v)
+            if v > hi:
+                r = hi / v
+            elif v < lo:
+                r = lo / v
+            else:
+                continue
+            if r < alpha:
+                alpha, binding = r, i
         return alpha, f, binding
 
     def scale_batch(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -164,11 +164,41 @@ class Scaled(Strategy):
                 )
 
     def allocate(self, cfg, tau_uc):
+        """The paper's alpha (§3.3): ``f_uc = B† tau_uc``, alpha the least ``U_i / |f_i|`` over the violated bounds.
+
+        For symmetric limits (``L = -U``, the paper's, failed thrusters at
+        ``[0, 0]``) in one loop over the configuration's rows with nothing
+        else to track; other limits take :meth:`allocate_slabs`. Both give
+        the same ``alpha`` and ``u`` to the last bit on symmetric limits.
+        """
+        rows = cfg.pinv_box.symmetric_rows
+        if rows is None:
+            return self.allocate_slabs(cfg, tau_uc)
+        X, Y, N = tau_uc
+        alpha = 1.0
+        f = []
+        for a, b, c, hi in rows:
+            v = a * X + b * Y + c * N
+            f.append(v)
+            if v > hi:
+                r = hi / v
+                if r < alpha:
+                    alpha = r
+            elif -v > hi:
+                r = hi / -v  # = -hi / v = L / v, exactly
+                if r < alpha:
+                    alpha = r
+        if alpha == 1.0:
+            return Allocation(1.0, tau_uc, tau_uc, tuple(f))
+        return Allocation(alpha, tau_uc, (alpha * X, alpha * Y, alpha * N), tuple([alpha * v for v in f]))
+
+    def allocate_slabs(self, cfg, tau_uc):
+        """:meth:`allocate` by the general slab law (:meth:`.Slabs.scale` on the pinv box), for any ``L <= 0 <= U``."""
         alpha, f, _ = cfg.pinv_box.scale(tau_uc)
         if alpha == 1.0:
             return Allocation(1.0, tau_uc, tau_uc, tuple(f))
         X, Y, N = tau_uc
-        return Allocation(alpha, tau_uc, (alpha * X, alpha * Y, alpha * N), tuple(alpha * v for v in f))
+        return Allocation(alpha, tau_uc, (alpha * X, alpha * Y, alpha * N), tuple([alpha * v for v in f]))
 
     def allocate_batch(self, cfg, tau):
         alpha, f, _ = cfg.pinv_box.scale_batch(tau)
