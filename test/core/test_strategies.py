@@ -14,7 +14,14 @@ import pytest
 from hypothesis import Phase, assume, given
 from hypothesis import strategies as st
 
-from dp_core.allocation import METHODS, Allocator, QPSettings, direction_metrics, polytope_volume
+from dp_core.allocation import (
+    METHODS,
+    Allocator,
+    QPSettings,
+    direction_metrics,
+    direction_metrics_batch,
+    polytope_volume,
+)
 from dp_core.config import load_vehicle
 from dp_core.errors import ConfigError, UnderactuatedError
 from dp_core.thrusters import Thruster, ThrusterConfig, x_configuration
@@ -174,7 +181,7 @@ def test_qp_agrees_with_quadprog(layout, taus, Q, epsilon):
 @given(st.lists(thruster_st, min_size=3, max_size=7), st.lists(tau_st, min_size=1, max_size=4))
 def test_clipped_clips_per_thruster_and_feeds_back_what_it_achieves(layout, taus):
     clipped = allocators(layout)["clipped"]
-    for mask in itertools.islice(fully_actuated_masks(clipped), 8):
+    for _mask in itertools.islice(fully_actuated_masks(clipped), 8):
         cfg = clipped.active
         for tau in taus:
             a = clipped.allocate(tau)
@@ -184,6 +191,58 @@ def test_clipped_clips_per_thruster_and_feeds_back_what_it_achieves(layout, taus
             scale, angle = direction_metrics(tau, a.tau_d, clipped.authority)
             assert (a.alpha, a.direction_error) == pytest.approx((scale, angle))
             assert 0.0 <= a.direction_error <= math.pi
+
+
+_component = st.one_of(st.just(0.0), st.floats(-1e4, 1e4), st.floats(-1e-6, 1e-6))
+
+
+@HYPOTHESIS
+@given(st.lists(st.tuples(st.tuples(*[_component] * 3), st.tuples(*[_component] * 3)), min_size=1, max_size=8))
+def test_direction_metrics_batch_is_direction_metrics_row_by_row(pairs):
+    """The batch simulation's scale and angle (clipped rows) are the single run's, zero demands and zero forces too."""
+    authority = (424.0, 424.0, 85.0)
+    tau_uc = np.array([p[0] for p in pairs])
+    tau_d = np.array([p[1] for p in pairs])
+    scale, angle = direction_metrics_batch(tau_uc, tau_d, authority)
+    for i, (x, y) in enumerate(pairs):
+        assert (scale[i], angle[i]) == pytest.approx(direction_metrics(x, y, authority), rel=1e-12, abs=1e-12)
+
+
+@HYPOTHESIS
+@given(
+    upper=st.tuples(*[st.floats(5.0, 400.0, **finite)] * 4),
+    astern=st.one_of(st.just(None), st.tuples(*[st.floats(0.1, 1.0, **finite)] * 4)),
+    failed=st.sampled_from([None, 0, 1, 2, 3]),
+    taus=st.lists(tau_st, min_size=1, max_size=5),
+)
+def test_scaled_keeps_the_direction_and_the_limits_with_the_largest_alpha(upper, astern, failed, taus):
+    """The paper's alpha, on symmetric limits (its own loop) or not (the general slab law): the same answer.
+
+    ``u = alpha B† tau`` in ``[L, U]``, ``tau_d = alpha tau``, and alpha the largest: 1, or a thruster at a limit.
+    Symmetric limits: the paper's loop and the slab law agree to the last bit.
+    """
+    r = math.sqrt(0.5)
+    layout = (((0.4, -0.6), (r, -r)), ((0.4, 0.6), (r, r)), ((-0.4, -0.6), (-r, -r)), ((-0.4, 0.6), (-r, r)))
+    lower = [-u for u in upper] if astern is None else [-u * k for u, k in zip(upper, astern)]
+    config = ThrusterConfig(
+        tuple(Thruster(f"t{i}", p, d, lo, hi) for i, ((p, d), lo, hi) in enumerate(zip(layout, lower, upper)))
+    )
+    allocator = Allocator(config, method="scaled")
+    if failed is not None:
+        allocator.set_healthy([i != failed for i in range(4)])
+    cfg = allocator.active
+    assert (cfg.pinv_box.symmetric_rows is not None) == (astern is None or lower == [-u for u in upper])
+    for tau in taus:
+        a = allocator.allocate(tau)
+        assert a == allocator.strategy.allocate_slabs(cfg, tuple(float(t) for t in tau))
+        f = cfg.B_pinv @ np.array(tau)
+        np.testing.assert_allclose(a.u, a.alpha * f, rtol=1e-15, atol=1e-12)
+        assert a.tau_d == pytest.approx(tuple(a.alpha * t for t in tau), rel=1e-15, abs=1e-12)
+        u = np.array(a.u)
+        assert np.all(u <= cfg.U + 1e-9) and np.all(u >= cfg.L - 1e-9)
+        if a.alpha < 1.0:
+            at_limit = np.isclose(u, cfg.U, rtol=1e-12, atol=1e-9) | np.isclose(u, cfg.L, rtol=1e-12, atol=1e-9)
+            assert np.any(at_limit & (f != 0.0))
 
 
 def test_anti_windup_off_is_the_unconstrained_pseudo_inverse_for_every_method():

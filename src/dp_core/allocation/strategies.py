@@ -78,6 +78,30 @@ def direction_metrics(tau_uc, tau_d, authority) -> tuple[float, float]:
     return xy / xx, math.acos(cos)
 
 
+def direction_metrics_batch(tau_uc: np.ndarray, tau_d: np.ndarray, authority) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`direction_metrics` for ``(k, 3)`` arrays, row by row with the same arithmetic: ``(scale, angle)`` (k,)."""
+    a = np.asarray(authority, dtype=float)
+    # Overflow to inf and the divisions of the rows the np.where below replaces: as Python's floats do.
+    with np.errstate(all="ignore"):
+        x = tau_uc / a
+        y = tau_d / a
+        m = np.abs(x).max(axis=1)
+        still = m == 0.0
+        m = np.where(still, 1.0, m)[:, None]
+        x = x / m
+        y = y / m
+        xx = x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2]
+        yy = y[:, 0] * y[:, 0] + y[:, 1] * y[:, 1] + y[:, 2] * y[:, 2]
+        xy = x[:, 0] * y[:, 0] + x[:, 1] * y[:, 1] + x[:, 2] * y[:, 2]
+        cos = np.clip(xy / (np.sqrt(xx) * np.sqrt(yy)), -1.0, 1.0)
+        scale = xy / xx
+    nothing = yy == 0.0
+    degenerate = still | nothing
+    scale = np.where(still, 1.0, np.where(nothing, 0.0, scale))
+    angle = np.where(degenerate, 0.0, np.arccos(np.where(degenerate, 1.0, cos)))
+    return scale, angle
+
+
 @dataclass(frozen=True)
 class QPSettings:
     """Weights of the ``qp`` method: ``Q`` per DOF (surge, sway, yaw) and ``epsilon`` on ``|u|_W^2``."""
@@ -143,11 +167,41 @@ class Scaled(Strategy):
                 )
 
     def allocate(self, cfg, tau_uc):
+        """The paper's alpha (§3.3): ``f_uc = B† tau_uc``, alpha the least ``U_i / |f_i|`` over the violated bounds.
+
+        For symmetric limits (``L = -U``, the paper's, failed thrusters at
+        ``[0, 0]``) in one loop over the configuration's rows with nothing
+        else to track; other limits take :meth:`allocate_slabs`. Both give
+        the same ``alpha`` and ``u`` to the last bit on symmetric limits.
+        """
+        rows = cfg.pinv_box.symmetric_rows
+        if rows is None:
+            return self.allocate_slabs(cfg, tau_uc)
+        X, Y, N = tau_uc
+        alpha = 1.0
+        f = []
+        for a, b, c, hi in rows:
+            v = a * X + b * Y + c * N
+            f.append(v)
+            if v > hi:
+                r = hi / v
+                if r < alpha:
+                    alpha = r
+            elif -v > hi:
+                r = hi / -v  # = -hi / v = L / v, exactly
+                if r < alpha:
+                    alpha = r
+        if alpha == 1.0:
+            return Allocation(1.0, tau_uc, tau_uc, tuple(f))
+        return Allocation(alpha, tau_uc, (alpha * X, alpha * Y, alpha * N), tuple([alpha * v for v in f]))
+
+    def allocate_slabs(self, cfg, tau_uc):
+        """:meth:`allocate` by the general slab law (:meth:`.Slabs.scale` on the pinv box), for any ``L <= 0 <= U``."""
         alpha, f, _ = cfg.pinv_box.scale(tau_uc)
         if alpha == 1.0:
             return Allocation(1.0, tau_uc, tau_uc, tuple(f))
         X, Y, N = tau_uc
-        return Allocation(alpha, tau_uc, (alpha * X, alpha * Y, alpha * N), tuple(alpha * v for v in f))
+        return Allocation(alpha, tau_uc, (alpha * X, alpha * Y, alpha * N), tuple([alpha * v for v in f]))
 
     def allocate_batch(self, cfg, tau):
         alpha, f, _ = cfg.pinv_box.scale_batch(tau)
