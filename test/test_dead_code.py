@@ -48,7 +48,8 @@ def test_no_parameter_that_nothing_reads():
 
     from dp_bringup.runner_node import RunnerNode
     from dp_core import capability
-    from dp_core.allocation.strategies import Direct, Strategy
+    from dp_core.allocation.direct import Direct
+    from dp_core.allocation.strategies import Strategy
 
     def params(f):
         return [p for p in inspect.signature(f).parameters if p != "self"]

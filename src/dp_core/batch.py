@@ -67,7 +67,7 @@ class Event:
     k: int
     row: int
     kind: str
-    value: object
+    value: tuple[float, float, float] | int
     accommodate: bool = True
 
 
@@ -225,10 +225,12 @@ class BatchLoop:
             if ev.kind == "setpoint":
                 self.eta_ref[ev.row] = ev.value
             else:
+                assert isinstance(ev.value, (int, np.integer)), ev  # a thruster's index
+                index = int(ev.value)
                 fail = ev.kind == "fail"
-                self.failed[ev.row, ev.value] = fail
+                self.failed[ev.row, index] = fail
                 if ev.accommodate:
-                    self.known[ev.row, ev.value] = fail
+                    self.known[ev.row, index] = fail
                     regroup = True
         if evs:
             if regroup:

@@ -3,7 +3,8 @@
 * :mod:`.configuration`: ``B``, ``B†`` (10), rank and condition checks, the cache;
 * :mod:`.slabs`: the alpha law, once, for any slab polytope;
 * :mod:`.ams`: the attainable set as a zonotope, its facets, volumes and slices;
-* :mod:`.strategies`: ``scaled``, ``clipped``, ``qp``, ``direct`` and their registry;
+* :mod:`.strategies`: ``scaled``, ``clipped``, ``qp``; :mod:`.direct`: ``direct``;
+  :mod:`.registry`: the methods by name;
 * :mod:`.allocator`: the :class:`Allocator` the reference simulation and the node use.
 """
 
@@ -16,15 +17,14 @@ from .configuration import (
     reconfigure,
     weighted_pseudo_inverse,
 )
+from .registry import METHODS, strategy_class
 from .slabs import Slabs, scaling_factor
 from .strategies import (
-    METHODS,
     Allocation,
     QPSettings,
     Strategy,
     direction_metrics,
     direction_metrics_batch,
-    strategy_class,
 )
 
 __all__ = [

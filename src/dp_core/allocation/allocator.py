@@ -9,7 +9,8 @@ from ..errors import InputError
 from ..inputs import DEMAND_LIMIT, check_demand
 from ..thrusters import ThrusterConfig
 from .configuration import DEFAULT_MAX_CONDITION, AllocatorConfiguration, ConfigurationCache
-from .strategies import Allocation, QPSettings, Strategy, strategy_class
+from .registry import strategy_class
+from .strategies import Allocation, QPSettings, Strategy
 
 
 class Allocator:
@@ -20,7 +21,7 @@ class Allocator:
     inverse matrices for the faulty case can be pre-computed"). Other subsets
     and degraded effectivenesses are computed and cached on first request. A
     swap is refused, with the state unchanged, when the new set is not fully
-    actuated. ``method`` names a strategy of :data:`~.strategies.METHODS`.
+    actuated. ``method`` names a strategy of :data:`~.registry.METHODS`.
     """
 
     def __init__(
