@@ -84,5 +84,5 @@ docs-figures: setup
 	$(PY) tools/doc_figures.py
 
 clean:
-	rm -rf $(VENV) build docs/generated *.egg-info src/*.egg-info .pytest_cache .hypothesis
+	rm -rf $(VENV) build docs/generated *.egg-info src/*.egg-info .pytest_cache .hypothesis .mypy_cache .ruff_cache tools/.import_linter_cache
 	find . -path ./.git -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -20,7 +20,7 @@ time falls on both sides alike.
 
 Each node's executor loop can be chosen (``--loops name=LOOP,...``, LOOP as in
 ``bench/node_shim.py``; default ``module``: ``python -m MODULE``, i.e.
-``dp_control.ros.main`` with ``DP_EXECUTOR`` from the environment).
+``dp_graph.ros.main`` with ``DP_EXECUTOR`` from the environment).
 
 Writes one JSON object to ``--out``.
 """

@@ -175,8 +175,8 @@ def _split_run(
         if rate is not None and rate_at <= 0.0:
             pair.rate_limit(rate, burst=burst)
         counters0 = pair.link_counters(pair.a)
-        # 120 s for any one graph event: discovery of ~100 endpoints across two namespaces took
-        # over 60 s once at a load average of 12 (the control side never saw the graph matched).
+        # 120 s for any one graph event: discovery of ~100 endpoints across two namespaces can
+        # take over 60 s on a loaded host (the control side then never sees the graph matched).
         common = ["--realtime", "--domain-id", domain_id, "--no-progress", "--force", "--timeout", timeout]
         base = dict(os.environ, **(env or {}))
         pair.start(pair.a, [sys.executable, LOGGER, logfile, *logger_args], domain_id, env=base)

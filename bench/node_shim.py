@@ -2,7 +2,7 @@
 
 ``python bench/node_shim.py LOOP MODULE [--ros-args ...]`` with LOOP one of
 
-- ``single``: ``SingleThreadedExecutor.spin()``, exactly what ``dp_control.ros.main`` does;
+- ``single``: ``SingleThreadedExecutor.spin()``, exactly what ``dp_graph.ros.main`` does;
 - ``events``: ``EventsExecutor.spin()``, what ``DP_EXECUTOR=events`` does;
 - ``events_once``: ``EventsExecutor`` driven by ``spin_once(timeout_sec=0.5)`` in a
   loop. rclpy 7.1.6's ``EventsExecutor.spin()`` busy-waits (a full core per idle

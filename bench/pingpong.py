@@ -3,7 +3,7 @@
 ``python bench/pingpong.py echo`` runs the echo side; ``python bench/pingpong.py
 ping --count N --out FILE`` the pinging side, which writes the one-way hop
 latencies (µs) as JSON. Both sides use the graph's per-step QoS
-(``dp_control.ros.QOS_STEP``: reliable, transient-local, depth 100), a real
+(``dp_graph.contract.QOS_STEP``: reliable, transient-local, depth 100), a real
 per-step message type (``geometry_msgs/WrenchStamped``) and the executor named
 by ``DP_EXECUTOR`` (``single``: SingleThreadedExecutor, ``events``:
 EventsExecutor), both driven by ``spin_once(timeout_sec=0.1)`` in a loop.

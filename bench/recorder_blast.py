@@ -3,7 +3,7 @@
 Starts ``python -m dp_bringup.recorder --ros-args -p output:=DIR`` (the real node,
 as ``dp-run`` starts it, with its own QoS and its MCAP writer) and, in this
 process, one publisher per topic on several of the graph's real topics with
-their real types and the graph's per-step QoS (``dp_control.ros.QOS_STEP``:
+their real types and the graph's per-step QoS (``dp_graph.contract.QOS_STEP``:
 reliable, transient-local, depth 100). Messages are serialised once up front
 and published raw (``publish(bytes)``), round-robin over the topics, paced to
 the asked rate.

@@ -70,7 +70,6 @@ was met. Child processes get loopback-only discovery and ROS domain ids from
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
 import os
 import re
@@ -1488,7 +1487,6 @@ def main(argv=None) -> int:
             t0 = time.monotonic()
             fns[name]()
             res["section_runs"][name] = {
-                "at": _dt.datetime.now().isoformat(timespec="seconds"),
                 "quick": args.quick,
                 "seconds": round(time.monotonic() - t0, 1),
                 "loadavg": round(os.getloadavg()[0], 2),

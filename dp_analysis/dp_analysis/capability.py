@@ -55,7 +55,7 @@ class CapabilityError(Exception):
 # ---------------------------------------------------------------- executors
 
 
-class _Local:
+class LocalPool:
     """Local worker processes (the default executor)."""
 
     def __init__(self, workers: int):
@@ -94,7 +94,7 @@ class _Dask:
 
 
 def executor_for(scheduler: str | None, workers: int):
-    return _Dask(scheduler) if scheduler else _Local(workers)
+    return _Dask(scheduler) if scheduler else LocalPool(workers)
 
 
 # ---------------------------------------------------------------- progress

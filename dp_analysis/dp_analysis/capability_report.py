@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dp_analysis.capability import _Local, polar_figure, run_jobs
+from dp_analysis.capability import LocalPool, polar_figure, run_jobs
 from dp_core import capability as cap
 from dp_core.config import CONFIG_DIR, load_controller, load_vehicle
 
@@ -62,7 +62,7 @@ def run_section(out: Path, log=print) -> str:
         paper, gains, DYNAMIC_METHODS, "current", DYNAMIC_STEP_DEG, 0.5, settings, static_coarse
     )
     t1 = time.monotonic()
-    dynamic = assemble(run_jobs(jobs, _Local(len(jobs)), False))
+    dynamic = assemble(run_jobs(jobs, LocalPool(len(jobs)), False))
     dyn_time = time.monotonic() - t1
     figs_dynamic = _write(dynamic, out, "paper_dynamic_current", "paper vehicle (vehicle.yaml)")
     six = load_vehicle(CONFIG_DIR / "vehicle_six.yaml")

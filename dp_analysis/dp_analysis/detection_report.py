@@ -164,17 +164,17 @@ def plot(res: DetectionRun, path: Path) -> Path:
     run = res.run
     m = res.measures
     t = run.t
-    fig, axes = plots._figure(4)
+    fig, axes = plots.new_figure(4)
     ax = axes[0]
     ax.plot(t, res.excursion, label="distance to the fault-free run [m]")
     ax.plot(t, res.heading_excursion / 10.0, label="heading difference [deg / 10]")
     _events(ax, m)
-    plots._finish(ax, "excursion")
+    plots.finish_axes(ax, "excursion")
     ax = axes[1]
     ax.plot(t[: run.steps], run.alpha, label="α")
     ax.set_ylim(-0.05, 1.05)
     _events(ax, m)
-    plots._finish(ax, "α")
+    plots.finish_axes(ax, "α")
     if res.trace is None:
         for ax in axes[2:]:
             ax.text(0.5, 0.5, "no fault detector in this run", ha="center", va="center", transform=ax.transAxes)
@@ -186,32 +186,32 @@ def plot(res: DetectionRun, path: Path) -> Path:
             axes[2].plot(ts, tr["statistic"][:, i], label=name)
             axes[3].step(ts, tr["state"][:, i] + 0.06 * (i - 1.5), where="post", label=name)
         _events(axes[2], m)
-        plots._finish(axes[2], "statistic")
+        plots.finish_axes(axes[2], "statistic")
         axes[3].set_yticks([0, 1, 2], ["ok", "suspect", "confirmed"])
         axes[3].set_ylim(-0.4, 2.4)
         _events(axes[3], m)
-        plots._finish(axes[3], "state")
+        plots.finish_axes(axes[3], "state")
     # Around the fault: before it nothing happens, and 50 s after it every run is back on the fault-free path.
     axes[-1].set_xlim(max(0.0, m["fault_t"] - ZOOM_BEFORE), min(float(t[-1]), m["fault_t"] + ZOOM_AFTER))
     axes[-1].set_xlabel("t [s]")
-    return plots._save(fig, path, f"experiment 5, {res.label}: {m['thruster']} fails at t = {m['fault_t']:g} s")
+    return plots.save_figure(fig, path, f"experiment 5, {res.label}: {m['thruster']} fails at t = {m['fault_t']:g} s")
 
 
 def plot_comparison(results: list[DetectionRun], path: Path) -> Path:
     from dp_analysis import plots
 
-    fig, axes = plots._figure(2)
+    fig, axes = plots.new_figure(2)
     for res in results:
         if res.ok:
             axes[0].plot(res.run.t, res.excursion, label=res.label)
             axes[1].plot(res.run.t, res.heading_excursion, label=res.label)
-    plots._finish(axes[0], "distance to the fault-free run [m]")
-    plots._finish(axes[1], "heading difference [deg]")
+    plots.finish_axes(axes[0], "distance to the fault-free run [m]")
+    plots.finish_axes(axes[1], "heading difference [deg]")
     fault_t = next((r.measures["fault_t"] for r in results if r.ok), None)
     if fault_t is not None:
         axes[-1].set_xlim(max(0.0, fault_t - ZOOM_BEFORE), min(float(results[0].run.t[-1]), fault_t + ZOOM_AFTER))
     axes[-1].set_xlabel("t [s]")
-    return plots._save(fig, path, "experiment 5: what the unannounced failure cost, per run")
+    return plots.save_figure(fig, path, "experiment 5: what the unannounced failure cost, per run")
 
 
 def _events(ax, m: dict) -> None:

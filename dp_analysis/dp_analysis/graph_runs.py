@@ -67,7 +67,7 @@ def run_graph(
     if params is not None:
         argv += ["--params", str(params)]
     env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     start = time.monotonic()
     proc = subprocess.Popen(
         argv,
@@ -82,7 +82,8 @@ def run_graph(
         if proc.poll() is None:  # interrupted: let dp-run stop its nodes, then make sure
             proc.send_signal(signal.SIGINT)
             try:
-                proc.wait(15)
+                # Longer than dp-run's own force-exit after a signal (15 s), so it ends by itself.
+                proc.wait(20)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()

@@ -26,7 +26,7 @@ from dp_core.rundata import RunData
 # ---------------------------------------------------------------- markdown
 
 
-def _demand_text(d: dict) -> str:
+def demand_text(d: dict) -> str:
     """The worst-direction case's reason, from :func:`dp_analysis.methods.first_demand`."""
     at = f"at the step (t = {d['t']:g} s) τ_uc = ({', '.join(f'{v:.0f}' for v in d['tau_uc'])}) (N, N, N m)"
     if d["gain"] is None:
@@ -245,7 +245,7 @@ def render(comp: Comparison, methods=tuple(METHODS), report_dir: Path | None = N
         lines += [f"### {case.title} (`{comp.scenarios[key].name}`)", ""]
         if key == "worst" and comp.demand:
             d = comp.demand
-            lines += [_demand_text(d), ""]
+            lines += [demand_text(d), ""]
         if key == "six" and comp.six:
             lines += [_six_text(comp.six), ""]
         lines += _table(comp, key, methods) + [""]

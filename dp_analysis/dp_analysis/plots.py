@@ -54,12 +54,12 @@ EVENT_STYLE = {
 }
 
 
-def _figure(nrows: int, ncols: int = 1):
+def new_figure(nrows: int, ncols: int = 1):
     fig, axes = plt.subplots(nrows, ncols, figsize=FIGSIZE, dpi=DPI, sharex=True, squeeze=False)
     return fig, axes.ravel()
 
 
-def _save(fig, path: Path, title: str) -> Path:
+def save_figure(fig, path: Path, title: str) -> Path:
     fig.suptitle(title)
     # A fixed canvas: no bbox_inches="tight", which would change the pixel size.
     fig.tight_layout(rect=(0, 0, 1, 0.96))
@@ -79,7 +79,7 @@ def psi_unwrapped(run: RunData) -> tuple[np.ndarray, np.ndarray]:
     return psi * DEG, ref * DEG
 
 
-def _finish(ax, ylabel: str, legend_loc: str = "best", legend_size: str = "small") -> None:
+def finish_axes(ax, ylabel: str, legend_loc: str = "best", legend_size: str = "small") -> None:
     """The y label, grid and legend every panel has."""
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
@@ -87,7 +87,7 @@ def _finish(ax, ylabel: str, legend_loc: str = "best", legend_size: str = "small
 
 
 def plot_positions(run: RunData, path: Path, title: str) -> Path:
-    fig, axes = _figure(3)
+    fig, axes = new_figure(3)
     psi, psi_ref = psi_unwrapped(run)
     ts = _step_times(run)
     rows = [
@@ -98,26 +98,26 @@ def plot_positions(run: RunData, path: Path, title: str) -> Path:
     for ax, (label, actual, demanded) in zip(axes, rows):
         ax.step(ts, demanded, where="post", color="tab:gray", linestyle="--", label="demanded η_ref")
         ax.plot(run.t, actual, color="tab:blue", label="actual η")
-        _finish(ax, label)
+        finish_axes(ax, label)
     axes[-1].set_xlabel("time t [s]")
-    return _save(fig, path, title)
+    return save_figure(fig, path, title)
 
 
 def plot_velocities(run: RunData, path: Path, title: str) -> Path:
-    fig, axes = _figure(3)
+    fig, axes = new_figure(3)
     ts = _step_times(run)
     scale = (1.0, 1.0, DEG)
     for i, (ax, label) in enumerate(zip(axes, ("u [m/s]", "v [m/s]", "r [deg/s]"))):
         ax.plot(ts, run.nu_ref[:, i] * scale[i], color="tab:gray", linestyle="--", label="demanded ν_ref = P e_p")
         ax.plot(run.t, run.nu[:, i] * scale[i], color="tab:blue", label="actual ν")
-        _finish(ax, label)
+        finish_axes(ax, label)
     axes[-1].set_xlabel("time t [s]")
-    return _save(fig, path, title)
+    return save_figure(fig, path, title)
 
 
 def plot_forces(run: RunData, path: Path, title: str, B: np.ndarray | None = None) -> Path:
     """tau_uc and tau_d; with the configuration matrix B also the actual B u_applied."""
-    fig, axes = _figure(3)
+    fig, axes = new_figure(3)
     ts = _step_times(run)
     actual = None
     if B is not None and np.isfinite(run.u_applied).all():
@@ -127,15 +127,15 @@ def plot_forces(run: RunData, path: Path, title: str, B: np.ndarray | None = Non
         ax.plot(ts, run.tau_d[:, i], color="tab:red", label="demanded τ_d = α τ_uc")
         if actual is not None:
             ax.plot(ts, actual[:, i], color="tab:blue", linestyle=":", linewidth=1.5, label="actual τ = B u_applied")
-        _finish(ax, label)
+        finish_axes(ax, label)
     axes[-1].set_xlabel("time t [s]")
-    return _save(fig, path, title)
+    return save_figure(fig, path, title)
 
 
 def plot_thrusters(run: RunData, path: Path, title: str) -> Path:
     n = len(run.names)
     ncols = 2 if n > 1 else 1
-    fig, axes = _figure(math.ceil(n / ncols), ncols)
+    fig, axes = new_figure(math.ceil(n / ncols), ncols)
     ts = _step_times(run)
     for i, ax in enumerate(axes):
         if i >= n:
@@ -161,14 +161,14 @@ def plot_thrusters(run: RunData, path: Path, title: str) -> Path:
                     color="tab:red",
                 )
         ax.set_title(run.names[i], fontsize="medium")
-        _finish(ax, "force [N]", legend_loc="upper right", legend_size="x-small")
+        finish_axes(ax, "force [N]", legend_loc="upper right", legend_size="x-small")
     for ax in axes[-ncols:]:
         ax.set_xlabel("time t [s]")
-    return _save(fig, path, title)
+    return save_figure(fig, path, title)
 
 
 def plot_alpha(run: RunData, path: Path, title: str, events=()) -> Path:
-    fig, axes = _figure(1)
+    fig, axes = new_figure(1)
     ax = axes[0]
     ax.step(_step_times(run), run.alpha, where="post", color="tab:blue", label="α (τ_d = α τ_uc)")
     seen = set()
@@ -181,8 +181,8 @@ def plot_alpha(run: RunData, path: Path, title: str, events=()) -> Path:
         ax.axvline(event.t, linewidth=1.5, label=label, **style)
     ax.set_ylim(-0.05, 1.1)
     ax.set_xlabel("time t [s]")
-    _finish(ax, "scaling factor α [-]", legend_loc="lower right")
-    return _save(fig, path, title)
+    finish_axes(ax, "scaling factor α [-]", legend_loc="lower right")
+    return save_figure(fig, path, title)
 
 
 def plot_run(
@@ -262,13 +262,13 @@ def plot_allocation_sets(configs: dict, path: Path, slices=((2, 0.0), (0, 0.0)))
             sym = (("X", "N"), ("Y", "N"), ("N", "N m"))
             ax.set_title(f"{label}: slice at {sym[axis][0]} = {value:.3g} {sym[axis][1]}", fontsize="medium")
             ax.set_xlabel(labels[keep[0]])
-            _finish(ax, labels[keep[1]], legend_size="x-small")
-    return _save(fig, path, "Attainable set (AMS) against the scaled set, planar slices")
+            finish_axes(ax, labels[keep[1]], legend_size="x-small")
+    return save_figure(fig, path, "Attainable set (AMS) against the scaled set, planar slices")
 
 
 def plot_method_alpha(runs: dict, path: Path, title: str) -> Path:
     """One plot for every method of a case: alpha (or the scale s of tau_d along tau_uc) and the direction error."""
-    fig, (top, bottom) = _figure(2)
+    fig, (top, bottom) = new_figure(2)
     for method, run in runs.items():
         color = METHOD_COLORS.get(method)
         ts = _step_times(run)
@@ -286,7 +286,7 @@ def plot_method_alpha(runs: dict, path: Path, title: str) -> Path:
     if 0.0 < last < end - 10.0:
         top.set_xlim(0.0, last + 10.0)
     top.set_ylim(-0.05, 1.1)
-    _finish(top, "α or scale s [-]", legend_loc="lower right")
-    _finish(bottom, "direction error [deg]", legend_loc="upper right")
+    finish_axes(top, "α or scale s [-]", legend_loc="lower right")
+    finish_axes(bottom, "direction error [deg]", legend_loc="upper right")
     bottom.set_xlabel("time t [s]")
-    return _save(fig, path, title)
+    return save_figure(fig, path, title)

@@ -42,6 +42,7 @@ This module is the CLI: it checks the arguments and hands the run to
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import sys
@@ -159,8 +160,14 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"dp-run: --namespace: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    if args.record_timeout is not None and not args.record_timeout > 0:
-        print(f"dp-run: --record-timeout must be positive, got {args.record_timeout}", file=sys.stderr)
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        # A NaN deadline is never passed: every wait would be unbounded.
+        print(f"dp-run: --timeout must be a positive number of seconds, got {args.timeout}", file=sys.stderr)
+        return EXIT_USAGE
+    if args.record_timeout is not None and not (math.isfinite(args.record_timeout) and args.record_timeout > 0):
+        print(
+            f"dp-run: --record-timeout must be a positive number of seconds, got {args.record_timeout}", file=sys.stderr
+        )
         return EXIT_USAGE
     if args.viz_rate is not None and not (0.0 <= args.viz_rate <= 100.0):
         print(f"dp-run: --viz-rate must lie in 0..100 Hz, got {args.viz_rate}", file=sys.stderr)
@@ -184,15 +191,16 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"dp-run: --params: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        print(f"dp-run: --domain-id must lie in 0..232, got {args.domain_id}", file=sys.stderr)
+        return EXIT_USAGE
+    # Every check is made before anything is removed: a refused run leaves the last one in place.
     out = args.out or Path("runs") / scenario.name
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         if not args.force:
             print(f"dp-run: {out} exists; not overwriting it without --force", file=sys.stderr)
             return EXIT_USAGE
         shutil.rmtree(out) if out.is_dir() else out.unlink()
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        print(f"dp-run: --domain-id must lie in 0..232, got {args.domain_id}", file=sys.stderr)
-        return EXIT_USAGE
     domain_id = args.domain_id if args.domain_id is not None else fresh_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     where = f" in namespace {namespace}" if namespace else ""

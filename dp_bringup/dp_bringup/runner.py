@@ -106,12 +106,21 @@ class Runner:
             except KeyboardInterrupt:
                 outcome = None
             finally:
-                with interrupts.shielded():
-                    self._stop(interrupts)
+                try:
+                    with interrupts.shielded():
+                        self._stop(interrupts)
+                except KeyboardInterrupt:
+                    # The first signal landed just before the shield went up: stop now, shielded
+                    # (the handler raises only once).
+                    with interrupts.shielded():
+                        self._stop(interrupts)
             if outcome is None or interrupts.interrupted:
                 return self._interrupted()
             try:
-                return self._finish(outcome)
+                # The bag's repair renames directories and the summary is one file: neither is cut
+                # short by a signal (the force timer still ends a finish that hangs).
+                with interrupts.shielded():
+                    return self._finish(outcome)
             except KeyboardInterrupt:
                 return self._interrupted()
 

@@ -1,7 +1,7 @@
 """Ctrl-C and SIGTERM during a run: they end it within seconds, whatever the graph or the link does.
 
 The first signal raises KeyboardInterrupt in the main thread (the run then stops
-every node, briefly: see ``STOP_INTERRUPTED_S`` in :mod:`dp_bringup.run`), unless
+every node, briefly: see ``STOP_INTERRUPTED_S`` in :mod:`dp_bringup.runner`), unless
 the run is already stopping (:meth:`Interrupts.shielded`), where an exception
 would cut the stop short and leave nodes behind. Python runs signal handlers only
 between the main thread's bytecodes, so a main thread stuck in a C call (a DDS

@@ -73,14 +73,14 @@ def test_methods_first_demand_of_a_zero_tau_uc_has_no_direction():
     from types import SimpleNamespace
 
     from dp_analysis.methods import first_demand
-    from dp_analysis.methods_markdown import _demand_text
+    from dp_analysis.methods_markdown import demand_text
 
     allocator = load_vehicle().allocator()
     eta_ref = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [5.0, 0.0, 0.0]])
     run = SimpleNamespace(eta_ref=eta_ref, tau_uc=np.zeros((3, 3)), healthy=np.ones((3, 4), bool), dt=0.05)
     d = first_demand(run, allocator)
     assert d["angle_deg"] is None and d["gain"] is None and d["tau_uc"] == [0.0, 0.0, 0.0]
-    assert "is zero" in _demand_text(d)
+    assert "is zero" in demand_text(d)
     run.tau_uc = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [100.0, 0.0, 0.0]])
     d = first_demand(run, allocator)
-    assert d["angle_deg"] is not None and d["gain"] >= 1.0 - 1e-9 and "from a direction" in _demand_text(d)
+    assert d["angle_deg"] is not None and d["gain"] >= 1.0 - 1e-9 and "from a direction" in demand_text(d)
