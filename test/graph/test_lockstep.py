@@ -164,13 +164,15 @@ def test_graph_matches_reference_with_unannounced_faults_detected(tmp_path, proc
         messages, _ = read_messages(out / "bag", {"/dp/fault_detector/status", "/dp/thruster_health"})
         status = {m.step: m for m in messages["/dp/fault_detector/status"]}
         assert len(status) == scenario.steps
-        last = status[scenario.steps - 1]
-        for d in final.values():
-            assert last.state[d.index] == "confirmed" and last.kind[d.index] == d.kind
-            assert last.changed_step[d.index] == d.step
+        # The state changed once per thruster, at its first confirmation (a refinement keeps it
+        # confirmed); the kind shown at the end is the last word.
         first = {}
         for d in loop.accommodated:
             first.setdefault(d.index, d)
+        last = status[scenario.steps - 1]
+        for d in final.values():
+            assert last.state[d.index] == "confirmed" and last.kind[d.index] == d.kind
+            assert last.changed_step[d.index] == first[d.index].step
         for d in first.values():
             assert status[d.step - 1].state[d.index] != "confirmed"
         # /dp/thruster_health is stamped with the sim time of the step the change acts from.

@@ -275,9 +275,17 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
             for s in arr.status
             if s.name == "dp_run: restarts" and "restarted" in s.message and values(s)["node"] == "motion_controller"
         )
+        allocator_died = next(
+            stamp_s(arr)
+            for arr in messages["/diagnostics"]
+            for s in arr.status
+            if s.name == "dp_run: restarts" and "restarted" in s.message and values(s)["node"] == "allocator"
+        )
         stamps = [stamp_s(m) for m in messages["/dp/allocation"] if stamp_s(m) < controller_died]
-        largest = max(b - a for a, b in zip(stamps, stamps[1:]))
-        assert 2 * DT < largest <= gap + 0.001, (largest, gap)  # gap_s is rounded to 1 ms
+        # The outage is the gap that spans the allocator's death (dp-run noticed it inside the gap);
+        # other gaps, a loaded host's late steps, are not the allocator's.
+        outage = next(b - a for a, b in zip(stamps, stamps[1:]) if a <= allocator_died <= b)
+        assert 2 * DT < outage <= gap + 0.001, (outage, gap)  # gap_s is rounded to 1 ms
         print(
             f"back after SIGKILL (probe): allocator {allocator_s:.2f} s, controller {controller_s:.2f} s, "
             f"fault manager {fault_manager_s:.2f} s, navigation {navigation_s:.2f} s; "

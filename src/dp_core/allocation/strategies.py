@@ -94,7 +94,9 @@ def direction_metrics_batch(tau_uc: np.ndarray, tau_d: np.ndarray, authority) ->
         xx = x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2]
         yy = y[:, 0] * y[:, 0] + y[:, 1] * y[:, 1] + y[:, 2] * y[:, 2]
         xy = x[:, 0] * y[:, 0] + x[:, 1] * y[:, 1] + x[:, 2] * y[:, 2]
-        cos = np.clip(xy / (np.sqrt(xx) * np.sqrt(yy)), -1.0, 1.0)
+        # fmin/fmax, not clip: a NaN ratio (inf / inf, a demand some 1e300 times below the force)
+        # becomes 1, as max(-1, min(1, nan)) does for Python's floats in the scalar function.
+        cos = np.fmax(-1.0, np.fmin(1.0, xy / (np.sqrt(xx) * np.sqrt(yy))))
         scale = xy / xx
     nothing = yy == 0.0
     degenerate = still | nothing
