@@ -205,7 +205,9 @@ def test_direction_metrics_batch_is_direction_metrics_row_by_row(pairs):
     tau_d = np.array([p[1] for p in pairs])
     scale, angle = direction_metrics_batch(tau_uc, tau_d, authority)
     for i, (x, y) in enumerate(pairs):
-        assert (scale[i], angle[i]) == pytest.approx(direction_metrics(x, y, authority), rel=1e-12, abs=1e-12)
+        # nan_ok: a force orthogonal to a demand some 1e300 times smaller has no scale in either.
+        want = direction_metrics(x, y, authority)
+        assert (scale[i], angle[i]) == pytest.approx(want, rel=1e-12, abs=1e-12, nan_ok=True)
 
 
 @HYPOTHESIS
