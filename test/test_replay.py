@@ -79,7 +79,10 @@ def reap(proc: subprocess.Popen, timeout: float = 20.0) -> None:
             proc.wait()
 
 
-def dp_run(scenario: Path, out: Path, domain_id: int, timeout: float = 120.0) -> subprocess.CompletedProcess:
+def dp_run(
+    scenario: Path, out: Path, domain_id: int, *extra: str, timeout: float = 120.0
+) -> subprocess.CompletedProcess:
+    """``dp-run SCENARIO`` into ``out`` (lock-step, forced, no progress bar) with ``extra`` flags; always reaped."""
     argv = [
         PY,
         "-m",
@@ -91,6 +94,7 @@ def dp_run(scenario: Path, out: Path, domain_id: int, timeout: float = 120.0) ->
         str(domain_id),
         "--force",
         "--no-progress",
+        *extra,
     ]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env_for(domain_id), text=True)
     try:
@@ -400,20 +404,7 @@ def test_namespaced_run(short_run, tmp_path):
 
     scenario = short_run["scenario"]
     out = tmp_path / "ns"
-    argv = [
-        PY,
-        "-m",
-        "dp_bringup.run",
-        str(scenario),
-        "--out",
-        str(out),
-        "--domain-id",
-        str(DOMAIN_NAMESPACED),
-        "--no-progress",
-        "--namespace",
-        "fleet/vessel2",
-    ]
-    result = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env_for(DOMAIN_NAMESPACED))
+    result = dp_run(scenario, out, DOMAIN_NAMESPACED, "--namespace", "fleet/vessel2")
     assert result.returncode == 0, result.stderr
     counts = message_counts(out / "bag")
     assert {t for t in counts if not t.startswith("/fleet/vessel2/")} == {"/clock"}
