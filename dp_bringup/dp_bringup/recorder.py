@@ -6,7 +6,10 @@ bags of any namespace. Subscriptions are raw (the CDR bytes go to disk
 untouched), reliable, and as deep as a lock-step run can ever fall behind.
 Counts per topic are published on ``dp/recorder/status``
 (diagnostic_msgs/DiagnosticStatus, transient-local) so that a runner can wait
-until everything published has been recorded. Topics under ``dp/`` that
+until everything published has been recorded. Beside them, for each volatile
+topic, ``matched <topic>`` counts the publishers its subscription has matched:
+what a volatile publisher sends before that match never reaches the bag, so a
+runner waits for it before the run begins. Topics under ``dp/`` that
 appear later are discovered and recorded too.
 """
 
@@ -32,6 +35,8 @@ QOS_RECORD = ros.reliable_qos(10000, transient_local=True)
 QOS_RECORD_VOLATILE = ros.reliable_qos(10000, transient_local=False)
 #: Volatile publishers are common for these (diagnostics, markers, a user's set-point).
 VOLATILE_TOPICS = {*ros.VOLATILE_TOPICS, ros.TOPIC_DIAGNOSTICS, ros.TOPIC_VISUALIZATION}
+#: Status key of the publishers matched on a volatile topic (a space: never a topic name).
+MATCHED_KEY = "matched {topic}"
 
 
 def message_class(msgtype: str):
@@ -121,6 +126,11 @@ class RecorderNode(Node):
     def _publish_status(self) -> None:
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name="recorder", message=str(self.bag.path))
         status.values = [KeyValue(key=t, value=str(n)) for t, n in self.bag.counts.items()]
+        status.values += [
+            KeyValue(key=MATCHED_KEY.format(topic=t), value=str(sub.get_publisher_count()))
+            for t, sub in self._subs.items()
+            if t in self._volatile
+        ]
         self.pub_status.publish(status)
 
     def _diagnose(self, status) -> None:

@@ -20,7 +20,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from dp_bringup.recorder import STATUS_TOPIC
+from dp_bringup.recorder import MATCHED_KEY, STATUS_TOPIC
 from dp_core import inputs
 from dp_core.errors import InputError
 from dp_graph import ros
@@ -198,6 +198,9 @@ class RunnerNode:
             missing.append(
                 f"service {node.resolve_service_name(ros.SRV_ALLOCATOR_CONFIG)} not offered by {ros.NODE_ALLOCATOR}"
             )
+        missing += self._diagnostics_missing(connections)
+        if missing and first_only:
+            return missing
         # Our own set-point publisher matched with the controller and the recorder,
         # and the recorder's counts reaching us (they are what the run's end waits on).
         matched = self.pub_setpoint.get_subscription_count()
@@ -208,6 +211,30 @@ class RunnerNode:
         if missing and not first_only:
             missing.append(f"nodes seen: {', '.join(sorted(self.node_names())) or 'none'}")
         return missing
+
+    def _diagnostics_missing(self, connections: dict) -> list[str]:
+        """Every node of ``connections`` publishing ``diagnostics``, and the recorder matched with each publisher.
+
+        ``diagnostics`` is volatile: what a node publishes before the recorder's subscription
+        has matched it is lost, and a lock-step node publishes its first at step 0. The
+        recorder's own count (its status) is the proof, not our view of the graph.
+        """
+        node = self.node
+        ns = self.namespace or "/"
+        topic = node.resolve_topic_name(ros.TOPIC_DIAGNOSTICS)
+        nodes = {n for publisher, subscribers in connections.values() for n in (publisher, *subscribers)}
+        nodes.discard(ros.NODE_RUNNER)
+        infos = node.get_publishers_info_by_topic(topic)
+        publishing = {i.node_name for i in infos if i.node_namespace == ns}
+        absent = sorted(nodes - publishing)
+        if absent:
+            return [f"{topic} has no publisher(s) {', '.join(absent)}"]
+        if ros.NODE_RECORDER not in nodes or not self.counts:
+            return []  # no recorder in this run's graph, or its status (checked below) not yet here
+        matched = self.counts.get(MATCHED_KEY.format(topic=topic), 0)
+        if matched < len(infos):
+            return [f"the recorder matched {matched} of the {len(infos)} publishers of {topic}"]
+        return []
 
     # ------------------------------------------------------------ actions
 
