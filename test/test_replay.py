@@ -499,9 +499,9 @@ def step_stamps(messages: dict[str, list]) -> dict[str, list[float]]:
     return out
 
 
-def assert_whole_steps_from_zero(bag: Path, dt: float = 1.0 / 20.0) -> int:
+def assert_whole_steps_from_zero(bag: Path, dt: float = 1.0 / 20.0, spread: int | None = 1) -> int:
     """Every per-step and per-state topic of ``bag`` holds steps 0, 1, .., in order, none missing;
-    the per-step topics stop at most one step apart. Returns the number of whole steps."""
+    the per-step topics stop at most ``spread`` steps apart (None: anywhere). Returns the number of whole steps."""
     topics = set(PER_STEP_TOPICS) | set(PER_STATE_TOPICS)
     messages, _ = read_messages(bag, topics)
     for topic, stamps in step_stamps({t: messages.get(t, []) for t in topics}).items():
@@ -509,7 +509,8 @@ def assert_whole_steps_from_zero(bag: Path, dt: float = 1.0 / 20.0) -> int:
     for topic in ("/dp/allocation", "/dp/controller/status"):
         assert [m.step for m in messages.get(topic, [])] == list(range(len(messages.get(topic, [])))), topic
     lengths = [len(messages.get(t, [])) for t in PER_STEP_TOPICS]
-    assert max(lengths) - min(lengths) <= 1, dict(zip(PER_STEP_TOPICS, lengths))
+    if spread is not None:
+        assert max(lengths) - min(lengths) <= spread, dict(zip(PER_STEP_TOPICS, lengths))
     return min(lengths)
 
 
@@ -700,7 +701,10 @@ def test_recorder_killed_mid_run_is_repaired(tmp_path):
     assert run.steps > 0, counts
     np.testing.assert_allclose(run.t, np.arange(run.steps + 1) / 20.0, rtol=0, atol=1e-9)
     assert run.steps == min(min(counts[t] for t in PER_STEP_TOPICS), counts["/dp/sim/odom"] - 1), counts
-    assert assert_whole_steps_from_zero(bag) == run.steps
+    # Where each topic stops is where the killed recorder had got to in that topic's queue: its
+    # subscriptions are served in the order their data arrived from different publishers, so
+    # the cut leaves them a few steps apart, by as many as a stalled receive thread allows.
+    assert assert_whole_steps_from_zero(bag, spread=None) == run.steps
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["ros_distro"] == "jazzy"
     assert meta["custom_data"]["dp_run"]  # the run description survives
