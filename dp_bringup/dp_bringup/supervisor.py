@@ -191,7 +191,12 @@ class Supervisor:
         name, since = event["node"], event["_wall_ns"]
         topic = node.node.resolve_topic_name(RESPAWNED[name])
         want = event["_effectiveness"]
-        if name in (names.NODE_ALLOCATOR, names.NODE_FAULT_MANAGER):
+        if name == names.NODE_ALLOCATOR:
+            # Not its zero-thrust reports while it waits for the accommodation state.
+            return node.first_after(
+                topic, since, lambda m: not m.watchdog_tripped and (want is None or list(m.effectiveness) == want)
+            )
+        if name == names.NODE_FAULT_MANAGER:
             return node.first_after(topic, since, lambda m: want is None or list(m.effectiveness) == want)
         if name == names.NODE_CONTROLLER and node.ack is not None:
             if not (event["_setpoint_sent"] is not None and node.setpoint_restored()):

@@ -14,6 +14,13 @@ Real time: a watchdog commands zero thrust when ``/dp/tau_uc`` is older than
 until the fault manager configures it through the service, which stays the
 authority (and brings a stuck thruster's known force, which the health
 message does not carry; the fault manager resends it on seeing the restart).
+Until one of the two has reached it, for at most ``health_wait`` seconds, a
+real-time allocator commands zero thrust (``watchdog_tripped`` in
+``dp/allocation``): a restart must not command a failed thruster in the
+moment before the announcement arrives. Its reports meanwhile tell a fault
+manager that has just started too what it runs (the fault manager waits for
+one before it announces anything). Past the wait it allocates with every
+thruster, and says so.
 """
 
 from __future__ import annotations
@@ -53,6 +60,15 @@ class AllocatorNode(Node):
             low=0.01,
             high=60.0,
         )
+        health_wait = ros.declare(
+            self,
+            "health_wait",
+            2.0,
+            "real time: at start, allocate nothing until dp/thruster_health or the fault manager's configuration "
+            "arrives, at most this long (s); 0: allocate at once with every thruster",
+            low=0.0,
+            high=60.0,
+        )
         method = ros.declare(
             self,
             "method",
@@ -71,7 +87,7 @@ class AllocatorNode(Node):
         # Lock-step: (step, effectiveness, known force) adopted from that step on (SetAllocatorConfig.effective_step).
         self._pending: list[tuple[int, list, list]] = []
         self.rejections = ros.Rejections(self)
-        self._last = Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
+        self._last = self._zero()
         self._last_rx_ns: int | None = None
         self._watchdog_tripped = False
         self._step = 0
@@ -87,6 +103,10 @@ class AllocatorNode(Node):
         self.create_service(SetAllocatorConfig, ros.SRV_ALLOCATOR_CONFIG, self.on_set_config)
         self.add_on_set_parameters_callback(self._on_parameters)
         self._configured = False  # by the fault manager's service: from then on health messages are not followed
+        #: Real time: when the wait for the accommodation state began (None: not waiting); demands dropped meanwhile.
+        self.awaiting_since_ns = None if self.lockstep or health_wait == 0.0 else self.get_clock().now().nanoseconds
+        self.health_wait = health_wait
+        self.held_demands = 0
         if not self.lockstep:
             self.create_timer(1.0 / self.rate, self._watchdog)
             self.create_subscription(ThrusterHealth, ros.TOPIC_HEALTH, self.on_health, ros.QOS_LATCHED)
@@ -104,6 +124,10 @@ class AllocatorNode(Node):
     def on_tau_uc(self, msg: WrenchStamped) -> None:
         if self.history.replayed(msg.header.stamp):
             return  # a demand from before a restart: acting on it would command stale thrust
+        if self.awaiting_since_ns is not None and self._still_awaiting():
+            self._step += 1
+            self._publish(self._zero(), msg.header.stamp, held=True)
+            return
         try:
             inputs.check_frame(msg.header.frame_id, ros.BODY_FRAME, "tau_uc")
             tau_uc = ros.tau_of(msg.wrench)
@@ -120,12 +144,31 @@ class AllocatorNode(Node):
         self._step = ros.step_of(msg.header.stamp, self.rate) if self.lockstep else self._step + 1
         self._publish(allocation, msg.header.stamp)
 
+    def _still_awaiting(self) -> bool:
+        """Real time, just started, no accommodation state yet: drop this demand, unless ``health_wait`` is over."""
+        waited = (self.get_clock().now().nanoseconds - self.awaiting_since_ns) * 1e-9
+        if waited < self.health_wait:
+            self.held_demands += 1
+            if self.held_demands == 1:
+                self.get_logger().info(
+                    f"holding thrust until {ros.TOPIC_HEALTH} or the fault manager's configuration arrives "
+                    f"(at most {self.health_wait:g} s)"
+                )
+            return True
+        self.awaiting_since_ns = None
+        self.get_logger().warning(
+            f"neither {ros.TOPIC_HEALTH} nor a configuration within {self.health_wait:g} s: "
+            "allocating with every thruster"
+        )
+        return False
+
     def on_health(self, msg: ThrusterHealth) -> None:
         """Real time, until the service configures us: adopt the announced accommodation (a restart's state)."""
-        if self._configured:
+        if self._configured or list(msg.names) != self.names:
             return
         effectiveness = [float(e) for e in msg.effectiveness]
-        if list(msg.names) != self.names or effectiveness == list(self.allocator.active.effectiveness):
+        if effectiveness == list(self.allocator.active.effectiveness):
+            self.awaiting_since_ns = None  # announced what we run already
             return
         known = [0.0] * len(self.names)
         try:
@@ -135,6 +178,7 @@ class AllocatorNode(Node):
             self.rejections.reject("thruster_health", exc)
             return
         self.accommodation.configure(effectiveness, known)
+        self.awaiting_since_ns = None
         failed = [n for n, h in zip(self.names, configuration.healthy) if not h]
         self.get_logger().warning(
             f"started while {ros.TOPIC_HEALTH} announces {'without ' + ', '.join(failed) if failed else 'effectiveness'} "
@@ -172,6 +216,7 @@ class AllocatorNode(Node):
         else:
             self.accommodation.configure(effectiveness, known)
         self._configured = True
+        self.awaiting_since_ns = None
         response.success = True
         response.healthy = list(configuration.healthy)
         response.effectiveness = list(configuration.effectiveness)
@@ -207,13 +252,16 @@ class AllocatorNode(Node):
                     f"/dp/tau_uc is {age:.2f} s old (> {self.watchdog_timeout} s): commanding zero thrust"
                 )
             self._watchdog_tripped = True
-            zero = Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
+            zero = self._zero()
             self._last = zero
             self._publish(zero, self.get_clock().now().to_msg())
 
     # ------------------------------------------------------------ output
 
-    def _publish(self, allocation: Allocation, stamp) -> None:
+    def _zero(self) -> Allocation:
+        return Allocation(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * len(self.names))
+
+    def _publish(self, allocation: Allocation, stamp, held: bool = False) -> None:
         # The command first: it is the next hop of the lock-step critical path.
         cmd = ThrusterCommand()
         cmd.header.stamp = stamp
@@ -242,7 +290,7 @@ class AllocatorNode(Node):
         status.anti_windup = bool(self.anti_windup)
         status.saturated = allocation.saturated
         status.rejected_inputs = self.rejections.count
-        status.watchdog_tripped = self._watchdog_tripped
+        status.watchdog_tripped = self._watchdog_tripped or held
         status.b_pinv = self._b_pinv_list()
         self.pub_status.publish(status)
         self.diagnostics.after_step(allocation, ros.stamp_ns(stamp), tick=self.lockstep)

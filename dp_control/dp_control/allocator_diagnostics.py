@@ -94,7 +94,13 @@ class AllocatorDiagnostics:
             return
         if node._last_rx_ns is not None:
             status.add("tau_uc_age_s", (node.get_clock().now().nanoseconds - node._last_rx_ns) * 1e-9)
-        if node._watchdog_tripped:
+        status.add("held_before_health", int(node.held_demands))
+        if node.awaiting_since_ns is not None and node.held_demands:
+            status.summary(
+                diagnostics.WARN,
+                f"holding thrust: no thruster health and no configuration yet (at most {node.health_wait:g} s)",
+            )
+        elif node._watchdog_tripped:
             status.summary(
                 diagnostics.ERROR, f"tripped: tau_uc older than {node.watchdog_timeout:g} s, commanding zero thrust"
             )

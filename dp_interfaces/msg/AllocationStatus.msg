@@ -51,7 +51,8 @@ bool saturated
 # Number of inputs dropped so far because they were non-finite or invalid.
 uint32 rejected_inputs
 
-# True when the real-time watchdog commanded zero thrust.
+# True when the allocator commanded zero thrust for want of input (real time):
+# the watchdog (tau_uc too old), or a start without thruster health yet.
 bool watchdog_tripped
 
 # Pseudo-inverse B-dagger in use, row-major, shape n_thrusters x 3

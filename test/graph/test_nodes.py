@@ -221,6 +221,7 @@ def test_realtime_watchdog_commands_zero_thrust(domain_id):
             Parameter("lockstep", value=False),
             Parameter("control_rate", value=50.0),
             Parameter("watchdog_timeout", value=0.1),
+            Parameter("health_wait", value=0.0),  # no fault manager here: allocate at once
         ],
     )
     try:
@@ -285,6 +286,72 @@ def test_realtime_allocator_takes_the_accommodation_from_health_until_configured
         assert ok.success
         h.node.on_health(_health(h.node.names, accommodated))
         assert h.node.accommodation.effectiveness == [1.0] * 4
+    finally:
+        h.close()
+
+
+def test_realtime_allocator_holds_zero_thrust_until_it_knows_the_accommodation(domain_id):
+    """A restarted allocator never commands a failed thruster: until the latched health reaches it, it
+    commands zero thrust and says so; with no announcement at all, it allocates with every thruster
+    once ``health_wait`` is over."""
+    from dp_interfaces.msg import ThrusterHealth
+
+    h = Harness(
+        domain_id,
+        AllocatorNode,
+        [
+            Parameter("lockstep", value=False),
+            Parameter("control_rate", value=20.0),
+            Parameter("health_wait", value=30.0),
+        ],
+    )
+    try:
+        h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
+        h.listen(ros.TOPIC_THRUSTER_CMD, ThrusterCommand)
+        status, commands = h.got[ros.TOPIC_ALLOCATION], h.got[ros.TOPIC_THRUSTER_CMD]
+        pub = h.publisher(ros.TOPIC_TAU_UC, WrenchStamped)
+        for k in range(3):
+            pub.publish(_wrench(k, 100.0, 100.0, 10.0))
+        wait_until(lambda: len(status) >= 3 and len(commands) >= 3, 10, "three reports while it waits")
+        assert all(m.watchdog_tripped and list(m.force) == [0.0] * 4 for m in status)
+        assert all(list(c.force) == [0.0] * 4 for c in commands)
+        assert h.node.held_demands == 3
+        accommodated = [1.0, 1.0, 0.0, 1.0]
+        health = h.publisher(ros.TOPIC_HEALTH, ThrusterHealth, ros.QOS_LATCHED)
+        health.publish(_health(h.node.names, accommodated))
+        wait_until(lambda: h.node.awaiting_since_ns is None, 10, "the health to end the hold")
+        mark = len(status)
+        pub.publish(_wrench(3, 100.0, 100.0, 10.0))
+        wait_until(lambda: len(status) > mark, 10, "an allocation after the health")
+        first = status[mark]
+        assert not first.watchdog_tripped and list(first.effectiveness) == accommodated
+        assert first.force[2] == 0.0 and any(abs(f) > 1.0 for f in first.force)
+    finally:
+        h.close()
+
+    # No fault manager at all: past health_wait it allocates with every thruster.
+    h = Harness(
+        domain_id,
+        AllocatorNode,
+        [
+            Parameter("lockstep", value=False),
+            Parameter("control_rate", value=20.0),
+            Parameter("health_wait", value=0.2),
+        ],
+    )
+    try:
+        h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
+        status = h.got[ros.TOPIC_ALLOCATION]
+        pub = h.publisher(ros.TOPIC_TAU_UC, WrenchStamped)
+        started = h.node.awaiting_since_ns
+        wait_until(
+            lambda: h.node.get_clock().now().nanoseconds - started > 0.2e9, 10, "health_wait to pass"
+        )  # a predicate on the node's own clock, not a sleep
+        pub.publish(_wrench(0, 100.0, 100.0, 10.0))
+        wait_until(lambda: status, 10, "an allocation")
+        assert not status[0].watchdog_tripped and list(status[0].effectiveness) == [1.0] * 4
+        assert abs(status[0].force[2]) > 1.0  # stern_port too
+        assert h.node.held_demands == 0
     finally:
         h.close()
 

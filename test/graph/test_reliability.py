@@ -190,19 +190,31 @@ def test_respawn_restores_the_graph(tmp_path, procs, domain_id):
         assert run.poll() is None, run.communicate()[1]
         procs.track_children(run)
 
+        at_kill = {}
+
+        def new_allocator() -> list:
+            """The restarted allocator's reports: from the first whose step count began again (the dead
+            one's last reports may still arrive after the kill)."""
+            reports = probe.since("/dp/allocation", max(0, at_kill["/dp/allocation"] - 1))
+            starts = [i for i in range(1, len(reports)) if reports[i].step < reports[i - 1].step]
+            return reports[starts[0] :] if starts else []
+
         def allocator_back(marks):
-            after = probe.since("/dp/allocation", marks["/dp/allocation"] + 2)  # past any in flight
-            return any(list(m.effectiveness) == accommodated for m in after[1:])
+            at_kill.update(marks)
+            return any(not m.watchdog_tripped and list(m.effectiveness) == accommodated for m in new_allocator())
 
         allocator_s = _kill_and_wait_back(
             probe, run, "dp_control.allocator", allocator_back, "a restarted allocator running without stern_port"
         )
         procs.track_children(run)
-        mark = probe.count("/dp/allocation")
-        wait_until(lambda: probe.count("/dp/allocation") > mark + 20, 10, "allocations after the restart")
-        assert all(list(m.effectiveness) == accommodated for m in probe.since("/dp/allocation", mark)), (
-            "the accommodation was lost again after the allocator's restart"
-        )
+        wait_until(lambda: len(new_allocator()) > 40, 10, "allocations after the restart")
+        # Until the latched health reaches it, the new allocator holds zero thrust; from then on
+        # it allocates without stern_port. Never does it allocate with every thruster.
+        for m in new_allocator():
+            held = m.watchdog_tripped and not any(m.force)
+            assert held or list(m.effectiveness) == accommodated, (
+                f"the restarted allocator allocated without the accommodation (step {m.step}, {list(m.effectiveness)})"
+            )
 
         def controller_back(marks):
             acks = probe.since("/dp/controller/setpoint", marks["/dp/controller/setpoint"])
