@@ -17,7 +17,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 SIX = ROOT / "config" / "vehicle_six.yaml"
-FAST = ["--level", "dynamic", "--methods", "scaled", "--step-deg", "90", "--duration", "20", "--no-progress"]
+#: A small dynamic sweep: four directions, 20 s held, four halvings (the resolution is the core tests' matter).
+FAST = [
+    "--level",
+    "dynamic",
+    "--methods",
+    "scaled",
+    "--step-deg",
+    "90",
+    "--duration",
+    "20",
+    "--iterations",
+    "4",
+    "--no-progress",
+]
 
 
 def cli(*args, timeout=600):

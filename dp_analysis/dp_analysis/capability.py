@@ -5,7 +5,8 @@
     dp-capability [--vehicle V.yaml] [--controller C.yaml] [--methods scaled,direct,...]
                   [--level static|dynamic] [--step-deg 10] [--out DIR] [--json]
                   [--scheduler ADDRESS] [--load current|wind] [--current-speed 0.5]
-                  [--duration 120] [--position-tol 1] [--heading-tol-deg 5] [--workers N] [--no-progress]
+                  [--duration 120] [--position-tol 1] [--heading-tol-deg 5] [--iterations 10]
+                  [--workers N] [--no-progress]
 
 The math is :mod:`dp_core.capability` (static: closed form on the attainable
 sets; dynamic: bisection over batch closed-loop runs, :mod:`dp_core.batch`).
@@ -248,7 +249,10 @@ def compute(args) -> tuple[cap.Capability, object]:
     try:
         controller = load_controller(args.controller, vehicle)
         settings = cap.DynamicSettings(
-            duration=args.duration, position_tol=args.position_tol, heading_tol=math.radians(args.heading_tol_deg)
+            duration=args.duration,
+            position_tol=args.position_tol,
+            heading_tol=math.radians(args.heading_tol_deg),
+            iterations=args.iterations,
         )
     except (ConfigError, InputError, OSError) as exc:
         raise CapabilityError(f"{exc}") from None
@@ -351,6 +355,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="dynamic: position tolerance (m, default 1)",
     )
     p.add_argument("--heading-tol-deg", type=float, default=5.0, help="dynamic: heading tolerance (deg, default 5)")
+    p.add_argument(
+        "--iterations",
+        type=int,
+        default=cap.DynamicSettings.iterations,
+        help="dynamic: bisection halvings of [0, 1.5 x static]; each costs one batch run "
+        f"(default {cap.DynamicSettings.iterations}: 0.15 %% of the static speed)",
+    )
     p.add_argument("--out", help="directory for capability.json and capability_<method>.png")
     p.add_argument("--json", action="store_true", help="print the JSON on stdout, one object, instead of the table")
     p.add_argument("--scheduler", help="run the dynamic jobs on a Dask distributed cluster, e.g. tcp://HOST:8786")

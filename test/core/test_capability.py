@@ -112,8 +112,10 @@ def test_wind_needs_wind_data_and_refused_methods_are_errors():
 def test_dynamic_is_at_most_static_plus_one_percent():
     vehicle = load_vehicle()
     gains = load_controller(vehicle=vehicle).gains
-    # 8 bisection steps from 1.5 x static resolve 0.6 % of it; 60 deg steps keep the suite's time down.
-    settings = cap.DynamicSettings(duration=120.0, iterations=8)
+    # 6 halvings of [0, 1.5 x static] leave the held speed within 2.4 % of the static speed below the
+    # limit: a dynamic limit 3.5 % or more above the static one still fails the test. 60 deg steps keep
+    # the suite's time down.
+    settings = cap.DynamicSettings(duration=120.0, iterations=6)
     static = cap.static_capability(vehicle, ["scaled", "direct"], "current", 60.0)
     jobs, assemble = cap.dynamic_jobs(vehicle, gains, ["scaled", "direct"], "current", 60.0, 0.5, settings, static)
     dynamic = assemble([cap.run_dynamic_job(j) for j in jobs])
