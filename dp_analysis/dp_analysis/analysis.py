@@ -63,17 +63,21 @@ def bag_namespace(bag: Path, topic_names=None) -> str:
     return names.namespace_of_topics(topic_names)
 
 
-def iter_messages(bag: Path, topics=None):
+def iter_messages(bag: Path, topics=None, counts: dict | None = None):
     """Yield ``(topic, log_time_ns, msg)`` for every message (or those of ``topics``) in recorded order.
 
     Topics are named without the bag's namespace (``/dp/sim/odom``, see
-    :func:`bag_namespace`), both in ``topics`` and in what is yielded. Raises
+    :func:`bag_namespace`), both in ``topics`` and in what is yielded. ``counts``:
+    filled with :func:`message_counts`'s answer from the same reading. Raises
     BagError naming what is missing for a path that is not a bag, and
     suggesting ``dp-replay --repair`` for a damaged (truncated) one.
     """
     check_bag(bag)
     try:
         with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+            if counts is not None:
+                for c in reader.connections:
+                    counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
             ns = bag_namespace(bag, [c.topic for c in reader.connections])
             name = {c.topic: names.canonical(c.topic, ns) for c in reader.connections}
             wanted = [c for c in reader.connections if topics is None or name[c.topic] in topics]
@@ -111,8 +115,8 @@ def read_messages(bag: Path, topics=None) -> tuple[dict[str, list], dict[str, in
     counts by the names as recorded.
     """
     out = defaultdict(list)
-    counts = message_counts(bag)
-    for topic, _t, msg in iter_messages(bag, topics):
+    counts: dict[str, int] = {}
+    for topic, _t, msg in iter_messages(bag, topics, counts):
         out[topic].append(msg)
     return dict(out), counts
 

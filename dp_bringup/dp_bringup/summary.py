@@ -65,11 +65,11 @@ def write_summary(
     ``fields``: what the bag cannot say (mode, domain, namespace). ``error``:
     the limit the run ended on (then ``incomplete`` is written, against ``expected``).
     """
-    from dp_analysis.analysis import load_run, read_messages
+    from dp_analysis.analysis import load_run, message_counts
 
     try:
         run = load_run(bag, allow_missing=error is not None)
-        _, counts = read_messages(bag, topics=set())
+        counts = message_counts(bag)
         result = metric_summary(run)
     except ValueError as exc:
         if error is None:
