@@ -69,9 +69,15 @@ and a yaw-moment bias) seen through ``Phi(psi) = D R^T(psi)``, plus the
 thruster errors ``delta``. ``theta`` is estimated with forgetting (time
 constant ``current_time_constant``) and frozen while a change is suspected;
 the innovation ``eps = rho - Phi theta`` feeds one CUSUM per thruster for the
-hypothesis "thruster i gives nothing", signature ``s_i = -b_i f_exp,i``::
+hypothesis "thruster i gives nothing", signature ``s_i = -b_i f_i``::
 
     S_i = max(0, S_i + eps' W s_i - s_i' W s_i / 2),  W = diag(motion_std)^-2
+
+with ``f_i`` the force the model expects of thruster ``i`` for its command
+(clipped, then what is known of it), never the measured one: a measured
+``f_i`` carries the same noise as the residual, and the product's mean,
+``sigma^2 b_i' W b_i``, would let a thruster held near zero (``|f_i| < sigma``)
+gather evidence of a failure it does not have.
 
 ``S_i > motion_threshold``, ahead of every other thruster by
 ``motion_margin``, confirms ``failed`` for thruster ``i``: the column of
@@ -204,7 +210,8 @@ class FaultDetector:
             return []
         out: list[Detection] = []
         x = np.clip(u, self.L, self.U)
-        f_motion = self.expected_forces(u)
+        f_model = self.expected_forces(u)
+        f_motion = f_model
         if self.use_feedback:
             y = None
             if f_meas is not None:
@@ -228,7 +235,7 @@ class FaultDetector:
             except (InputError, TypeError):
                 v0 = None
             if v0 is not None:
-                out += self._motion(k, f_motion, v0, v1, h)
+                out += self._motion(k, f_motion, f_model, v0, v1, h)
         return out
 
     # ------------------------------------------------------------ checks
@@ -418,7 +425,11 @@ class FaultDetector:
 
     # ------------------------------------------------------------ channel 2
 
-    def _motion(self, k: int, f_exp: np.ndarray, v0: np.ndarray, v1: np.ndarray, h: np.ndarray) -> list[Detection]:
+    def _motion(
+        self, k: int, f_exp: np.ndarray, f_model: np.ndarray, v0: np.ndarray, v1: np.ndarray, h: np.ndarray
+    ) -> list[Detection]:
+        """``f_exp``: the forces the residual takes as given (measured where measured); ``f_model``:
+        the model's, noise-free, for the signatures (see the module docstring)."""
         p = self.params
         rho = self.gain * (v1 - self.A * v0) - self.B @ f_exp
         psi = 0.5 * (h[0] + h[0] + math.remainder(h[1] - h[0], 2.0 * math.pi))
@@ -433,7 +444,7 @@ class FaultDetector:
             [du * (c * self.theta[0] + s * self.theta[1]), dv * (-s * self.theta[0] + c * self.theta[1]), self.theta[2]]
         )
         eps = rho - pred
-        sig = -self.B * f_exp  # columns: s_i = -b_i f_exp,i
+        sig = -self.B * f_model  # columns: s_i = -b_i f_model,i
         Ws = sig * self.W[:, None]
         inc = eps @ Ws - 0.5 * np.einsum("ij,ij->j", sig, Ws)
         active = np.array([kd == "" for kd in self.kind])

@@ -207,3 +207,13 @@ def test_closed_loop_stuck_then_moved_is_taken_out_of_the_allocation():
     assert all(r[0].u[1] == 0.0 for r in rows[first.effective_step :])
     n, e, _ = loop.plant.eta
     assert math.hypot(n - 5.0, e - 5.0) < 0.1
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_fault_free_hold_in_the_closed_loop_never_confirms_with_both_channels(seed):
+    """Ten minutes of fault-free hold, feedback noise 3 N, motion channel on: bow_starboard is held at
+    about 2.8 N, below the noise. Its motion hypothesis must not gather evidence from the noise that
+    its own measured force and the residual share."""
+    sc, loop, _ = closed_loop([], HOLD_AT_ORIGIN, 3.0, seed, 600.0)
+    assert loop.detector.detections == [], loop.detector.detections
+    assert all(s.state != CONFIRMED for s in loop.detector.status())
