@@ -249,18 +249,13 @@ def free_case(args):
 
 
 def run(quick: bool = False, workers: int | None = None) -> dict:
+    """Random faults, motion-only cases, the efficiency sweep and the fault-free hours (``fdi``)."""
     workers = workers or max(1, os.cpu_count() or 1)
     per_kind = 8 if quick else 104  # x 3 kinds = 312 random faults, 78 per thruster
     motion = 8 if quick else 60
     sweep = (0.95, 0.9, 0.85, 0.8, 0.7)
     per_sweep = 4 if quick else 20
     free_runs, free_len = (4, 300.0) if quick else (60, 600.0)  # 60 x 10 min = 10 h
-    steady_per_kind = 4 if quick else 24  # x 4 kinds = 96 faults in a hold, 24 per thruster
-    steady_free = 2 if quick else 12  # x 10 min = 2 h of healthy hold at 3 N of noise
-    steady_kinds = ("failed", "stuck", "degraded", "hold_stuck")
-    steady_cases = [
-        (200000 + 100 * i + j, kind, j % 4) for i, kind in enumerate(steady_kinds) for j in range(steady_per_kind)
-    ]
     cases = [(1000 + 10 * j + i, kind, j % 4, True, None) for i, kind in enumerate(KINDS) for j in range(per_kind)]
     motion_cases = [(50000 + j, "failed", j % 4, False, None) for j in range(motion)]
     sweep_cases = [
@@ -271,11 +266,23 @@ def run(quick: bool = False, workers: int | None = None) -> dict:
         motions = list(pool.map(fault_case, motion_cases, chunksize=4))
         sweeps = list(pool.map(fault_case, sweep_cases, chunksize=4))
         free = list(pool.map(free_case, [(7000 + j, free_len) for j in range(free_runs)]))
+    return summarise(faults, motions, sweeps, free, sweep)
+
+
+def run_steady(quick: bool = False, workers: int | None = None) -> dict:
+    """Faults injected during a steady hold, and fault-free holds at 3 N of noise (``fdi_steady``)."""
+    workers = workers or max(1, os.cpu_count() or 1)
+    free_len = 300.0 if quick else 600.0
+    steady_per_kind = 4 if quick else 24  # x 4 kinds = 96 faults in a hold, 24 per thruster
+    steady_free = 2 if quick else 12  # x 10 min = 2 h of healthy hold at 3 N of noise
+    steady_kinds = ("failed", "stuck", "degraded", "hold_stuck")
+    steady_cases = [
+        (200000 + 100 * i + j, kind, j % 4) for i, kind in enumerate(steady_kinds) for j in range(steady_per_kind)
+    ]
+    with ProcessPoolExecutor(workers) as pool:
         steadies = list(pool.map(steady_case, steady_cases, chunksize=2))
         steady_free_runs = list(pool.map(free_case, [(8000 + j, free_len, True) for j in range(steady_free)]))
-    res = summarise(faults, motions, sweeps, free, sweep)
-    res.update(summarise_steady(steadies, steady_free_runs))
-    return res
+    return summarise_steady(steadies, steady_free_runs)
 
 
 def _median(xs):

@@ -106,6 +106,7 @@ SECTIONS = [
     "whatif",
     "recorder",
     "fdi",
+    "fdi_steady",
     "capability",
     "soak",
     "respawn",
@@ -409,6 +410,15 @@ def bench_fdi(res: dict, quick: bool) -> None:
     t0 = time.perf_counter()
     res.update(fdi_campaign.run(quick))
     res["fdi_seconds"] = round(time.perf_counter() - t0, 1)
+
+
+def bench_fdi_steady(res: dict, quick: bool) -> None:
+    """The detection campaign's faults in a steady hold and fault-free holds (bench/fdi_campaign.py)."""
+    import fdi_campaign
+
+    t0 = time.perf_counter()
+    res.update(fdi_campaign.run_steady(quick))
+    res["fdi_steady_seconds"] = round(time.perf_counter() - t0, 1)
 
 
 # ====================================================================== executor probes
@@ -1475,6 +1485,7 @@ def main(argv=None) -> int:
         "whatif": lambda: bench_whatif(res, args.quick, workdir),
         "recorder": lambda: bench_recorder(res, args.quick, workdir),
         "fdi": lambda: bench_fdi(res, args.quick),
+        "fdi_steady": lambda: bench_fdi_steady(res, args.quick),
         "capability": lambda: __import__("capability_bench").run(res, args.quick),
         "soak": lambda: bench_soak(res, args.quick, workdir),
         "respawn": lambda: __import__("respawn_bench").run(res, args.quick, workdir, DOMAINS["respawn"]),
