@@ -6,8 +6,10 @@
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 JOBS   ?= 2
-# pytest-xdist workers of `make test` (each takes a whole file at a time).
-TEST_WORKERS ?= 2
+# pytest-xdist workers of `make test`, each taking a whole group at a time (a file, or the
+# wall-clock-bound files together: see test/conftest.py): two for the CPU-bound files on two cores,
+# one for the real-time graphs that mostly wait.
+TEST_WORKERS ?= 3
 
 # DDS stays on this machine unless the caller sets the range explicitly.
 ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -56,7 +58,7 @@ lint: setup
 # the 25 slowest are listed, so that the suite's time can be watched. The lint and the strict
 # docs build go first.
 test: lint docs
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=25 test
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=25 test
 
 # The two-namespace tests alone.
 test-netns: setup

@@ -237,7 +237,8 @@ class NetnsPair:
 
         ``down`` is taken as soon as the first end is down (a veth whose peer is down has
         no carrier: nothing passes either way from then on), ``up`` once both ends are
-        up again and have carrier (the link can carry traffic from then on).
+        up again and have carrier (the link can carry traffic from then on). Traffic may
+        pass a little before ``up``: from :attr:`restoring`, when the ends are set up.
         """
         _ip("-n", self.a.netns, "link", "set", self.a.dev, "down")
         down = time.time()
@@ -247,6 +248,8 @@ class NetnsPair:
                 max(0.0, seconds - (time.time() - down))
             )  # the partition's stated length, not a wait for an event
         finally:
+            #: The wall-clock time the last partition began to end: nothing passed before it.
+            self.restoring = time.time()
             self.link(True)
         return down, time.time()
 

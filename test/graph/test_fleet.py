@@ -21,6 +21,8 @@ from dp_interfaces.msg import AllocationStatus, ControllerStatus
 
 from .helpers import BIN, Probe, dp_run, run_cli, wait_until, write_scenario
 
+#: Long enough for every CLI call of the test to find both graphs running on a loaded host.
+DURATION_S = 60.0
 HOLD = [{"t": 0.0, "n": 1.0, "e": 1.0, "psi_deg": 0.0}]
 
 
@@ -36,7 +38,7 @@ def _levels(arrays, name: str) -> list[int]:
 def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
     runs = {}
     for vessel in ("vessel1", "vessel2"):
-        scenario = write_scenario(tmp_path / f"{vessel}.yaml", name=vessel, duration=35.0, setpoints=HOLD)
+        scenario = write_scenario(tmp_path / f"{vessel}.yaml", name=vessel, duration=DURATION_S, setpoints=HOLD)
         runs[vessel] = dp_run(procs, scenario, tmp_path / vessel, domain_id, "--realtime", "--namespace", vessel)
     topics = {}
     for vessel in runs:
@@ -126,12 +128,13 @@ def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
     for vessel in runs:
         summary = json.loads((tmp_path / vessel / "summary.json").read_text())
         assert summary["namespace"] == f"/{vessel}"
-        assert summary["sim_time"] == 35.0
+        assert summary["sim_time"] == DURATION_S
         bag = tmp_path / vessel / "bag"
         counts = message_counts(bag)
-        # The simulator ran every step of the 35 s (in real time the control nodes take the newest
+        # The simulator ran every step of the run (in real time the control nodes take the newest
         # state, so on a loaded host they may skip one: the control steps are not counted here).
-        assert counts[f"/{vessel}/dp/sim/thruster_force"] == 700 and counts[f"/{vessel}/dp/sim/odom"] == 701
+        steps = round(DURATION_S * 20.0)
+        assert counts[f"/{vessel}/dp/sim/thruster_force"] == steps and counts[f"/{vessel}/dp/sim/odom"] == steps + 1
         recorded = set(counts)
         # Every recorded topic carries the namespace, /clock aside; the whole contract is there.
         assert {n for n in recorded if not n.startswith(f"/{vessel}/")} == {"/clock"}

@@ -111,7 +111,9 @@ def test_drive_cabinet_partition_fails_safe(tmp_path, netns_pair, domain_id):
 
     messages = read_log(log)
     forces = [m for m in messages if m["topic"] == "force"]
-    cut = [m for m in forces if down < m["t"] < up]
+    # Cut off: from the link's going down to its ends' being set up again (traffic may pass
+    # a little before ``up``, which waits for the carrier to show).
+    cut = [m for m in forces if down < m["t"] < pair.restoring]
     first_zero = next((m for m in cut if all(f == 0.0 for f in m["force"])), None)
     assert first_zero is not None, "the drives never went to 0 N while cut off from the controllers"
     zero_s = first_zero["t"] - down
