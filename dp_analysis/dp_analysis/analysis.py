@@ -76,8 +76,7 @@ def iter_messages(bag: Path, topics=None, counts: dict | None = None):
     try:
         with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
             if counts is not None:
-                for c in reader.connections:
-                    counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+                counts.update(_counts(reader))
             ns = bag_namespace(bag, [c.topic for c in reader.connections])
             name = {c.topic: names.canonical(c.topic, ns) for c in reader.connections}
             wanted = [c for c in reader.connections if topics is None or name[c.topic] in topics]
@@ -98,14 +97,19 @@ def message_counts(bag: Path) -> dict[str, int]:
     check_bag(bag)
     try:
         with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
-            counts: dict[str, int] = defaultdict(int)
-            for c in reader.connections:
-                counts[c.topic] += c.msgcount
-            return dict(counts)
+            return _counts(reader)
     except Exception as exc:  # noqa: BLE001
         raise BagError(
             f"{bag}: cannot read the bag ({exc}); if the recorder was killed, run dp-replay --repair {bag}"
         ) from None
+
+
+def _counts(reader) -> dict[str, int]:
+    """``{topic: messages}`` from an open reader's index (a topic may have several connections)."""
+    counts: dict[str, int] = defaultdict(int)
+    for c in reader.connections:
+        counts[c.topic] += c.msgcount
+    return dict(counts)
 
 
 def read_messages(bag: Path, topics=None) -> tuple[dict[str, list], dict[str, int]]:

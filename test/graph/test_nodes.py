@@ -213,17 +213,15 @@ def test_out_of_range_parameter_exits_nonzero(domain_id, module, parameter, valu
     assert parameter in done.stderr and range_text in done.stderr
 
 
+def realtime_allocator(domain_id, control_rate: float = 20.0, **parameters) -> Harness:
+    """An allocator node on wall-clock timers, with ``parameters`` over its defaults."""
+    overrides = [Parameter("lockstep", value=False), Parameter("control_rate", value=control_rate)]
+    return Harness(domain_id, AllocatorNode, overrides + [Parameter(k, value=v) for k, v in parameters.items()])
+
+
 def test_realtime_watchdog_commands_zero_thrust(domain_id):
-    h = Harness(
-        domain_id,
-        AllocatorNode,
-        [
-            Parameter("lockstep", value=False),
-            Parameter("control_rate", value=50.0),
-            Parameter("watchdog_timeout", value=0.1),
-            Parameter("health_wait", value=0.0),  # no fault manager here: allocate at once
-        ],
-    )
+    # No fault manager here: allocate at once (health_wait 0).
+    h = realtime_allocator(domain_id, 50.0, watchdog_timeout=0.1, health_wait=0.0)
     try:
         h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
         h.listen(ros.TOPIC_THRUSTER_CMD, ThrusterCommand)
@@ -265,7 +263,7 @@ def test_realtime_allocator_takes_the_accommodation_from_health_until_configured
     """A restarted allocator (dp-run --respawn) allocates without a failed thruster from its first step on."""
     from dp_interfaces.msg import ThrusterHealth
 
-    h = Harness(domain_id, AllocatorNode, [Parameter("lockstep", value=False), Parameter("control_rate", value=20.0)])
+    h = realtime_allocator(domain_id)
     try:
         h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
         accommodated = [1.0, 1.0, 0.0, 1.0]
@@ -296,15 +294,7 @@ def test_realtime_allocator_holds_zero_thrust_until_it_knows_the_accommodation(d
     once ``health_wait`` is over."""
     from dp_interfaces.msg import ThrusterHealth
 
-    h = Harness(
-        domain_id,
-        AllocatorNode,
-        [
-            Parameter("lockstep", value=False),
-            Parameter("control_rate", value=20.0),
-            Parameter("health_wait", value=30.0),
-        ],
-    )
+    h = realtime_allocator(domain_id, health_wait=30.0)
     try:
         h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
         h.listen(ros.TOPIC_THRUSTER_CMD, ThrusterCommand)
@@ -330,15 +320,7 @@ def test_realtime_allocator_holds_zero_thrust_until_it_knows_the_accommodation(d
         h.close()
 
     # No fault manager at all: past health_wait it allocates with every thruster.
-    h = Harness(
-        domain_id,
-        AllocatorNode,
-        [
-            Parameter("lockstep", value=False),
-            Parameter("control_rate", value=20.0),
-            Parameter("health_wait", value=0.2),
-        ],
-    )
+    h = realtime_allocator(domain_id, health_wait=0.2)
     try:
         h.listen(ros.TOPIC_ALLOCATION, AllocationStatus)
         status = h.got[ros.TOPIC_ALLOCATION]
