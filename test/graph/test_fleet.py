@@ -128,7 +128,9 @@ def test_two_vessels_on_one_domain(tmp_path, procs, domain_id):
     for vessel in runs:
         summary = json.loads((tmp_path / vessel / "summary.json").read_text())
         assert summary["namespace"] == f"/{vessel}"
-        assert summary["sim_time"] == DURATION_S
+        # The analysed span: the whole steps every per-step topic holds. In real time a loaded host's
+        # control nodes may skip a state or two (they take the newest), so it may end a step short.
+        assert DURATION_S - 0.5 <= summary["sim_time"] <= DURATION_S
         bag = tmp_path / vessel / "bag"
         counts = message_counts(bag)
         # The simulator ran every step of the run (in real time the control nodes take the newest
