@@ -15,6 +15,10 @@ TEST_WORKERS ?= 3
 ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_AUTOMATIC_DISCOVERY_RANGE
 export VENV JOBS
+# Every node process imports numpy, rclpy and the project: without its bytecode cache (a
+# container's PYTHONDONTWRITEBYTECODE=1) each one compiles the project's modules again, about a
+# tenth of a short run's CPU. The caches go to __pycache__/ beside the sources, inside the checkout.
+unexport PYTHONDONTWRITEBYTECODE
 
 BOOTSTRAP := tools/bootstrap.sh
 

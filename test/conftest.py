@@ -48,6 +48,7 @@ _SLOW_FIRST = (
     WALL_CLOCK_GROUP,
     "test_report.py",
     "test_installed.py",
+    "test_soak.py",
     "test_detection.py",
     "test_capability.py",
     "test_lockstep.py",
