@@ -193,6 +193,25 @@ def test_clipped_clips_per_thruster_and_feeds_back_what_it_achieves(layout, taus
             assert 0.0 <= a.direction_error <= math.pi
 
 
+def test_direction_error_of_a_force_equal_to_its_demand_up_to_round_off_is_round_off():
+    """B B-dagger tau equals tau to round-off: its direction error is round-off too, not sqrt(eps) = 1e-8 rad."""
+    cfg = load_vehicle(CONFIG / "vehicle.yaml").thrusters
+    B = cfg.B
+    B_pinv = np.linalg.pinv(B)
+    authority = (424.0, 424.0, 85.0)
+    rng = np.random.default_rng(3)
+    for tau in [(-1189.66, -0.3333333333333333, -4.2e-198), (-5e-324, 800.92, -0.3333333333333333)] + list(
+        rng.normal(0.0, 300.0, (50, 3))
+    ):
+        tau_d = B @ (B_pinv @ np.asarray(tau))
+        scale, angle = direction_metrics(tau, tau_d, authority)
+        assert angle < 1e-14 and scale == pytest.approx(1.0, abs=1e-13)
+        batch_scale, batch_angle = direction_metrics_batch(np.array([tau]), np.array([tau_d]), authority)
+        assert (batch_scale[0], batch_angle[0]) == (scale, angle)
+    # And the far end: opposite vectors are pi apart, to round-off.
+    assert direction_metrics((1.0, 2.0, 3.0), (-1.0, -2.0, -3.0), authority)[1] == pytest.approx(math.pi, abs=1e-15)
+
+
 _component = st.one_of(st.just(0.0), st.floats(-1e4, 1e4), st.floats(-1e-6, 1e-6))
 
 

@@ -75,8 +75,20 @@ def direction_metrics(tau_uc, tau_d, authority) -> tuple[float, float]:
     xy = x0 * y0 + x1 * y1 + x2 * y2
     if yy == 0.0:
         return 0.0, 0.0
-    cos = max(-1.0, min(1.0, xy / (math.sqrt(xx) * math.sqrt(yy))))
-    return xy / xx, math.acos(cos)
+    # atan2(|x cross y|, x.y): exact to round-off near 0 and pi, where acos of the cosine loses half the
+    # digits (1e-8 rad for parallel vectors). Past float range (inf or nan terms) the clamped cosine decides.
+    angle = math.atan2(math.sqrt(_cross_squared(x0, x1, x2, y0, y1, y2)), xy)
+    if not math.isfinite(angle):
+        angle = math.acos(max(-1.0, min(1.0, xy / (math.sqrt(xx) * math.sqrt(yy)))))
+    return xy / xx, angle
+
+
+def _cross_squared(x0, x1, x2, y0, y1, y2):
+    """``|x cross y|^2``, on floats or arrays alike."""
+    c0 = x1 * y2 - x2 * y1
+    c1 = x2 * y0 - x0 * y2
+    c2 = x0 * y1 - x1 * y0
+    return c0 * c0 + c1 * c1 + c2 * c2
 
 
 def direction_metrics_batch(tau_uc: np.ndarray, tau_d: np.ndarray, authority) -> tuple[np.ndarray, np.ndarray]:
@@ -98,10 +110,12 @@ def direction_metrics_batch(tau_uc: np.ndarray, tau_d: np.ndarray, authority) ->
         # becomes 1, as max(-1, min(1, nan)) does for Python's floats in the scalar function.
         cos = np.fmax(-1.0, np.fmin(1.0, xy / (np.sqrt(xx) * np.sqrt(yy))))
         scale = xy / xx
+        exact = np.arctan2(np.sqrt(_cross_squared(x[:, 0], x[:, 1], x[:, 2], y[:, 0], y[:, 1], y[:, 2])), xy)
     nothing = yy == 0.0
     degenerate = still | nothing
     scale = np.where(still, 1.0, np.where(nothing, 0.0, scale))
-    angle = np.where(degenerate, 0.0, np.arccos(np.where(degenerate, 1.0, cos)))
+    clamped = np.arccos(np.where(degenerate, 1.0, cos))
+    angle = np.where(degenerate, 0.0, np.where(np.isfinite(exact), exact, clamped))
     return scale, angle
 
 
