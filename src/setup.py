@@ -15,6 +15,7 @@ setup(
         # and every scenario beside them (they name their vehicle as ../vehicle.yaml).
         ("share/dp_core/config", sorted(glob("../config/*.yaml"))),
         ("share/dp_core/config/scenarios", sorted(glob("../config/scenarios/*.yaml"))),
+        ("share/dp_core/config/vessels", sorted(glob("../config/vessels/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

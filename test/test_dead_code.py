@@ -26,7 +26,7 @@ USED_UNSEEN = {
 
 def test_vulture_finds_only_what_ros_argparse_and_dataclasses_read():
     res = subprocess.run(
-        [sys.executable, "-m", "vulture", *PACKAGES, "test", "bench", "--min-confidence", "60"],
+        [sys.executable, "-m", "vulture", *PACKAGES, "test", "bench", "tools", "--min-confidence", "60"],
         capture_output=True,
         text=True,
         cwd=ROOT,

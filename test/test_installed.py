@@ -117,6 +117,10 @@ def workspace(tmp_path_factory):
     return ws
 
 
+#: The scenario files of the paper report (``dp-paper``): its experiments, the methods comparison, experiment 5.
+REPORT_PREFIXES = ("paper-", "methods-", "exp-5-")
+
+
 def in_install_space(
     ws: Path, command: str, cwd: Path, domain_id: int, timeout: float = 120
 ) -> subprocess.CompletedProcess:
@@ -166,10 +170,12 @@ def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
     )
     assert check.returncode == 0, check.stdout + check.stderr
     needed = [Path(line) for line in check.stdout.split()]
-    assert {p.name for p in needed} == {p.name for p in (REPO / "config" / "scenarios").glob("*.yaml")} | {
-        "vehicle_six.yaml"
-    }
+    report = {p.name for p in (REPO / "config" / "scenarios").glob("*.yaml") if p.name.startswith(REPORT_PREFIXES)}
+    assert {p.name for p in needed} == report | {"vehicle_six.yaml"}
     assert all(p.is_relative_to(config) for p in needed), needed
+    # Every scenario and the vessel library are installed too, each beside what it names.
+    for source in (*(REPO / "config" / "scenarios").glob("*.yaml"), *(REPO / "config" / "vessels").glob("*.yaml")):
+        assert (config / source.relative_to(REPO / "config")).is_file(), source
     # And a node's own executable from lib/<package>, as `ros2 run` would start it: bad parameter -> exit 2.
     node = in_install_space(
         workspace,

@@ -13,6 +13,9 @@ every link of the result.
   in: rerun ``make bench`` and ``make docs`` and it follows.
 - ``paper-results.md``: ``runs/paper/report.md`` with its figures, when
   ``make run`` has written it; otherwise a page that says how to produce it.
+- ``current-term.md``: experiment 1 simulated with the paper's model and with
+  its ``dp_3dof`` twin (:mod:`dp_analysis.coupled_effect`), for the vehicle
+  file reference.
 
 ``make docs`` runs this before MkDocs. Exit code 2 when the results file is
 missing or names an absolute path (it is committed, and must not).
@@ -29,8 +32,12 @@ import shutil
 import sys
 from pathlib import Path
 
+from dp_analysis.coupled_effect import current_term_effect, markdown
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "generated"
+#: The run whose M nu_c_dot effect the vehicle file reference shows: experiment 1, in its current.
+CURRENT_TERM = "paper-1-nominal-aw.yaml"
 
 
 def bench_targets(path: Path) -> list[tuple]:
@@ -522,8 +529,12 @@ def main(argv=None) -> int:
     targets = bench_targets(ROOT / "bench" / "run_bench.py")
     (args.out / "performance.md").write_text(performance_page(res, targets))
     (args.out / "paper-results.md").write_text(paper_page(args.paper, args.out))
+    (args.out / "current-term.md").write_text(
+        markdown(current_term_effect(ROOT / "config" / "scenarios" / CURRENT_TERM))
+    )
     shown = args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out
-    print(f"gen_docs: wrote {shown / 'performance.md'} and {shown / 'paper-results.md'}")
+    written = ", ".join(str(shown / name) for name in ("performance.md", "paper-results.md", "current-term.md"))
+    print(f"gen_docs: wrote {written}")
     return 0
 
 

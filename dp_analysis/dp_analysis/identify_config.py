@@ -10,7 +10,7 @@ import yaml
 from dp_core.config import Loader, load_controller, load_vehicle
 from dp_core.errors import ConfigError, TuningError
 from dp_core.identification import Identification
-from dp_core.tuning import check_conditions, tune
+from dp_core.tuning import check_stability, tune
 from dp_core.vehicle import DOF
 
 #: Units of the velocity and of the force, per DOF, for reports.
@@ -134,7 +134,7 @@ def write_config(
     except ConfigError as exc:
         raise IdentifyError(f"--write-config: the written pair does not load: {exc}") from None
     try:
-        check_conditions(load_vehicle(vehicle_file).model, gains, design_T_v=ident.T_v)
+        check_stability(load_vehicle(vehicle_file).model, gains, design_T_v=ident.T_v)
         return {"ok": True, "condition": None, "message": ""}
     except TuningError as exc:
         return {

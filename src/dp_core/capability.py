@@ -47,6 +47,7 @@ import numpy as np
 from .allocation import METHODS, strategy_class
 from .config import VehicleConfig
 from .controller import ControllerGains
+from .coupled import DPModel
 from .errors import ConfigError, InputError, UnderactuatedError
 from .vehicle import RHO_AIR
 
@@ -174,17 +175,24 @@ def load_vectors(
     """
     if load not in LOADS:
         raise InputError(f"--load must be one of {', '.join(LOADS)}, got {load!r}")
-    d = np.array(vehicle.model.damping)
+    model = vehicle.model
+    if isinstance(model, DPModel) and (model.coriolis or any(model.quadratic_damping)):
+        raise InputError(
+            f"{vehicle.source}: static capability models a load linear in the current; model.kind "
+            f"{model.kind} with coriolis or quadratic_damping is not supported"
+        )
+    D = np.asarray(model.D, dtype=float)
     c, s = np.cos(angles), np.sin(angles)
-    zero = np.zeros_like(angles)
+    # D (cos beta, sin beta, 0) per direction: D's first two columns (a diagonal D's own d_u, d_v).
+    drag = np.outer(c, D[:, 0]) + np.outer(s, D[:, 1])
     if load == "current":
         # tau = -D nu_c, nu_c = V (cos beta, sin beta, 0).
-        return np.zeros((len(angles), 3)), -np.stack([d[0] * c, d[1] * s, zero], axis=1)
+        return np.zeros((len(angles), 3)), -drag
     wind = vehicle.wind
     if wind is None:
         raise InputError(f"--load wind needs the vehicle's wind: section; {vehicle.source} has none")
     # The current flows toward gamma + pi: nu_c = -V_c (cos gamma, sin gamma, 0), tau_c = -D nu_c.
-    tau_c = current_speed * np.stack([d[0] * c, d[1] * s, zero], axis=1)
+    tau_c = current_speed * drag
     half_rho = 0.5 * RHO_AIR
     # -tau_wind / V^2 at psi = 0, gamma = the direction the wind comes from.
     w = half_rho * np.stack(

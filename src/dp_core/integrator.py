@@ -1,4 +1,9 @@
-"""The one RK4 integrator of eqs. (1) and (5), in current and wind, for a single run and for a batch.
+"""The RK4 integrators: eqs. (1) and (5) written out for speed, and any right-hand side.
+
+:func:`rk4` is the paper's model (``model.kind: first_order``), in current and
+wind, for a single run and for a batch; :func:`rk4_system` is the same classical
+scheme over any right-hand side on a flat state tuple (the coupled DP model of
+:mod:`dp_core.coupled`). The tests check one against the other.
 
 :func:`rk4` is written over the six state components one by one with plain
 arithmetic operators, so the same code runs
@@ -117,3 +122,19 @@ def rk4(x, tau, h: float, substeps: int, mass, damping, current, wind=None, cos=
         v = v + h6 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
         r = r + h6 * (r1 + 2.0 * r2 + 2.0 * r3 + r4)
     return (n, e, psi, u, v, r)
+
+
+def rk4_system(f, x: tuple, h: float, substeps: int) -> tuple:
+    """``substeps`` classical RK4 steps of size ``h`` of ``x_dot = f(x)`` on a flat tuple of floats.
+
+    The weights 1, 2, 2, 1 of :func:`rk4`; ``f`` returns a tuple as long as ``x``.
+    """
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    for _ in range(substeps):
+        k1 = f(x)
+        k2 = f(tuple(a + h2 * b for a, b in zip(x, k1)))
+        k3 = f(tuple(a + h2 * b for a, b in zip(x, k2)))
+        k4 = f(tuple(a + h * b for a, b in zip(x, k3)))
+        x = tuple(a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4))
+    return x

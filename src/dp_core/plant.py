@@ -8,9 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate
+from .coupled import VesselModel
 from .errors import ConfigError, InputError
+from .integrator import rk4_system
 from .thrusters import ThrusterConfig
-from .vehicle import Current, VehicleModel, WindLoad
+from .vehicle import Current, WindLoad
 
 #: The physical fault kinds of a thruster (scenario key ``kind``).
 FAULT_KINDS = ("failed", "stuck", "degraded")
@@ -68,11 +70,19 @@ class Plant:
     act, and then changed by a physical fault (0 N failed, a constant force
     stuck, ``efficiency`` times the clipped command degraded): a real thruster
     cannot exceed its limits, whatever the allocator asked for.
+
+    A thruster with a drive (``time_constant`` or ``rate_limit``) does not give
+    that force at once: its force ``u`` is a state, integrated in the same RK4
+    as the vessel, ``u_dot = clamp((u_target - u) / T, -R, R)`` with the
+    clipped, faulted command as ``u_target``. A rate limit without a lag is
+    the exact ramp toward the target. Each substep's force is kept between its
+    start and its target, so it never leaves ``[L, U]``; the scenario loader
+    refuses a lag shorter than the substep, which RK4 could not follow.
     """
 
     def __init__(
         self,
-        vehicle: VehicleModel,
+        vehicle: VesselModel,
         thrusters: ThrusterConfig,
         current: Current = Current(),  # noqa: B008 - frozen dataclass: one immutable default is safe
         eta=(0.0, 0.0, 0.0),
@@ -91,6 +101,11 @@ class Plant:
         self._B_rows = tuple(tuple(row) for row in thrusters.B.tolist())
         self._L = tuple(thrusters.L.tolist())
         self._U = tuple(thrusters.U.tolist())
+        self._dynamic = thrusters.dynamic
+        self._lags = tuple(thrusters.time_constants.tolist())
+        self._rates = tuple(thrusters.rate_limits.tolist())
+        self._driven = tuple(t.has_dynamics for t in thrusters.thrusters)
+        self._g = vehicle.dynamics(self._vc, self._wind) if self._dynamic else None
         n = len(thrusters)
         self.faults: list[ThrusterFault | None] = [None] * n
         self._stuck: list[float] = [0.0] * n  # the held force of each stuck thruster
@@ -186,10 +201,57 @@ class Plant:
         return X, Y, N
 
     def step(self, u_cmd, dt: float, substeps: int) -> tuple[float, ...]:
-        """Hold the commanded forces over ``dt`` and integrate; returns the applied (true) forces."""
-        u = self.last_applied = tuple(self.applied_forces(u_cmd))
-        self.x = self.vehicle.integrate(self.x, self.generalised_force(u), dt, substeps, self._vc, self._wind)
+        """Hold the commanded forces over ``dt`` and integrate; returns the forces acting at its end (true, N)."""
+        target = tuple(self.applied_forces(u_cmd))
+        if not self._dynamic:
+            u = self.last_applied = target
+            self.x = self.vehicle.integrate(self.x, self.generalised_force(u), dt, substeps, self._vc, self._wind)
+            return u
+        h = dt / substeps
+        u = tuple(a if driven else t for a, t, driven in zip(self.last_applied, target, self._driven))
+        x = self.x
+        for _ in range(substeps):
+            z = rk4_system(self._joint(target, u), x + u + (0.0,), h, 1)
+            x = z[:6]
+            u = tuple(self._advance(i, a, b, t, h) for i, (a, b, t) in enumerate(zip(u, z[6:-1], target)))
+        self.x = x
+        self.last_applied = u
         return u
+
+    def _advance(self, i: int, start: float, integrated: float, target: float, h: float) -> float:
+        """Thruster ``i``'s force after one substep ``h`` from ``start``: kept between ``start`` and ``target``."""
+        if self._lags[i] == 0.0:  # a rate limit alone: the exact ramp
+            step = self._rates[i] * h if self._driven[i] else math.inf
+            return start + min(max(target - start, -step), step)
+        return min(max(integrated, min(start, target)), max(start, target))
+
+    def _joint(self, target, start):
+        """The right-hand side of the vessel, the lagged forces and the substep's clock ``s``, ``target`` held.
+
+        The state is ``(x, u, s)``. A lagged force is a state; a force with a
+        rate limit alone is the exact ramp from ``start``, evaluated at ``s``;
+        an instant thruster's is its target.
+        """
+        g = self._g
+        rows = self._B_rows
+        drives = tuple(zip(self._driven, self._lags, self._rates, start, target))
+        n = len(target)
+
+        def f(z):
+            s = z[-1]
+            forces = []
+            u_dot = []
+            for (driven, T, R, a, t), u in zip(drives, z[6 : 6 + n]):
+                if driven and T > 0.0:
+                    forces.append(u)
+                    u_dot.append(max(-R, min(R, (t - u) / T)))
+                else:
+                    forces.append(a + min(max(t - a, -R * s), R * s) if driven else t)
+                    u_dot.append(0.0)
+            tau = tuple(sum(b * force for b, force in zip(row, forces)) for row in rows)
+            return g(z[:6], tau) + tuple(u_dot) + (1.0,)
+
+        return f
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array(self.eta), np.array(self.nu)

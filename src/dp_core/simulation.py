@@ -24,7 +24,7 @@ import numpy as np
 
 from .accommodation import Accommodation
 from .allocation import Allocator
-from .config import WIND_WITH_DETECTION, Fault, Scenario
+from .config import COUPLED_WITH_DETECTION, DRIVES_WITH_DETECTION, WIND_WITH_DETECTION, Fault, Scenario
 from .controller import MotionController
 from .errors import ConfigError, UnderactuatedError
 from .fdi import FaultDetector
@@ -32,6 +32,7 @@ from .fdi_params import Detection, DetectorParams
 from .kinematics import as_transmitted
 from .plant import Plant
 from .rundata import RunData
+from .vehicle import VehicleModel
 
 
 class ClosedLoop:
@@ -65,10 +66,17 @@ class ClosedLoop:
         self.detector: FaultDetector | None = None
         if enabled and scenario.wind_load is not None:
             raise ConfigError(WIND_WITH_DETECTION, file=scenario.source, key="fault_detection")
-        if enabled:
+        model = vehicle.model
+        if enabled and not isinstance(model, VehicleModel):
+            raise ConfigError(
+                COUPLED_WITH_DETECTION.format(kind=model.kind), file=scenario.source, key="fault_detection"
+            )
+        if enabled and vehicle.thrusters.dynamic:
+            raise ConfigError(DRIVES_WITH_DETECTION, file=scenario.source, key="fault_detection")
+        if enabled and isinstance(model, VehicleModel):
             self.detector = FaultDetector(
                 vehicle.thrusters,
-                vehicle.model,
+                model,
                 scenario.dt,
                 detector_params or DetectorParams(),
                 scenario.feedback.present,

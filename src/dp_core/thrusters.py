@@ -23,6 +23,10 @@ class Thruster:
     ``position`` is ``(x, y)`` in the body frame (m, forward and starboard);
     ``direction`` is the unit thrust direction ``(c_x, c_y)``; ``lower`` and
     ``upper`` are the force limits ``L`` and ``U`` (N).
+
+    Its drive: ``time_constant`` ``T`` (s) of a first-order lag of the force and
+    ``rate_limit`` ``R`` (N/s), ``u_dot = clamp((u_cmd - u) / T, -R, R)``. The
+    defaults, 0 and infinity, give the paper's thruster: the force acts at once.
     """
 
     name: str
@@ -30,6 +34,8 @@ class Thruster:
     direction: tuple[float, float]
     lower: float
     upper: float
+    time_constant: float = 0.0
+    rate_limit: float = math.inf
 
     def __post_init__(self):
         key = f"thrusters.{self.name}"
@@ -53,6 +59,15 @@ class Thruster:
                 f"limits must satisfy L <= 0 <= U (0 N must be commandable), got L = {self.lower}, U = {self.upper}",
                 key=key,
             )
+        if not (math.isfinite(self.time_constant) and self.time_constant >= 0.0):
+            raise ConfigError(f"must be finite and >= 0 s, got {self.time_constant}", key="time_constant")
+        if math.isnan(self.rate_limit) or not self.rate_limit > 0.0:
+            raise ConfigError(f"must be > 0 N/s, got {self.rate_limit}", key="rate_limit")
+
+    @property
+    def has_dynamics(self) -> bool:
+        """True if its force lags or is rate limited (it is a state of the plant)."""
+        return self.time_constant > 0.0 or math.isfinite(self.rate_limit)
 
     @property
     def column(self) -> tuple[float, float, float]:
@@ -89,6 +104,21 @@ class ThrusterConfig:
     def U(self) -> np.ndarray:
         """Upper force limits (N), eq. (17)."""
         return np.array([t.upper for t in self.thrusters])
+
+    @property
+    def time_constants(self) -> np.ndarray:
+        """Force lag time constants ``T`` (s); 0: no lag."""
+        return np.array([t.time_constant for t in self.thrusters])
+
+    @property
+    def rate_limits(self) -> np.ndarray:
+        """Force rate limits ``R`` (N/s); infinity: none."""
+        return np.array([t.rate_limit for t in self.thrusters])
+
+    @property
+    def dynamic(self) -> bool:
+        """True if any thruster's force lags or is rate limited."""
+        return any(t.has_dynamics for t in self.thrusters)
 
     @property
     def B(self) -> np.ndarray:

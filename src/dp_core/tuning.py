@@ -308,3 +308,69 @@ def lure_systems(vehicle: VehicleModel, gains: ControllerGains) -> dict[str, Lur
         dof: LureSystem.for_dof(vehicle.mass[i], vehicle.damping[i], gains.K_p[i], gains.T_I[i], gains.P[i])
         for i, dof in enumerate(DOF)
     }
+
+
+#: What :func:`check_stability` checked, per model kind (the words ``dp-tune`` and the loader report).
+PAPER_CHECK = "the paper's conditions (20), (21), (29) and the positive realness of (27)/(28), per DOF"
+COUPLED_CHECK = "the eigenvalues of the coupled model's closed loop, linearised about rest in still water"
+
+
+def closed_loop_matrix(model, gains: ControllerGains) -> np.ndarray:
+    """The 9 x 9 system matrix of the P-PI loop on a vessel, linearised about rest in still water.
+
+    State ``[epsilon, nu, x]``: the body-frame position and heading error
+    ``epsilon = R^T(psi_ref) (eta - eta_ref)``, the velocity ``nu`` and the
+    anti-windup filter state ``x``. Unsaturated (``tau_d = tau_uc``)::
+
+        epsilon_dot = nu
+        M nu_dot    = -D nu + tau,      tau = K_p (-P epsilon - nu) + x
+        x_dot       = K_p (-P epsilon - nu) / T_I
+
+    Coriolis and quadratic damping are quadratic in ``nu_r`` and vanish from
+    the linearisation at rest. For diagonal ``M`` and ``D`` the matrix splits
+    into the three per-DOF loops of the paper's proof.
+    """
+    K_p, T_I, P = (np.array(v, dtype=float) for v in (gains.K_p, gains.T_I, gains.P))
+    M_inv = np.linalg.inv(np.asarray(model.M, dtype=float))
+    D = np.asarray(model.D, dtype=float)
+    # tau = G_eps epsilon + G_nu nu + x
+    G_eps, G_nu = np.diag(-K_p * P), np.diag(-K_p)
+    A = np.zeros((9, 9))
+    A[0:3, 3:6] = np.eye(3)
+    A[3:6, 0:3] = M_inv @ G_eps
+    A[3:6, 3:6] = M_inv @ (G_nu - D)
+    A[3:6, 6:9] = M_inv
+    A[6:9, 0:3] = np.diag(1.0 / T_I) @ G_eps
+    A[6:9, 3:6] = np.diag(1.0 / T_I) @ G_nu
+    return A
+
+
+def check_coupled_closed_loop(model, gains: ControllerGains) -> float:
+    """Raise :class:`TuningError` unless every eigenvalue of :func:`closed_loop_matrix` has a negative real part.
+
+    Returns the largest real part (1/s): the slowest mode's decay rate, negated.
+    """
+    eigenvalues = np.linalg.eigvals(closed_loop_matrix(model, gains))
+    worst = float(eigenvalues.real.max())
+    if not worst < 0.0:
+        raise TuningError(
+            "closed loop",
+            f"the linearised coupled closed loop has an eigenvalue {complex(eigenvalues[eigenvalues.real.argmax()]):.4g} "
+            "with a real part >= 0",
+        )
+    return worst
+
+
+def check_stability(model, gains: ControllerGains, design_T_v=None) -> str:
+    """The stability check that applies to ``model``, raising :class:`TuningError`; returns what was checked.
+
+    The paper's proof (:func:`check_conditions`) holds for its decoupled
+    first-order model (``kind`` ``first_order``). For a coupled vessel
+    (``dp_3dof``) it does not apply; the linearised coupled closed loop is
+    checked instead (:func:`check_coupled_closed_loop`).
+    """
+    if model.kind == "first_order":
+        check_conditions(model, gains, design_T_v)
+        return PAPER_CHECK
+    worst = check_coupled_closed_loop(model, gains)
+    return f"{COUPLED_CHECK} (largest real part {worst:.4g} 1/s)"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -132,9 +133,44 @@ class WindLoad:
         return np.stack([k_x * np.cos(gamma), k_y * np.sin(gamma), k_n * np.sin(2.0 * gamma)], axis=-1)
 
 
+class ModelSteps:
+    """What every vessel model offers on top of its ``integrate``: a checked :meth:`step`."""
+
+    kind: ClassVar[str]
+
+    def integrate(self, x, tau, dt, substeps, vc, wind=None) -> tuple:
+        raise NotImplementedError
+
+    def dynamics(self, vc, wind=None):
+        raise NotImplementedError
+
+    @staticmethod
+    def _checked(eta, nu, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return _validate.vector("eta", eta, 3), _validate.vector("nu", nu, 3), _validate.vector("tau", tau, 3)
+
+    def step(
+        self, eta, nu, tau, dt: float, substeps: int = 1, current: Current = Current(), wind: WindLoad | None = None
+    ):
+        """Integrate the model (eqs. (1) and (5) for the paper's) over ``dt`` with ``substeps`` fixed RK4 steps.
+
+        ``tau`` is held constant over the interval (zero-order hold); the
+        wind load, which turns with the heading, is evaluated in every stage.
+        Returns ``(eta, nu)`` as arrays.
+        """
+        eta, nu, tau = self._checked(eta, nu, tau)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be finite and > 0, got {dt}")
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps}")
+        x = self.integrate(
+            tuple(eta) + tuple(nu), tuple(tau), dt, int(substeps), current.ned, None if wind is None else wind.terms
+        )
+        return np.array(x[:3]), np.array(x[3:])
+
+
 @dataclass(frozen=True)
-class VehicleModel:
-    """Diagonal mass ``M`` and linear damping ``D`` of eq. (5).
+class VehicleModel(ModelSteps):
+    """Diagonal mass ``M`` and linear damping ``D`` of eq. (5) (vehicle file ``model.kind: first_order``).
 
     ``mass`` is ``[m_u, m_v, m_r]`` (kg, kg, kg m^2) including added mass;
     ``damping`` is ``[d_u, d_v, d_r]`` (N s/m, N s/m, N m s/rad).
@@ -142,6 +178,8 @@ class VehicleModel:
 
     mass: tuple[float, float, float]
     damping: tuple[float, float, float]
+
+    kind: ClassVar[str] = "first_order"
 
     def __post_init__(self):
         for name, values in (("mass", self.mass), ("damping", self.damping)):
@@ -218,26 +256,21 @@ class VehicleModel:
             (tau[2] - d_r * r) / m_r,
         )
 
-    def step(
-        self, eta, nu, tau, dt: float, substeps: int = 1, current: Current = Current(), wind: WindLoad | None = None
-    ):
-        """Integrate eqs. (1) and (5) over ``dt`` with ``substeps`` fixed RK4 steps.
+    def dynamics(self, vc, wind=None):
+        """``g(x, tau)``: eqs. (1) and (5) on the flat state tuple, with the current ``vc`` and ``wind`` bound.
 
-        ``tau`` is held constant over the interval (zero-order hold); the
-        wind load, which turns with the heading, is evaluated in every stage.
-        Returns ``(eta, nu)`` as arrays.
+        The form :func:`dp_core.integrator.rk4_system` integrates together with
+        other states (the thrusters' forces); :meth:`integrate` is the fast path.
         """
-        eta = _validate.vector("eta", eta, 3)
-        nu = _validate.vector("nu", nu, 3)
-        tau = _validate.vector("tau", tau, 3)
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be finite and > 0, got {dt}")
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps}")
-        x = self.integrate(
-            tuple(eta) + tuple(nu), tuple(tau), dt, int(substeps), current.ned, None if wind is None else wind.terms
-        )
-        return np.array(x[:3]), np.array(x[3:])
+        k_x, k_y, k_n, cb, sb = (0.0, 0.0, 0.0, 1.0, 0.0) if wind is None else wind
+        rhs = self._rhs
+
+        def g(x, tau):
+            c, s = math.cos(x[2]), math.sin(x[2])
+            cg, sg = cb * c + sb * s, sb * c - cb * s  # gamma = beta_w - psi
+            return rhs(x, (tau[0] + k_x * cg, tau[1] + k_y * sg, tau[2] + k_n * 2.0 * sg * cg), vc)
+
+        return g
 
     def integrate(self, x, tau, dt, substeps, vc, wind=None):
         """Fixed-step RK4 on the flat state tuple ``(n, e, psi, u, v, r)``; the unchecked inner loop of :meth:`step`.

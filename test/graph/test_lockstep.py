@@ -42,6 +42,20 @@ SIX = dict(
 )
 
 
+#: Fossen's supply vessel: coupled M and D (model.kind dp_3dof), six thrusters, one failed and accommodated.
+SUPPLY = dict(
+    duration=30.0,
+    vehicle=str(REPO / "config" / "vessels" / "supply.yaml"),
+    controller=str(REPO / "config" / "controller_auto.yaml"),
+    current={"speed": 0.5, "direction_deg": 20.0},
+    setpoints=[
+        {"t": 0.0, "n": 0.0, "e": 0.0, "psi_deg": 0.0},
+        {"t": 2.0, "n": 5.0, "e": 5.0, "psi_deg": 20.0},
+    ],
+    faults=[{"t": 10.0, "thruster": "bow_tunnel_1", "accommodate": True}],
+)
+
+
 @pytest.mark.parametrize(
     "anti_windup, method, case",
     [
@@ -53,11 +67,12 @@ SIX = dict(
         (True, "direct", SIX),
         (True, "qp", SIX),
         (True, "clipped", SIX),
+        (True, "scaled", SUPPLY),
     ],
-    ids=["aw", "no-aw", "clipped", "qp", "direct", "six-direct", "six-qp", "six-clipped"],
+    ids=["aw", "no-aw", "clipped", "qp", "direct", "six-direct", "six-qp", "six-clipped", "supply-dp3dof"],
 )
 def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup, method, case):
-    """Every allocation method, on the paper's vehicle and on the six-thruster one with one-way jets."""
+    """Every allocation method, on the paper's vehicle and the six-thruster one; and a coupled vessel."""
     scenario_file = write_scenario(
         tmp_path / f"{method}-{anti_windup}.yaml", anti_windup=anti_windup, allocation=method, **case
     )
@@ -104,6 +119,10 @@ def test_graph_matches_reference_to_1e9(tmp_path, procs, domain_id, anti_windup,
         # Accommodated from t = 14 s: the bow tunnel is commanded exactly 0 N from then on.
         assert np.all(graph.u_cmd[scenario.step_of(14.0) :, 2] == 0.0)
         assert written["allocation"] == method
+        return
+    if case is SUPPLY:
+        assert scenario.vehicle.model.kind == "dp_3dof"
+        assert np.all(graph.u_cmd[scenario.step_of(10.0) :, 0] == 0.0)
         return
     # Accommodated from t = 15 s: stern_port is commanded exactly 0 N from then on.
     k15 = scenario.step_of(15.0)

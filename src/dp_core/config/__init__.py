@@ -18,7 +18,15 @@ from .files import (
     config_dir_candidates,
     default_config_dir,
 )
-from .scenario_file import WIND_WITH_DETECTION, Fault, Scenario, Setpoint, load_scenario
+from .scenario_file import (
+    COUPLED_WITH_DETECTION,
+    DRIVES_WITH_DETECTION,
+    WIND_WITH_DETECTION,
+    Fault,
+    Scenario,
+    Setpoint,
+    load_scenario,
+)
 from .sections import MISSING, Loader, Section, read_section, rekey
 from .vehicle_file import (
     ControllerConfig,
@@ -51,5 +59,7 @@ __all__ = [
     "Fault",
     "Scenario",
     "WIND_WITH_DETECTION",
+    "COUPLED_WITH_DETECTION",
+    "DRIVES_WITH_DETECTION",
     "load_scenario",
 ]

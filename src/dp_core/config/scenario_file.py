@@ -129,6 +129,33 @@ WIND_WITH_DETECTION = (
 )
 
 
+#: Why a coupled vessel cannot have the fault detector on (yet).
+COUPLED_WITH_DETECTION = (
+    "fault detection is not supported for a vessel of model.kind {kind}: the detector's motion channel "
+    "predicts with the per-DOF first-order model, and the coupling would be read as a thruster fault; "
+    "set fault_detection: false"
+)
+
+
+#: Why thrusters with drives (lag, rate limit) cannot have the fault detector on (yet).
+DRIVES_WITH_DETECTION = (
+    "fault detection is not supported with thruster drives (time_constant, rate_limit): the detector's "
+    "feedback channel compares the force with the command, and the drive's lag would be read as a fault; "
+    "set fault_detection: false"
+)
+
+
+def _check_lags(vehicle, h: float, root: Section) -> None:
+    """Refuse a thruster lag that the plant's RK4 substep ``h`` (s) cannot resolve."""
+    for thruster in vehicle.thrusters.thrusters:
+        if 0.0 < thruster.time_constant < h:
+            raise root.error(
+                "sim_substeps",
+                f"thruster {thruster.name}'s time_constant {thruster.time_constant:g} s is shorter than the "
+                f"plant's RK4 substep 1 / (control_rate * sim_substeps) = {h:g} s; raise sim_substeps",
+            )
+
+
 def load_scenario(path: Path | str) -> Scenario:
     path = Path(path)
     root = read_section(path)
@@ -196,6 +223,7 @@ def load_scenario(path: Path | str) -> Scenario:
 
     vehicle_path = _relative(path, root.raw("vehicle", None), DEFAULT_VEHICLE, root, "vehicle")
     vehicle = load_vehicle(vehicle_path)
+    _check_lags(vehicle, 1.0 / (control_rate * sim_substeps), root)
     if wind is not None and vehicle.wind is None:
         raise root.error(
             "wind", f"the vehicle file {vehicle.source} has no wind: section (areas, length, coefficients)"
@@ -233,6 +261,10 @@ def load_scenario(path: Path | str) -> Scenario:
     fault_detection = root.boolean("fault_detection", False)
     if fault_detection and wind is not None and wind.speed > 0.0:
         raise root.error("fault_detection", WIND_WITH_DETECTION)
+    if fault_detection and vehicle.model.kind != "first_order":
+        raise root.error("fault_detection", COUPLED_WITH_DETECTION.format(kind=vehicle.model.kind))
+    if fault_detection and vehicle.thrusters.dynamic:
+        raise root.error("fault_detection", DRIVES_WITH_DETECTION)
     root.done()
     _check_faults(faults, vehicle)
     return Scenario(

@@ -8,10 +8,11 @@ from pathlib import Path
 from .._validate import as3
 from ..allocation import DEFAULT_MAX_CONDITION, METHODS, Allocator, QPSettings, strategy_class
 from ..controller import ControllerGains
+from ..coupled import BisScaling, DPModel, VesselModel
 from ..errors import ConfigError, TuningError, UnderactuatedError
 from ..plant import Feedback
 from ..thrusters import Thruster, ThrusterConfig
-from ..tuning import check_conditions, tune
+from ..tuning import check_stability, tune
 from ..vehicle import DOF, VehicleModel, WindCoefficients
 from .files import DEFAULT_CONTROLLER, DEFAULT_VEHICLE
 from .sections import Section, read_section, rekey
@@ -21,7 +22,8 @@ from .sections import Section, read_section, rekey
 class VehicleConfig:
     """The vehicle file: model (5)/(22), thrusters (8), allocation weights (9) and optional wind data."""
 
-    model: VehicleModel
+    #: ``model.kind: first_order`` (the paper's, the default) or ``dp_3dof`` (coupled).
+    model: VesselModel
     thrusters: ThrusterConfig
     weights: tuple[float, ...]
     max_condition: float = DEFAULT_MAX_CONDITION
@@ -66,11 +68,24 @@ class ControllerConfig:
     #: (s, surge, sway, yaw); (20) and (21) are checked against it and (29)
     #: against the vehicle's own ``m`` and ``d``.
     design_T_v: tuple[float, float, float] | None = None
+    #: The stability check made against the vehicle (see :func:`dp_core.tuning.check_stability`); "" if none.
+    stability_check: str = ""
 
 
-def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
-    root = read_section(Path(path))
-    model_sec = root.section("model")
+#: ``model.kind``: the paper's decoupled first-order model, or the coupled low-speed DP model.
+MODEL_KINDS = ("first_order", "dp_3dof")
+
+
+def _model(model_sec: Section) -> VesselModel:
+    kind = model_sec.string("kind", "first_order")
+    if kind not in MODEL_KINDS:
+        raise model_sec.error("kind", f"must be one of {', '.join(MODEL_KINDS)}, got {kind!r}")
+    model = _first_order(model_sec) if kind == "first_order" else _dp_3dof(model_sec)
+    model_sec.done()
+    return model
+
+
+def _first_order(model_sec: Section) -> VehicleModel:
     values: dict[str, dict[str, float]] = {}
     for dof in DOF:
         dof_sec = model_sec.section(dof)
@@ -88,8 +103,49 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
                 "damping": dof_sec.number("damping", positive=True),
             }
         dof_sec.done()
-    model_sec.done()
-    model = VehicleModel(as3(values[d]["mass"] for d in DOF), as3(values[d]["damping"] for d in DOF))
+    return VehicleModel(as3(values[d]["mass"] for d in DOF), as3(values[d]["damping"] for d in DOF))
+
+
+def _dp_3dof(model_sec: Section) -> DPModel:
+    M, D = model_sec.raw("M"), model_sec.raw("D")
+    for name, value in (("M", M), ("D", D)):
+        if not (
+            isinstance(value, list)
+            and len(value) == 3
+            and all(
+                isinstance(row, list)
+                and len(row) == 3
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row)
+                for row in value
+            )
+        ):
+            raise model_sec.error(name, f"must be a 3 x 3 matrix, three rows of three numbers, got {value!r}")
+    if "bis" in model_sec.data:
+        bis_sec = model_sec.section("bis")
+        try:
+            bis = BisScaling(bis_sec.number("L"), bis_sec.number("mass"), bis_sec.number("g", 9.81))
+        except ConfigError as exc:
+            raise rekey(exc, model_sec) from None
+        bis_sec.done()
+        M, D = bis.dimensional(M, D)
+    model_sec.seen.add("bis")
+    quad = model_sec.raw("quadratic_damping", [0.0, 0.0, 0.0])
+    if not (
+        isinstance(quad, list)
+        and len(quad) == 3
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in quad)
+    ):
+        raise model_sec.error("quadratic_damping", f"must be 3 numbers (d_uu, d_vv, d_rr), got {quad!r}")
+    coriolis = model_sec.boolean("coriolis", False)
+    try:
+        return DPModel(M, D, coriolis, as3(float(v) for v in quad))
+    except ConfigError as exc:
+        raise rekey(exc, model_sec) from None
+
+
+def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
+    root = read_section(Path(path))
+    model = _model(root.section("model"))
 
     thrusters = []
     for item in root.items("thrusters"):
@@ -97,10 +153,25 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
         direction = math.radians(item.number("direction_deg"))
         position = (item.number("x"), item.number("y"))
         lower, upper = item.number("lower"), item.number("upper")
+        time_constant = item.number("time_constant", 0.0)
+        rate_limit = item.number("rate_limit") if "rate_limit" in item.data else math.inf
+        item.seen.add("rate_limit")
         try:
-            thrusters.append(Thruster(name, position, (math.cos(direction), math.sin(direction)), lower, upper))
+            thrusters.append(
+                Thruster(
+                    name,
+                    position,
+                    (math.cos(direction), math.sin(direction)),
+                    lower,
+                    upper,
+                    time_constant,
+                    rate_limit,
+                )
+            )
         except ConfigError as exc:
-            raise ConfigError(exc.reason, file=str(root.file), key=item.path) from None
+            # The drive's own keys are named; the rest of a thruster's checks concern the item as a whole.
+            key = f"{item.path}.{exc.key}" if exc.key in ("time_constant", "rate_limit") else item.path
+            raise ConfigError(exc.reason, file=str(root.file), key=key) from None
         item.done()
     try:
         config = ThrusterConfig(tuple(thrusters))
@@ -235,10 +306,12 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
         if vehicle is None:
             raise root.error("auto", "auto: true needs the vehicle model to tune against")
         try:
+            # The rules (23)-(25) see a coupled vessel's per-DOF approximation; its own check follows.
             gains = tune(vehicle.model.T_v, vehicle.model.K_v, beta=beta, rho=rho)
+            checked = check_stability(vehicle.model, gains)
         except TuningError as exc:
             raise root.error("auto", str(exc)) from None
-        return ControllerConfig(gains, True, beta, rho, str(root.file))
+        return ControllerConfig(gains, True, beta, rho, str(root.file), stability_check=checked)
     design_T_v: tuple[float, float, float] | None = None
     if "designed_for" in root.data:
         design = root.section("designed_for")
@@ -267,9 +340,10 @@ def load_controller(path: Path | str = DEFAULT_CONTROLLER, vehicle: VehicleConfi
     gains_sec.done()
     root.done()
     gains = ControllerGains(*(as3(per_dof[d][j] for d in DOF) for j in range(3)))
+    checked = ""
     if check and vehicle is not None:
         try:
-            check_conditions(vehicle.model, gains, design_T_v)
+            checked = check_stability(vehicle.model, gains, design_T_v)
         except TuningError as exc:
             raise root.error("gains", str(exc)) from None
-    return ControllerConfig(gains, False, beta, rho, str(root.file), design_T_v)
+    return ControllerConfig(gains, False, beta, rho, str(root.file), design_T_v, checked)
