@@ -219,7 +219,8 @@ def run_on_simulator(vehicle_file: Path, work: Path, nav_noise: bool, progress: 
 # ---------------------------------------------------------------- outputs
 
 
-def result_dict(ident: Identification, signals: Signals, source: dict, truth=None) -> dict:
+def result_dict(ident: Identification, signals: Signals, source: dict, truth=None, kind: str = "first_order") -> dict:
+    """The result; ``truth`` ``(T_v, K_v)`` of the simulated vessel of model ``kind``, when known."""
     out = ident.as_dict()
     out["odometry_topic"] = signals.odometry_topic
     out["method"] = "output-error fit of the ZOH-exact first-order model (22), 95 % CIs by the delta method"
@@ -231,6 +232,14 @@ def result_dict(ident: Identification, signals: Signals, source: dict, truth=Non
             "T_v": [100.0 * (a - b) / b for a, b in zip(ident.T_v, T_true)],
             "K_v": [100.0 * (a - b) / b for a, b in zip(ident.K_v, K_true)],
         }
+        if kind != "first_order":
+            # A coupled vessel has no per-DOF first-order model: the truth is its diagonal approximation,
+            # and what the coupling costs a per-DOF fit is the variance it leaves unexplained.
+            out["coupling"] = {
+                "model_kind": kind,
+                "truth_is": "the per-DOF approximation T_v = M_ii / D_ii, K_v = 1 / D_ii",
+                "unexplained": [1.0 - float(f.r2) for f in ident.fits],
+            }
     return out
 
 
@@ -250,6 +259,12 @@ def format_result(result: dict) -> str:
             line += f" {result['error_pct']['T_v'][i]:>+7.3f}% {result['error_pct']['K_v'][i]:>+7.3f}%"
         lines.append(line)
     lines.append("units: K_v (m/s)/N (surge, sway), (rad/s)/(N m) (yaw); m kg, kg, kg m^2; d N s/m, N s/m, N m s/rad")
+    if "coupling" in result:
+        left = ", ".join(f"{dof} {u:.3g}" for dof, u in zip(DOF, result["coupling"]["unexplained"]))
+        lines.append(
+            f"coupled vessel ({result['coupling']['model_kind']}): the errors are against "
+            f"{result['coupling']['truth_is']}; the per-DOF fit leaves 1 - R^2 = {left} of the variance unexplained"
+        )
     if result.get("current_ned") is not None:
         vn, ve = result["current_ned"]
         lines.append(f"bias: a current constant in NED, fitted as V_n = {vn:.4g} m/s, V_e = {ve:.4g} m/s")
@@ -317,7 +332,7 @@ def run(args) -> int:
     _check_target(config_dir, "--write-config", ("vehicle.yaml", "controller.yaml"))
     with contextlib.ExitStack() as stack:
         work = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="dp-identify-")))
-        truth = None
+        truth, kind = None, "first_order"
         if args.vehicle:
             vehicle_file = Path(args.vehicle)
             try:
@@ -325,6 +340,7 @@ def run(args) -> int:
             except ConfigError as exc:
                 raise IdentifyError(str(exc)) from None
             truth = (vehicle.model.T_v, vehicle.model.K_v)
+            kind = vehicle.model.kind
             bag = run_on_simulator(vehicle_file, work, args.nav_noise, not args.no_progress)
             source = {"vehicle": str(vehicle_file.resolve()), "nav_noise": dict(NAV_NOISE) if args.nav_noise else None}
         else:
@@ -332,7 +348,7 @@ def run(args) -> int:
             source = {"bag": str(bag.resolve())}
         signals = signals_from_bag(bag)
         ident = fit_signals(signals)
-        result = result_dict(ident, signals, source, truth)
+        result = result_dict(ident, signals, source, truth, kind)
         if config_dir is not None:
             stage = work / "config"
             stage.mkdir()
