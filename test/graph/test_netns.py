@@ -198,7 +198,9 @@ def test_vessel_keeps_station_through_a_shore_partition(tmp_path, netns_pair, do
     status = pair.run(shore, [BIN / "dp-status", "--once", "--json", "--timeout", "20"], domain_id, timeout=60)
 
     _, shore_err = on_shore.communicate(timeout=90)
-    _, vessel_err = on_vessel.communicate(timeout=30)
+    # The vessel's dp-run ends by itself (its final step, the linger, then stopping its four nodes):
+    # once, on a loaded two-core host, that took more than 30 s after the shore's had ended.
+    _, vessel_err = on_vessel.communicate(timeout=90)
     assert on_shore.returncode == 0, shore_err
     assert on_vessel.returncode == 0, vessel_err
 
