@@ -92,6 +92,19 @@ class BatchLoop:
         events=(),
         method: str | None = None,
     ):
+        if vehicle.model.kind != "first_order":
+            raise ConfigError(
+                f"is {vehicle.model.kind}: the batch simulation (dynamic capability, what-if batches) integrates "
+                "the paper's first-order model only; use the single-run simulation",
+                file=vehicle.source,
+                key="model.kind",
+            )
+        if vehicle.thrusters.dynamic:
+            raise ConfigError(
+                "the batch simulation models instant thrusters only: a time_constant or rate_limit is given",
+                file=vehicle.source,
+                key="thrusters",
+            )
         self.vehicle = vehicle
         self.allocator: Allocator = vehicle.allocator(method)
         self.strategy = self.allocator.strategy
@@ -118,19 +131,6 @@ class BatchLoop:
         )
         # What each row's allocator knows (removed columns): by default what failed.
         self.known = self.failed.copy() if known is None else _rows("known", known, n_thr, K).astype(bool)
-        if vehicle.model.kind != "first_order":
-            raise ConfigError(
-                f"is {vehicle.model.kind}: the batch simulation (dynamic capability, what-if batches) integrates "
-                "the paper's first-order model only; use the single-run simulation",
-                file=vehicle.source,
-                key="model.kind",
-            )
-        if vehicle.thrusters.dynamic:
-            raise ConfigError(
-                "the batch simulation models instant thrusters only: a time_constant or rate_limit is given",
-                file=vehicle.source,
-                key="thrusters",
-            )
         self._m, self._d = vehicle.model.mass, vehicle.model.damping  # floats, as in the single run
         self._B = vehicle.thrusters.B  # the physical B (the plant's)
         self._L = vehicle.thrusters.L

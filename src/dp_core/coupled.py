@@ -159,14 +159,19 @@ class DPModel(ModelSteps):
         return tuple(float(self.damping_matrix[i][i]) for i in range(3))  # type: ignore[return-value]
 
     @property
+    def per_dof(self) -> VehicleModel:
+        """The per-DOF approximation: the first-order model of the diagonals of ``M`` and ``D``."""
+        return VehicleModel(self.mass, self.damping)
+
+    @property
     def T_v(self) -> np.ndarray:
         """``M_ii / D_ii`` (s): the time constants of the per-DOF approximation, eq. (22)."""
-        return np.array(self.mass) / np.array(self.damping)
+        return self.per_dof.T_v
 
     @property
     def K_v(self) -> np.ndarray:
         """``1 / D_ii``: the gains of the per-DOF approximation, eq. (22)."""
-        return 1.0 / np.array(self.damping)
+        return self.per_dof.K_v
 
     def coriolis_matrix(self, nu_r) -> np.ndarray:
         """``C(nu_r)`` (zero without ``coriolis``)."""

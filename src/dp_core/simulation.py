@@ -24,7 +24,7 @@ import numpy as np
 
 from .accommodation import Accommodation
 from .allocation import Allocator
-from .config import COUPLED_WITH_DETECTION, DRIVES_WITH_DETECTION, WIND_WITH_DETECTION, Fault, Scenario
+from .config import Fault, Scenario, detection_unsupported
 from .controller import MotionController
 from .errors import ConfigError, UnderactuatedError
 from .fdi import FaultDetector
@@ -64,16 +64,11 @@ class ClosedLoop:
         self.k = 0
         enabled = scenario.fault_detection if fault_detection is None else fault_detection
         self.detector: FaultDetector | None = None
-        if enabled and scenario.wind_load is not None:
-            raise ConfigError(WIND_WITH_DETECTION, file=scenario.source, key="fault_detection")
+        unsupported = detection_unsupported(vehicle, scenario.wind_load is not None)
+        if enabled and unsupported:
+            raise ConfigError(unsupported, file=scenario.source, key="fault_detection")
         model = vehicle.model
-        if enabled and not isinstance(model, VehicleModel):
-            raise ConfigError(
-                COUPLED_WITH_DETECTION.format(kind=model.kind), file=scenario.source, key="fault_detection"
-            )
-        if enabled and vehicle.thrusters.dynamic:
-            raise ConfigError(DRIVES_WITH_DETECTION, file=scenario.source, key="fault_detection")
-        if enabled and isinstance(model, VehicleModel):
+        if enabled and isinstance(model, VehicleModel):  # always, past the check: it narrows the type
             self.detector = FaultDetector(
                 vehicle.thrusters,
                 model,

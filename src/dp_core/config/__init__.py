@@ -19,12 +19,11 @@ from .files import (
     default_config_dir,
 )
 from .scenario_file import (
-    COUPLED_WITH_DETECTION,
-    DRIVES_WITH_DETECTION,
     WIND_WITH_DETECTION,
     Fault,
     Scenario,
     Setpoint,
+    detection_unsupported,
     load_scenario,
 )
 from .sections import MISSING, Loader, Section, read_section, rekey
@@ -59,7 +58,6 @@ __all__ = [
     "Fault",
     "Scenario",
     "WIND_WITH_DETECTION",
-    "COUPLED_WITH_DETECTION",
-    "DRIVES_WITH_DETECTION",
+    "detection_unsupported",
     "load_scenario",
 ]

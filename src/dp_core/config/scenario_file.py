@@ -145,6 +145,17 @@ DRIVES_WITH_DETECTION = (
 )
 
 
+def detection_unsupported(vehicle: VehicleConfig, windy: bool) -> str | None:
+    """Why the fault detector cannot run on ``vehicle`` (in a wind if ``windy``), or None if it can."""
+    if windy:
+        return WIND_WITH_DETECTION
+    if vehicle.model.kind != "first_order":
+        return COUPLED_WITH_DETECTION.format(kind=vehicle.model.kind)
+    if vehicle.thrusters.dynamic:
+        return DRIVES_WITH_DETECTION
+    return None
+
+
 def _check_lags(vehicle, h: float, root: Section) -> None:
     """Refuse a thruster lag that the plant's RK4 substep ``h`` (s) cannot resolve."""
     for thruster in vehicle.thrusters.thrusters:
@@ -259,12 +270,9 @@ def load_scenario(path: Path | str) -> Scenario:
         root.integer("feedback_seed", vehicle.feedback.seed, minimum=0),
     )
     fault_detection = root.boolean("fault_detection", False)
-    if fault_detection and wind is not None and wind.speed > 0.0:
-        raise root.error("fault_detection", WIND_WITH_DETECTION)
-    if fault_detection and vehicle.model.kind != "first_order":
-        raise root.error("fault_detection", COUPLED_WITH_DETECTION.format(kind=vehicle.model.kind))
-    if fault_detection and vehicle.thrusters.dynamic:
-        raise root.error("fault_detection", DRIVES_WITH_DETECTION)
+    unsupported = detection_unsupported(vehicle, wind is not None and wind.speed > 0.0)
+    if fault_detection and unsupported:
+        raise root.error("fault_detection", unsupported)
     root.done()
     _check_faults(faults, vehicle)
     return Scenario(
