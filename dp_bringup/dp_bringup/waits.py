@@ -70,7 +70,9 @@ class Waiter:
         deadline = time.monotonic() + limit
         while not predicate():
             self.check()
-            if time.monotonic() > deadline:
+            # Asked again past the deadline: check() may itself take long (it restarts a dead node
+            # under --respawn), and a condition that came true meanwhile is no timeout.
+            if time.monotonic() > deadline and not predicate():
                 raise RunError(f"timed out after {limit:.0f} s waiting for {what}", exit_code=EXIT_TIMEOUT)
             self._event.wait(POLL_S)
 
