@@ -24,13 +24,14 @@ BOOTSTRAP := tools/bootstrap.sh
 
 REQS          := pyproject.toml requirements/bootstrap.txt
 IFACE_SOURCES := dp_interfaces/package.xml dp_interfaces/CMakeLists.txt \
-                 $(wildcard dp_interfaces/msg/*.msg) $(wildcard dp_interfaces/srv/*.srv)
+                 $(wildcard dp_interfaces/msg/*.msg) $(wildcard dp_interfaces/srv/*.srv) \
+                 $(wildcard dp_interfaces/action/*.action)
 
 STAMP_PIP        := $(VENV)/.stamp-pip
 STAMP_MEND       := $(VENV)/.stamp-mend
 STAMP_INTERFACES := $(VENV)/.stamp-interfaces
 
-.PHONY: all venv setup lint test test-netns run bench docs docs-figures clean
+.PHONY: all venv setup lint test test-netns browser run bench docs docs-figures clean
 .DELETE_ON_ERROR:
 
 all: setup
@@ -61,8 +62,13 @@ lint: setup
 # Every test, the two-namespace ones (marker netns: root only, they skip elsewhere) among them;
 # the 25 slowest are listed, so that the suite's time can be watched. The lint and the strict
 # docs build go first.
-test: lint docs
+test: lint docs browser
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=25 test
+
+# The console's browser tests drive Debian's chromium. As root (CI) it is installed when missing;
+# otherwise nothing is done, and those tests skip, naming why (README: "The operator console").
+browser:
+	@bash $(BOOTSTRAP) browser
 
 # The two-namespace tests alone.
 test-netns: setup

@@ -66,6 +66,13 @@
     stop_time: 0.0                      # s of sim time from which no demand is computed; 0: never
     # open_loop: {t: [...], X: [...], Y: [...], N: [...]}   # optional (s, N, N, N m): bypass the loops and
     #   demand these forces, each from its time (identification; dp-run sets it from a scenario's open_loop:)
+    # geofence: {n: [...], e: [...]}    # optional (m, NED): the vertices; a set-point outside is refused
+    #   (dp-run sets it from a scenario's geofence:)
+    goto:                               # the dp/goto action
+      position_tolerance: 0.5           # m, a goal is reached within this distance
+      heading_tolerance_deg: 2.0        # deg, and within this heading
+      settle_time: 2.0                  # s, held within both for this long
+      feedback_rate: 5.0                # Hz of the controller's clock, feedback at most this often
 
 /**/allocator:
   ros__parameters:

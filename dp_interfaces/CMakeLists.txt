@@ -17,6 +17,7 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ThrusterCommand.msg"
@@ -25,10 +26,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerStatus.msg"
   "msg/FaultDetectorStatus.msg"
   "msg/SensorSync.msg"
+  "msg/SetpointResult.msg"
   "srv/SetThrusterFault.srv"
   "srv/SetAllocatorConfig.srv"
   "srv/RunUntil.srv"
-  DEPENDENCIES std_msgs geometry_msgs
+  "action/GoTo.action"
+  DEPENDENCIES std_msgs geometry_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

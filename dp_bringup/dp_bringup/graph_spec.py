@@ -129,6 +129,7 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool, namespace: st
         "open_loop": scenario.open_loop is not None,
         "namespace": namespace,
         "current": {"speed": scenario.current.speed, "direction_deg": scenario.degrees["current.direction_deg"]},
+        **({"geofence": [list(v) for v in scenario.geofence.vertices]} if scenario.geofence is not None else {}),
     }
     common = {
         "vehicle_file": str(scenario.vehicle.source),
@@ -174,6 +175,7 @@ def node_parameters(scenario: Scenario, bag: Path, realtime: bool, namespace: st
                 "controller_file": str(scenario.controller.source),
                 "stop_time": 0.0 if realtime else scenario.duration,
                 **({"open_loop": scenario.open_loop.arrays()} if scenario.open_loop is not None else {}),
+                **({"geofence": _geofence(scenario.geofence)} if scenario.geofence is not None else {}),
             }
         },
         "/**/allocator": {
@@ -241,6 +243,11 @@ def parse_nodes(value: str | None, realtime: bool, no_timeline: bool) -> frozens
     if unknown:
         raise ValueError(f"--nodes: unknown node {', '.join(repr(n) for n in unknown)}; known: {', '.join(NODE_NAMES)}")
     return frozenset(names)
+
+
+def _geofence(fence) -> dict:
+    """The controller's ``geofence.n`` and ``geofence.e``: the vertices' coordinates (m)."""
+    return {"n": [float(v[0]) for v in fence.vertices], "e": [float(v[1]) for v in fence.vertices]}
 
 
 def _rate_limits(vehicle) -> str:

@@ -117,6 +117,9 @@ class RecorderNode(Node):
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             wanted = topic.startswith(self._prefix) or topic in self._on_demand
+            # Hidden topics (a part of the name starts with "_": an action's feedback and status)
+            # are plumbing, as ros2 bag leaves them out by default; their types are not messages.
+            wanted = wanted and not any(part.startswith("_") for part in topic.split("/"))
             if wanted and topic not in self._subs and topic != self._status_topic and len(types) == 1:
                 try:
                     self._record(topic, types[0])

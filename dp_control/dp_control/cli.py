@@ -27,7 +27,10 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from dp_graph import ros  # sets the discovery range before rclpy loads
+from dp_interfaces.msg import SetpointResult  # noqa: E402
 from dp_interfaces.srv import SetThrusterFault  # noqa: E402
+
+from .goto_client import wait_for_goal  # noqa: E402
 
 #: How long one attempt waits for its acknowledgement before sending again (s);
 #: doubled per attempt up to the maximum.
@@ -166,9 +169,17 @@ def _domain() -> str:
 
 
 def setpoint_main(argv: list[str] | None = None) -> int:
-    """``dp-setpoint N E PSI_DEG [--namespace NS]``: send a set-point and wait for the controller to take it."""
+    """``dp-setpoint N E PSI_DEG [--wait] [--namespace NS]``: send a set-point and wait for the controller.
+
+    Without ``--wait`` it is published on ``dp/setpoint`` and the command ends at the controller's
+    answer (taken, or refused with the reason). With ``--wait`` it is a ``dp/goto`` goal, and the
+    command prints the goal's feedback with a progress bar until the vessel is there or ``--timeout``.
+    """
     parser = argparse.ArgumentParser(
-        prog="dp-setpoint", description="Send a position set-point to the controller (dp/setpoint)."
+        prog="dp-setpoint",
+        description="Send a position set-point to the controller (dp/setpoint; with --wait the dp/goto action).",
+        epilog="exit codes: 0 taken (--wait: reached); 1 refused, not reached, or not answered in time; "
+        "2 bad arguments; 3 no controller found",
     )
     parser.add_argument("n", type=float, help="north position (m)")
     parser.add_argument("e", type=float, help="east position (m)")
@@ -179,49 +190,84 @@ def setpoint_main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--timeout",
         type=float,
-        default=10.0,
-        help="seconds to find the controller and get its acknowledgement (default 10)",
+        default=None,
+        help="seconds to find the controller and get its answer (default 10); with --wait, to reach the "
+        "set-point too (default 300)",
+    )
+    parser.add_argument(
+        "--wait", action="store_true", help="send it as a dp/goto goal and follow it until reached (progress bar)"
+    )
+    parser.add_argument(
+        "--position-tolerance",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="--wait: reached within M m (default: the controller's)",
+    )
+    parser.add_argument(
+        "--heading-tolerance",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="--wait: and within DEG deg (default: the controller's)",
+    )
+    parser.add_argument(
+        "--settle-time", type=float, default=0.0, metavar="S", help="--wait: held for S s (default: the controller's)"
     )
     args = parser.parse_args(argv)
     if not all(math.isfinite(v) for v in (args.n, args.e, args.psi_deg)):
         parser.error("N, E and PSI_DEG must be finite numbers")
+    if args.timeout is None:
+        args.timeout = 300.0 if args.wait else 10.0
     _check_timeout(parser, args.timeout)
+    for flag in ("position_tolerance", "heading_tolerance", "settle_time"):
+        value = getattr(args, flag)
+        if not (math.isfinite(value) and value >= 0.0):
+            parser.error(f"--{flag.replace('_', '-')} must be a number >= 0, got {value}")
     namespace = _namespace(parser, args.namespace)
     session = _Session("dp_setpoint", namespace)
-    attempts = 0
     try:
-        deadline = time.monotonic() + args.timeout
-        acks = []
-        session.node.create_subscription(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, acks.append, ros.QOS_LATCHED)
-        pub = session.node.create_publisher(PoseStamped, ros.TOPIC_SETPOINT, ros.QOS_LATCHED)
-        msg = ros.pose_stamped((args.n, args.e, math.radians(args.psi_deg)), session.node.get_clock().now().to_msg())
-        controller = ros.NODE_CONTROLLER
-        if not session.wait(lambda: session.subscriber_matched(pub, ros.TOPIC_SETPOINT, controller), args.timeout):
-            print(
-                f"dp-setpoint: no {controller} subscribed to {session.node.resolve_topic_name(ros.TOPIC_SETPOINT)} "
-                f"on {session.where()} within {args.timeout:g} s",
-                file=sys.stderr,
-            )
-            return 3
-
-        def taken() -> bool:
-            return any(a.header.stamp == msg.header.stamp and a.pose == msg.pose for a in acks)
-
-        ok = False
-        wait = FIRST_ATTEMPT_WAIT
-        while not ok and time.monotonic() < deadline:
-            attempts += 1
-            pub.publish(msg)  # the same message each time: a repeat is taken as the same set-point
-            ok = session.wait(taken, min(wait, max(0.0, deadline - time.monotonic())))
-            wait = min(2 * wait, MAX_ATTEMPT_WAIT)
+        if args.wait:
+            return wait_for_goal(session, args)
+        return _send_setpoint(session, args)
     finally:
         session.close()
-    if not ok:
+
+
+def _send_setpoint(session: _Session, args) -> int:
+    """Publish on dp/setpoint until the controller answers (dp/controller/setpoint_result)."""
+    deadline = time.monotonic() + args.timeout
+    answers: list = []
+    session.node.create_subscription(SetpointResult, ros.TOPIC_SETPOINT_RESULT, answers.append, ros.QOS_SETPOINT_RESULT)
+    pub = session.node.create_publisher(PoseStamped, ros.TOPIC_SETPOINT, ros.QOS_LATCHED)
+    msg = ros.pose_stamped((args.n, args.e, math.radians(args.psi_deg)), session.node.get_clock().now().to_msg())
+    controller = ros.NODE_CONTROLLER
+    if not session.wait(lambda: session.subscriber_matched(pub, ros.TOPIC_SETPOINT, controller), args.timeout):
         print(
-            f"dp-setpoint: the controller did not acknowledge the set-point within {args.timeout:g} s "
-            f"({attempts} attempts; rejected? see its log)",
+            f"dp-setpoint: no {controller} subscribed to {session.node.resolve_topic_name(ros.TOPIC_SETPOINT)} "
+            f"on {session.where()} within {args.timeout:g} s",
             file=sys.stderr,
         )
+        return 3
+
+    def answer():
+        return next((a for a in answers if a.header.stamp == msg.header.stamp and a.source == "topic"), None)
+
+    attempts, wait = 0, FIRST_ATTEMPT_WAIT
+    while answer() is None and time.monotonic() < deadline:
+        attempts += 1
+        pub.publish(msg)  # the same message each time: a repeat is taken as the same set-point
+        session.wait(lambda: answer() is not None, min(wait, max(0.0, deadline - time.monotonic())))
+        wait = min(2 * wait, MAX_ATTEMPT_WAIT)
+    reply = answer()
+    if reply is None:
+        print(
+            f"dp-setpoint: the controller did not answer the set-point within {args.timeout:g} s ({attempts} attempts)",
+            file=sys.stderr,
+        )
+        return 1
+    if not reply.accepted:
+        print(f"dp-setpoint: the controller refused the set-point: {reply.reason}", file=sys.stderr)
         return 1
     print(
         f"set-point n={args.n} m e={args.e} m psi={args.psi_deg} deg acknowledged by the controller"

@@ -4,8 +4,17 @@ Subscribes ``dp/nav/odom`` (Odometry), ``dp/setpoint`` (PoseStamped) and
 ``dp/tau_d`` (WrenchStamped, the scaled demand fed back to the filter);
 publishes ``dp/tau_uc`` (WrenchStamped), ``dp/controller/status``,
 ``diagnostics`` and, on each accepted set-point, ``dp/controller/setpoint``
-(transient-local: the acknowledgement that scripts wait for). Names are
-relative: resolved in the node's namespace.
+(transient-local: the acknowledgement that scripts wait for). Every set-point,
+taken or refused, is answered on ``dp/controller/setpoint_result`` with the
+reason of a refusal. Names are relative: resolved in the node's namespace.
+
+Serves the action ``dp/goto`` (dp_interfaces/action/GoTo): a set-point with
+feedback (distance, heading error, time) until it is reached within its
+tolerances (:mod:`dp_core.goto`). A new goal, or a set-point on ``dp/setpoint``,
+pre-empts the one before it, which is aborted; a cancel holds the pose of the
+last odometry. A set-point outside the geofence (parameters ``geofence.n`` and
+``geofence.e``, the vertices; :mod:`dp_core.geofence`) is refused whatever its
+source: in its answer, in the action's result and in ``diagnostics``.
 
 Lock-step: step ``k`` is computed once both the odometry of ``t_k`` and the
 ``tau_d`` of ``t_{k-1}`` are held, so every run is deterministic. Real time:
@@ -24,6 +33,7 @@ import sys
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.node import Node
 
 from dp_core import inputs
@@ -32,7 +42,10 @@ from dp_core.controller import MotionController, bias_feedforward
 from dp_core.errors import ConfigError, InputError
 from dp_core.open_loop import OpenLoopSchedule
 from dp_graph import diagnostics, ros
-from dp_interfaces.msg import ControllerStatus
+from dp_interfaces.action import GoTo
+from dp_interfaces.msg import ControllerStatus, SetpointResult
+
+from .goals import GoalServer, Refusals, geofence_parameters
 
 
 class MotionControllerNode(Node):
@@ -71,6 +84,20 @@ class MotionControllerNode(Node):
         self.pub_tau = self.create_publisher(WrenchStamped, ros.TOPIC_TAU_UC, ros.QOS_STEP)
         self.pub_status = self.create_publisher(ControllerStatus, ros.TOPIC_CONTROLLER_STATUS, ros.QOS_STEP)
         self.pub_ack = self.create_publisher(PoseStamped, ros.TOPIC_SETPOINT_ACTIVE, ros.QOS_LATCHED)
+        self.pub_result = self.create_publisher(SetpointResult, ros.TOPIC_SETPOINT_RESULT, ros.QOS_SETPOINT_RESULT)
+        self.geofence = geofence_parameters(self)
+        self.refusals = Refusals(self)
+        #: The pose of the last good odometry: what a cancelled goal holds.
+        self.eta: tuple[float, float, float] | None = None
+        self.goals = GoalServer(self, self.lockstep)
+        self.action = ActionServer(
+            self,
+            GoTo,
+            ros.ACTION_GOTO,
+            execute_callback=self.goals.execute,
+            handle_accepted_callback=self.goals.accepted,
+            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+        )
         self.create_subscription(Odometry, ros.TOPIC_NAV_ODOM, self.on_odom, ros.control_input_qos(self.lockstep))
         self.create_subscription(WrenchStamped, ros.TOPIC_TAU_D, self.on_tau_d, ros.control_input_qos(self.lockstep))
         if self.feedforward:
@@ -123,10 +150,48 @@ class MotionControllerNode(Node):
             inputs.check_position("set-point", eta_ref[0], eta_ref[1])
         except InputError as exc:
             self.rejections.reject("set-point", exc)
+            self.answer(msg.header, (math.nan,) * 3, str(exc), "topic")
             return
+        if self.take_setpoint(msg.header, eta_ref, "topic", msg):
+            self.goals.preempt("pre-empted by a set-point on dp/setpoint")
+
+    def take_setpoint(self, header, eta_ref: tuple[float, float, float], source: str, ack=None) -> bool:
+        """Hold ``eta_ref`` unless the geofence refuses it; answer either way. True when taken.
+
+        ``ack``: the PoseStamped to acknowledge on dp/controller/setpoint, as received (a sender
+        finds its own message there, bit for bit); None: one made from ``eta_ref``.
+        """
+        reason = self.geofence.reason_outside(eta_ref[0], eta_ref[1]) if self.geofence is not None else None
+        if reason is not None:
+            self.refusals.refuse(reason)
+            self.answer(header, eta_ref, reason, source)
+            return False
         self.eta_ref = eta_ref
-        self.pub_ack.publish(msg)
-        self.get_logger().info(f"set-point n={eta_ref[0]:.3f} m e={eta_ref[1]:.3f} m psi={eta_ref[2]:.4f} rad")
+        self.refusals.last = ""  # the set-point held is a good one again
+        self.pub_ack.publish(ack if ack is not None else ros.pose_stamped(eta_ref, header.stamp))
+        self.answer(header, eta_ref, "", source)
+        self.get_logger().info(
+            f"set-point n={eta_ref[0]:.3f} m e={eta_ref[1]:.3f} m psi={eta_ref[2]:.4f} rad (from the {source})"
+        )
+        return True
+
+    def hold_pose(self) -> tuple[float, float, float] | None:
+        """Set-point := the pose of the last good odometry (a cancelled goal); that pose, or None before any."""
+        if self.eta is None:
+            return None
+        eta = self.eta
+        self.eta_ref = eta
+        stamp = self.get_clock().now().to_msg()
+        self.pub_ack.publish(ros.pose_stamped(eta, stamp))
+        header = ros.pose_stamped(eta, stamp).header
+        self.answer(header, eta, "", "cancel")
+        self.get_logger().info(f"holding the current pose n={eta[0]:.3f} m e={eta[1]:.3f} m psi={eta[2]:.4f} rad")
+        return eta
+
+    def answer(self, header, eta_ref, reason: str, source: str) -> None:
+        result = SetpointResult(header=header, accepted=not reason, reason=reason, source=source)
+        result.eta_ref = [float(v) for v in eta_ref]
+        self.pub_result.publish(result)
 
     def on_odom(self, msg: Odometry) -> None:
         if self.history.replayed(msg.header.stamp):
@@ -203,6 +268,7 @@ class MotionControllerNode(Node):
             tau_uc = self._last_tau_uc
         else:
             eta, nu = state
+            self.eta = tuple(float(v) for v in eta)
             if self.eta_ref is None:
                 self.eta_ref = eta
                 self.get_logger().info("no set-point received: holding the first measured pose")
@@ -236,6 +302,7 @@ class MotionControllerNode(Node):
         status.rejected_inputs = self.rejections.count
         self.pub_status.publish(status)
         self._steps += 1
+        self.goals.step(None if state is None else self.eta, ros.stamp_ns(stamp) * 1e-9)
         self.step_rate.step()
         if self.lockstep:
             self.diagnostics.tick(ros.stamp_ns(stamp))
@@ -252,6 +319,12 @@ class MotionControllerNode(Node):
         status.add("error_sway_m", float(e[1]))
         status.add("error_yaw_deg", math.degrees(float(e[2])))
         status.add("error_distance_m", math.hypot(float(e[0]), float(e[1])))
+        status.add("refused_setpoints", self.refusals.count)
+        for outcome, count in self.goals.counts.items():
+            status.add(f"goals_{outcome}", count)
+        if self.refusals.last:
+            status.summary(diagnostics.WARN, f"refused a set-point: {self.refusals.last}")
+            return
         status.summary(diagnostics.OK, f"position error {math.hypot(float(e[0]), float(e[1])):.2f} m")
 
 

@@ -40,6 +40,9 @@ def reliable_qos(depth: int, transient_local: bool) -> QoSProfile:
 QOS_STEP = reliable_qos(1000, transient_local=True)
 #: State topics (health, set-point acknowledgements): the last value reaches late joiners.
 QOS_LATCHED = reliable_qos(1, transient_local=True)
+#: The controller's answers to set-points: a few kept for late joiners, so that a sender that sent
+#: two in a row still finds its own.
+QOS_SETPOINT_RESULT = reliable_qos(10, transient_local=True)
 #: Incoming set-points: volatile, so that any reliable publisher (transient-local
 #: or not) matches; senders wait for the acknowledgement on dp/controller/setpoint.
 QOS_SETPOINT_IN = reliable_qos(10, transient_local=False)

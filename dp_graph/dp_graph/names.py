@@ -40,6 +40,8 @@ TOPIC_SIM_HEALTH = "dp/sim/thruster_failure"
 TOPIC_NAV_ODOM = "dp/nav/odom"
 TOPIC_SETPOINT = "dp/setpoint"
 TOPIC_SETPOINT_ACTIVE = "dp/controller/setpoint"
+#: dp_interfaces/SetpointResult: the controller's answer to every set-point, taken or refused, with the reason.
+TOPIC_SETPOINT_RESULT = "dp/controller/setpoint_result"
 TOPIC_CONTROLLER_STATUS = "dp/controller/status"
 TOPIC_TAU_UC = "dp/tau_uc"
 TOPIC_TAU_D = "dp/tau_d"
@@ -67,6 +69,8 @@ SRV_FAULT = "dp/fault_manager/set_thruster_fault"
 SRV_SIM_FAILURE = "dp/sim/set_thruster_failure"
 SRV_RUN_UNTIL = "dp/sim/run_until"
 SRV_ALLOCATOR_CONFIG = "dp/allocator/set_config"
+#: dp_interfaces/action/GoTo, served by the motion controller: a set-point with feedback until reached.
+ACTION_GOTO = "dp/goto"
 
 #: Every recorded topic of the graph with its type (what ``dp-run`` records).
 TOPICS = {
@@ -77,6 +81,7 @@ TOPICS = {
     TOPIC_NAV_ODOM: "nav_msgs/msg/Odometry",
     TOPIC_SETPOINT: "geometry_msgs/msg/PoseStamped",
     TOPIC_SETPOINT_ACTIVE: "geometry_msgs/msg/PoseStamped",
+    TOPIC_SETPOINT_RESULT: "dp_interfaces/msg/SetpointResult",
     TOPIC_CONTROLLER_STATUS: "dp_interfaces/msg/ControllerStatus",
     TOPIC_TAU_UC: "geometry_msgs/msg/WrenchStamped",
     TOPIC_TAU_D: "geometry_msgs/msg/WrenchStamped",
@@ -152,6 +157,7 @@ CONNECTIONS = {
     TOPIC_TAU_UC: (NODE_CONTROLLER, [NODE_ALLOCATOR, NODE_RECORDER]),
     TOPIC_CONTROLLER_STATUS: (NODE_CONTROLLER, [NODE_RECORDER]),
     TOPIC_SETPOINT_ACTIVE: (NODE_CONTROLLER, [NODE_RECORDER, NODE_RUNNER]),
+    TOPIC_SETPOINT_RESULT: (NODE_CONTROLLER, [NODE_RECORDER]),
     TOPIC_TAU_D: (NODE_ALLOCATOR, [NODE_CONTROLLER, NODE_RECORDER]),
     TOPIC_THRUSTER_CMD: (NODE_ALLOCATOR, [NODE_SIM, NODE_RECORDER]),
     TOPIC_ALLOCATION: (NODE_ALLOCATOR, [NODE_RECORDER]),

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, UnderactuatedError
+from ..geofence import Geofence
 from ..kinematics import as_transmitted
 from ..observer import NavigationSettings, Navigator
 from ..open_loop import ForceStep, OpenLoopSchedule
@@ -93,6 +94,8 @@ class Scenario:
     navigation: NavigationSettings | None = None
     #: ``sensor_faults:``: the sensors' timeline (lost, frozen, jump, ok).
     sensor_faults: tuple[SensorFault, ...] = ()
+    #: ``geofence:``: where a set-point may lie (the controller refuses any other); None: anywhere.
+    geofence: Geofence | None = None
     #: ``open_loop:``: the controller is bypassed and ``tau_uc`` follows this schedule (identification).
     open_loop: OpenLoopSchedule | None = None
     #: The angles as the file gives them, in degrees: handed to the nodes
@@ -284,6 +287,7 @@ def load_scenario(path: Path | str) -> Scenario:
         setpoints.append(sp)
     if not setpoints:
         raise root.error("setpoints", "at least one set-point is needed")
+    geofence = _geofence(root, setpoints)
 
     vehicle_path = _relative(path, root.raw("vehicle", None), DEFAULT_VEHICLE, root, "vehicle")
     vehicle = load_vehicle(vehicle_path)
@@ -386,7 +390,32 @@ def load_scenario(path: Path | str) -> Scenario:
         source=str(path),
         feedback=feedback,
         fault_detection=fault_detection,
+        geofence=geofence,
     )
+
+
+def _geofence(root: Section, setpoints: list[Setpoint]) -> Geofence | None:
+    """``geofence: {vertices_ne: [[n, e], ...]}``; the scenario's own set-points must lie inside it."""
+    root.seen.add("geofence")
+    if "geofence" not in root.data:
+        return None
+    section = root.section("geofence")
+    raw = section.raw("vertices_ne")
+    section.done()
+    if not isinstance(raw, list) or not all(
+        isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+        for v in raw
+    ):
+        raise section.error("vertices_ne", f"must be a list of [n, e] pairs of numbers (m), got {raw!r}")
+    try:
+        fence = Geofence(tuple((float(n), float(e)) for n, e in raw))
+    except ConfigError as exc:
+        raise section.error("vertices_ne", exc.reason) from None
+    for i, sp in enumerate(setpoints):
+        reason = fence.reason_outside(sp.eta[0], sp.eta[1])
+        if reason is not None:
+            raise root.error(f"setpoints[{i}]", f"the scenario's own set-point is {reason}")
+    return fence
 
 
 def _fault(item: Section, t: float, thruster: str, index: int) -> Fault:
