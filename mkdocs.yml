@@ -34,7 +34,7 @@ plugins:
       default_handler: python
       handlers:
         python:
-          paths: [src, dp_graph, dp_control, dp_sim, dp_bringup, dp_analysis]
+          paths: [src, dp_graph, dp_control, dp_sim, dp_bringup, dp_analysis, dp_console]
           options:
             docstring_style: google
             show_submodules: true
@@ -56,6 +56,7 @@ nav:
   - Identification and tuning: identification-tuning.md
   - At sea: at-sea.md
   - Capability: capability.md
+  - The operator console: console.md
   - Deployment and reliability: deployment.md
   - Performance: performance.md
   - The benchmark: bench.md
@@ -68,3 +69,4 @@ nav:
       - dp_sim: api/dp_sim.md
       - dp_bringup: api/dp_bringup.md
       - dp_analysis: api/dp_analysis.md
+      - dp_console: api/dp_console.md

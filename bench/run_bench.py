@@ -114,6 +114,7 @@ SECTIONS = [
     "respawn",
     "fuzz",
     "netns",
+    "console",
 ]
 
 #: ROS domain ids this benchmark may use, one per measurement.
@@ -138,10 +139,12 @@ DOMAINS = {
     "soak": 58,
     "respawn": 59,
     "fuzz": 60,
+    "console": 61,
 }
 
 #: (results key, target, comparison, unit, label) of every target.
 TARGETS = [
+    ("console_update_latency_ms_p95", 150.0, "<=", "ms", "console: odometry to the page, p95 at 20 Hz"),
     ("alloc_alpha_us", 3.0, "<=", "µs", "α + allocation per call"),
     ("alloc_daqp_ratio", 5.0, ">=", "×", "speed-up over daqp (daqp / α)"),
     ("alloc_alpha_slab_us", 3.0, "<=", "µs", "α by the general slab law + allocation per call"),
@@ -1510,6 +1513,7 @@ def main(argv=None) -> int:
         "respawn": lambda: __import__("respawn_bench").run(res, args.quick, workdir, DOMAINS["respawn"]),
         "fuzz": lambda: bench_fuzz(res, args.quick, workdir),
         "netns": lambda: __import__("netns_bench").run(res, args.quick, workdir),
+        "console": lambda: __import__("console_bench").run(res, args.quick),
     }
     try:
         for name in sections:

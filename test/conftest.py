@@ -39,6 +39,8 @@ _WALL_CLOCK = (
     "test_fleet.py",
     "test_netns.py",
     "test_bounded.py",
+    "test_goto.py",
+    "test_console_browser.py",
 )
 WALL_CLOCK_GROUP = "wall-clock"
 

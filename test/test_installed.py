@@ -22,7 +22,7 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-PACKAGES = ("src", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis", "dp_interfaces")
+PACKAGES = ("src", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis", "dp_console", "dp_interfaces")
 DOMAIN_INSTALLED = 90
 DOMAIN_COLCON = 91
 
@@ -134,15 +134,24 @@ def in_install_space(
 @pytest.mark.timeout(1200)
 def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
     install = workspace / "install"
-    for package in ("dp_core", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis", "dp_interfaces"):
+    for package in (
+        "dp_core",
+        "dp_graph",
+        "dp_control",
+        "dp_sim",
+        "dp_bringup",
+        "dp_analysis",
+        "dp_console",
+        "dp_interfaces",
+    ):
         assert (install / package / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
     assert (install / "dp_core" / "share" / "dp_core" / "config" / "vehicle.yaml").is_file()
     where = in_install_space(
         workspace,
         (
-            f'{sys.executable} -c "import dp_core.config as c, dp_graph, dp_control, dp_sim, dp_bringup, dp_analysis, dp_interfaces, json; '
+            f'{sys.executable} -c "import dp_core.config as c, dp_graph, dp_control, dp_sim, dp_bringup, dp_analysis, dp_console.app, dp_interfaces, json; '
             "from dp_analysis.bag import typestore; typestore(); "
-            'print(json.dumps([m.__file__ for m in (c, dp_graph, dp_control, dp_sim, dp_bringup, dp_analysis, dp_interfaces)] + [str(c.CONFIG_DIR)]))"'
+            'print(json.dumps([m.__file__ for m in (c, dp_graph, dp_control, dp_sim, dp_bringup, dp_analysis, dp_console.app, dp_interfaces)] + [str(c.CONFIG_DIR)]))"'
         ),
         tmp_path,
         DOMAIN_COLCON,

@@ -17,9 +17,9 @@ import grimp
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ("dp_core", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis")
+PACKAGES = ("dp_core", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis", "dp_console")
 PACKAGE_DIRS = ("src/dp_core", "dp_graph/dp_graph", "dp_control/dp_control", "dp_sim/dp_sim",
-                "dp_bringup/dp_bringup", "dp_analysis/dp_analysis")  # fmt: skip
+                "dp_bringup/dp_bringup", "dp_analysis/dp_analysis", "dp_console/dp_console")  # fmt: skip
 MAX_MODULE_LINES = 500
 
 

@@ -3,7 +3,7 @@
 # the Python dependencies, the dp_interfaces package (built with plain CMake
 # into the venv), and the project itself (editable).
 #
-#   tools/bootstrap.sh [all|venv|pip|mend|interfaces]...
+#   tools/bootstrap.sh [all|venv|pip|mend|interfaces|browser]...
 #
 # Every step is safe to re-run. The top-level Makefile calls one step at a time
 # and records completion in stamp files under .venv/, so `make setup` does
@@ -77,6 +77,27 @@ step_interfaces() {
     log "dp_interfaces installed into $VENV"
 }
 
+# Debian's chromium, for the console's browser tests: installed only by root (CI) and only when
+# missing; anyone else is told how, and those tests skip.
+step_browser() {
+    local chromium="${DP_CHROMIUM:-/usr/bin/chromium}"
+    if [[ -x "$chromium" ]]; then
+        return 0
+    fi
+    if [[ "$(id -u)" -ne 0 ]] || ! command -v apt-get >/dev/null; then
+        log "no Chromium at $chromium: the console's browser tests will skip (as root: apt-get install chromium)"
+        return 0
+    fi
+    log "installing Debian's chromium for the console's browser tests"
+    mkdir -p "$VENV"
+    if ! { DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends chromium ||
+        { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends chromium; }; } \
+        >"$VENV/chromium-install.log" 2>&1; then
+        tail -n 20 "$VENV/chromium-install.log" >&2
+        log "chromium install FAILED: the console's browser tests will skip" >&2
+    fi
+}
+
 steps=("$@")
 [[ ${#steps[@]} -eq 0 ]] && steps=(all)
 for s in "${steps[@]}"; do
@@ -86,6 +107,7 @@ for s in "${steps[@]}"; do
         pip) step_pip ;;
         mend) step_mend ;;
         interfaces) step_interfaces ;;
-        *) echo "usage: $0 [all|venv|pip|mend|interfaces]..." >&2; exit 2 ;;
+        browser) step_browser ;;
+        *) echo "usage: $0 [all|venv|pip|mend|interfaces|browser]..." >&2; exit 2 ;;
     esac
 done
