@@ -289,7 +289,11 @@ class LiveBackend(Backend):
                 "target": eta_entry((n, e, psi)),
             }
             self._version += 1
-        sent = self._goto.send_goal_async(goal, feedback_callback=lambda m: self._on_feedback(seq, m.feedback))
+        # Sent from the executor's thread (see ros.on_executor); the response's callback runs there too.
+        sent = ros.on_executor(
+            self.executor,
+            lambda: self._goto.send_goal_async(goal, feedback_callback=lambda m: self._on_feedback(seq, m.feedback)),
+        )
         sent.add_done_callback(lambda f: self._on_goal_response(seq, f))
         answer = await self._poll(loop, lambda: self._answers.get(key), ANSWER_TIMEOUT)
         if answer is None:

@@ -76,11 +76,14 @@ def wait_for_goal(session, args) -> int:
     goal.header.frame_id = ros.WORLD_FRAME
     goal.header.stamp = session.node.get_clock().now().to_msg()
     printer = _Printer(sys.stdout)
-    sent = client.send_goal_async(goal, feedback_callback=lambda m: printer.feedback(m.feedback))
+    sent = ros.on_executor(
+        session.executor, lambda: client.send_goal_async(goal, feedback_callback=lambda m: printer.feedback(m.feedback))
+    )
     if not session.wait(sent.done, max(0.0, deadline - time.monotonic())) or not sent.result().accepted:
         print(f"dp-setpoint: {name} did not accept the goal within {args.timeout:g} s", file=sys.stderr)
         return 1
-    result = sent.result().get_result_async()
+    handle = sent.result()
+    result = ros.on_executor(session.executor, handle.get_result_async)
     try:
         finished = session.wait(result.done, max(0.0, deadline - time.monotonic()))
     except KeyboardInterrupt:
@@ -91,7 +94,7 @@ def wait_for_goal(session, args) -> int:
     if not finished:
         print(f"dp-setpoint: not reached within {args.timeout:g} s; the goal goes on (see dp-status)", file=sys.stderr)
         return 1
-    outcome = result.result().result
+    outcome = result.result().result  # the task's result: the action's GetResult response
     summary = (
         f"distance {outcome.distance:.2f} m, heading error {math.degrees(outcome.heading_error):+.1f} deg, "
         f"after {outcome.elapsed:.1f} s"

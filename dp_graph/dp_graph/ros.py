@@ -155,6 +155,25 @@ class History:
         return True
 
 
+# ---------------------------------------------------------------- clients on a spinning executor
+
+
+def on_executor(executor, call):
+    """Run ``call()``, which returns an rclpy Future, on ``executor``'s own thread; a Future of its result.
+
+    rclpy's ActionClient sends a request and only then registers the future that its answer
+    completes (``send_goal_async``, ``get_result_async``, ``cancel_goal_async``): called from
+    another thread than the one spinning, the answer can be taken in between and dropped as
+    unexpected, and the future never completes (seen under load). On the executor's thread the
+    two cannot interleave. ``create_task`` is thread-safe and wakes the executor.
+    """
+
+    async def run():
+        return await call()
+
+    return executor.create_task(run)
+
+
 # ---------------------------------------------------------------- main
 
 #: How a node's process waits for work. ``events``: rclpy's EventsExecutor,

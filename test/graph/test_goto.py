@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import threading
 
 import pytest
 
@@ -34,10 +33,12 @@ class Client(SpunNode):
         self.spin()
 
     def send(self, n: float, e: float, psi: float = 0.0):
+        from dp_graph import ros
+
         goal = self.GoTo.Goal(n=n, e=e, psi=psi)
         goal.header.frame_id = "ned"
         goal.header.stamp = self.node.get_clock().now().to_msg()
-        sent = self.client.send_goal_async(goal)
+        sent = ros.on_executor(self.executor, lambda: self.client.send_goal_async(goal))
         wait_until(sent.done, 20.0, "the goal's acceptance")
         handle = sent.result()
         assert handle.accepted
@@ -123,17 +124,18 @@ def test_a_setpoint_outside_the_geofence_is_refused_whatever_its_source(graph):
 
 
 def test_a_new_goal_preempts_the_last_and_a_cancel_holds_the_pose(graph):
+    from dp_graph import ros
+
     probe, client = graph
     first = client.send(20.0, 0.0)
     second = client.send(-20.0, 0.0)
-    result = first.get_result_async()
+    result = ros.on_executor(client.executor, first.get_result_async)
     wait_until(result.done, 20.0, "the first goal's result")
     assert not result.result().result.reached
     assert "pre-empted by a newer goal" in result.result().result.reason
-    canceled = threading.Event()
-    second.cancel_goal_async().add_done_callback(lambda _f: canceled.set())
-    assert canceled.wait(20.0)
-    result = second.get_result_async()
+    canceled = ros.on_executor(client.executor, second.cancel_goal_async)
+    wait_until(canceled.done, 20.0, "the cancel's answer")
+    result = ros.on_executor(client.executor, second.get_result_async)
     wait_until(result.done, 20.0, "the cancelled goal's result")
     assert result.result().status == 5  # action_msgs/GoalStatus.STATUS_CANCELED
     assert result.result().result.reason.startswith("canceled: holding")
