@@ -21,6 +21,9 @@ USED_UNSEEN = {
     ("dp_graph/dp_graph/ros.py", "integer_range"),  # ParameterDescriptor fields, read by ROS
     ("dp_graph/dp_graph/ros.py", "floating_point_range"),
     ("src/dp_core/tuning.py", "omega_at_min"),  # a field of the positive-realness result
+    ("src/dp_core/__init__.py", "__getattr__"),  # a package's names imported on first use (PEP 562)
+    ("src/dp_core/__init__.py", "__dir__"),
+    ("src/dp_core/config/__init__.py", "__getattr__"),
 }
 
 

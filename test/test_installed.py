@@ -2,8 +2,8 @@
 
 1. From a temporary working directory, ``dp-run`` on a scenario file that
    names no vehicle or controller finds the default files as package data.
-2. ``colcon build`` (colcon-common-extensions from PyPI) of the five packages
-   in a temporary workspace, then ``dp-run`` and its nodes from that install
+2. ``colcon build`` (colcon-common-extensions from PyPI) of the packages
+   into a fresh install space, then ``dp-run`` and its nodes from that install
    space, sourced the usual way: defaults from ``share/dp_core/config``,
    interface definitions from ``share/dp_interfaces``, every module from the
    install space, none from this checkout.
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -78,9 +79,24 @@ def test_dp_run_from_any_directory(tmp_path):
     assert (CONFIG_DIR / "vehicle.yaml").is_file()
 
 
+#: The colcon build space, kept between runs inside the checkout (``build/`` is ignored by git and
+#: removed by ``make clean``): the rosidl generation and compilation of dp_interfaces is most of a
+#: build's CPU, and CMake rebuilds only what its sources changed. The Python packages' build
+#: folders are removed before each build, so that nothing stale of theirs reaches the install space.
+BUILD_BASE = REPO / "build" / "test-colcon"
+
+
+def fresh_build_base() -> Path:
+    BUILD_BASE.mkdir(parents=True, exist_ok=True)
+    for folder in BUILD_BASE.iterdir():
+        if folder.name != "dp_interfaces":
+            shutil.rmtree(folder) if folder.is_dir() else folder.unlink()
+    return BUILD_BASE
+
+
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory):
-    """The five packages built with colcon into a fresh workspace (build, install, log there)."""
+    """The packages built with colcon into a fresh install space (install and log in a temporary workspace)."""
     colcon = BIN / "colcon"
     if not colcon.exists():
         pytest.fail("colcon is not installed in the venv: make setup installs the 'colcon' extra")
@@ -102,11 +118,14 @@ def workspace(tmp_path_factory):
         "--base-paths",
         *(str(REPO / p) for p in PACKAGES),
         "--build-base",
-        str(ws / "build"),
+        str(fresh_build_base()),
         "--install-base",
         str(ws / "install"),
         "--event-handlers",
         "console_direct-",
+        # CMake is configured again for the new install prefix (colcon would keep the cached one);
+        # what it generates and compiles is rebuilt only where its inputs changed.
+        "--cmake-force-configure",
         "--cmake-args",
         f"-DPython3_EXECUTABLE={sys.executable}",
         "-DBUILD_TESTING=OFF",

@@ -154,12 +154,17 @@ def load_run(bag: Path | str, *, allow_missing: bool = False) -> RunData:
     BagError listing the topics that are missing; with ``allow_missing`` the
     signals of missing topics are NaN instead (see :func:`open_bag`).
     """
+    return load_run_and_counts(bag, allow_missing=allow_missing)[0]
+
+
+def load_run_and_counts(bag: Path | str, *, allow_missing: bool = False) -> tuple[RunData, dict[str, int]]:
+    """:func:`load_run` and :func:`message_counts` from one reading of the bag."""
     bag = Path(bag)
-    messages, _ = read_messages(bag, set(REQUIRED) | set(OPTIONAL))
+    messages, counts = read_messages(bag, set(REQUIRED) | set(OPTIONAL))
     missing = missing_topics(messages)
     if missing and not allow_missing:
         raise BagError(missing_message(bag, missing))
-    return _build_run(bag, messages, custom_data(bag))
+    return _build_run(bag, messages, custom_data(bag)), counts
 
 
 def missing_message(bag: Path, missing) -> str:

@@ -25,7 +25,15 @@ from dp_bringup.signals import Interrupts
 from dp_bringup.summary import ensure_readable, write_host, write_summary
 from dp_bringup.supervisor import Supervisor
 from dp_bringup.timeline import Progress, Timeline
-from dp_bringup.waits import EXIT_INCOMPLETE, EXIT_INTERRUPTED, EXIT_OK, EXIT_TIMEOUT, RunError, Waiter
+from dp_bringup.waits import (
+    EXIT_INCOMPLETE,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TIMEOUT,
+    GRAPH_POLL_S,
+    RunError,
+    Waiter,
+)
 from dp_core.config import Scenario
 from dp_graph import names
 from dp_graph.domain import ros_env
@@ -171,7 +179,11 @@ class Runner:
     def _wait_graph(self, node) -> None:
         connections = connections_for(self.scenario, self.realtime)
         try:
-            self.waiter.wait_for(lambda: node.graph_ready(connections), "every node, topic and service to be matched")
+            self.waiter.wait_for(
+                lambda: node.graph_ready(connections),
+                "every node, topic and service to be matched",
+                poll=GRAPH_POLL_S,
+            )
         except RunError as exc:
             missing = node.graph_missing(connections)
             raise RunError(

@@ -18,6 +18,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import threading
 import time
@@ -31,6 +32,8 @@ from dp_graph import (
 )
 
 PROG = "dp-status"
+#: Seconds that leaving the graph may take after Ctrl-C before the view exits regardless.
+CLOSE_TIMEOUT_S = 5.0
 #: Nodes whose presence means a DP graph runs in the namespace.
 GRAPH_NODES = (names.NODE_ALLOCATOR, names.NODE_SIM, names.NODE_CONTROLLER)
 
@@ -143,12 +146,25 @@ class Monitor:
                 dict(self.latest), list(self.alloc_times), dict(self.limits), dict(self.diagnostics), self.namespace
             )
 
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        self.thread.join(timeout=5.0)
-        self.node.destroy_node()
-        if self.context.ok():
-            self.rclpy.shutdown(context=self.context)
+    def close(self, timeout: float = CLOSE_TIMEOUT_S) -> bool:
+        """Stop spinning and leave the graph; False when that did not finish within ``timeout`` seconds.
+
+        The ROS teardown runs in a thread of its own, so that a DDS shutdown that hangs (seen on a
+        loaded host) cannot hold a Ctrl-C'd view open: the caller exits either way.
+        """
+        done = threading.Event()
+
+        def teardown() -> None:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.thread.join(timeout=max(0.0, timeout - 1.0))
+            if not self.thread.is_alive():  # a node still in a spinning wait set is not destroyed under it
+                self.node.destroy_node()
+            if self.context.ok():
+                self.rclpy.shutdown(context=self.context)
+            done.set()
+
+        threading.Thread(target=teardown, name="dp-status-close", daemon=True).start()
+        return done.wait(timeout)
 
 
 def build_snapshot(latest: dict, alloc_times: list, limits: dict, diagnostics: dict, namespace: str) -> dict:
@@ -310,60 +326,76 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--namespace: {exc}")
     domain = os.environ.get("ROS_DOMAIN_ID", "0")
     where = f"namespace {namespace}" if namespace else "no namespace"
-    monitor = Monitor(namespace)
+    # Ctrl-C and SIGTERM stop the view even when its parent started it with SIGINT ignored (a
+    # shell's background job), where Python would install no KeyboardInterrupt of its own.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    monitor = None
+    code = 1
     try:
-        deadline = time.monotonic() + args.timeout
-        while not (monitor.graph_found() and monitor.has_data()):
-            if time.monotonic() > deadline:
-                found = monitor.graph_found()
-                print(
-                    f"{PROG}: no DP graph found on ROS_DOMAIN_ID={domain} ({where}) within {args.timeout:g} s: "
-                    + (
-                        "its nodes are there but publish nothing (a lock-step run held, or not started?)"
-                        if found
-                        else "no allocator, vehicle_sim or motion_controller node. Start one, e.g. "
-                        "dp-run SCENARIO --realtime --domain-id "
-                        + domain
-                        + (f" --namespace {namespace}" if namespace else "")
-                    ),
-                    file=sys.stderr,
-                )
-                return 3
-            time.sleep(0.05)
-        if args.once:
-            # A few allocations for the step rate, and the limits (diagnostics come at 1 Hz).
-            settle = time.monotonic() + 0.3
-            limits_by = time.monotonic() + 1.5
-            while time.monotonic() < settle or (not monitor.limits_known() and time.monotonic() < limits_by):
-                time.sleep(0.05)
-            snap = monitor.snapshot()
-            if args.json:
-                print(json.dumps(snap))
-            else:
-                from rich.console import Console
-
-                Console().print(render(snap, domain))
-            return 0
-        from rich.console import Console
-        from rich.live import Live
-
-        console = Console()
-        print(
-            f"{PROG}: showing the DP graph on ROS_DOMAIN_ID={domain} ({where}); Ctrl-C to stop",
-            file=sys.stderr,
-            flush=True,
-        )
-        with Live(
-            render(monitor.snapshot(), domain), console=console, refresh_per_second=args.rate, screen=False
-        ) as live:
-            while True:
-                time.sleep(1.0 / args.rate)
-                live.update(render(monitor.snapshot(), domain))
+        monitor = Monitor(namespace)
+        code = _show(monitor, args, domain, namespace, where)
     except KeyboardInterrupt:
         print(f"{PROG}: stopped", file=sys.stderr)
-        return 0
+        code = 0
     finally:
-        monitor.close()
+        if monitor is not None and not monitor.close():
+            print(f"{PROG}: leaving the DDS graph took over {CLOSE_TIMEOUT_S:g} s; exiting without it", file=sys.stderr)
+            sys.stderr.flush()
+            sys.stdout.flush()
+            # The teardown thread may still hold the DDS participant, and the interpreter's own
+            # exit would wait on it: the process ends here.
+            os._exit(code)
+    return code
+
+
+def _show(monitor: Monitor, args: argparse.Namespace, domain: str, namespace: str, where: str) -> int:
+    """Wait for the graph, then print one snapshot (``--once``) or the live view until Ctrl-C."""
+    deadline = time.monotonic() + args.timeout
+    while not (monitor.graph_found() and monitor.has_data()):
+        if time.monotonic() > deadline:
+            found = monitor.graph_found()
+            print(
+                f"{PROG}: no DP graph found on ROS_DOMAIN_ID={domain} ({where}) within {args.timeout:g} s: "
+                + (
+                    "its nodes are there but publish nothing (a lock-step run held, or not started?)"
+                    if found
+                    else "no allocator, vehicle_sim or motion_controller node. Start one, e.g. "
+                    "dp-run SCENARIO --realtime --domain-id "
+                    + domain
+                    + (f" --namespace {namespace}" if namespace else "")
+                ),
+                file=sys.stderr,
+            )
+            return 3
+        time.sleep(0.05)
+    if args.once:
+        # A few allocations for the step rate, and the limits (diagnostics come at 1 Hz).
+        settle = time.monotonic() + 0.3
+        limits_by = time.monotonic() + 1.5
+        while time.monotonic() < settle or (not monitor.limits_known() and time.monotonic() < limits_by):
+            time.sleep(0.05)
+        snap = monitor.snapshot()
+        if args.json:
+            print(json.dumps(snap))
+        else:
+            from rich.console import Console
+
+            Console().print(render(snap, domain))
+        return 0
+    from rich.console import Console
+    from rich.live import Live
+
+    console = Console()
+    print(
+        f"{PROG}: showing the DP graph on ROS_DOMAIN_ID={domain} ({where}); Ctrl-C to stop",
+        file=sys.stderr,
+        flush=True,
+    )
+    with Live(render(monitor.snapshot(), domain), console=console, refresh_per_second=args.rate, screen=False) as live:
+        while True:
+            time.sleep(1.0 / args.rate)
+            live.update(render(monitor.snapshot(), domain))
 
 
 if __name__ == "__main__":

@@ -65,11 +65,10 @@ def write_summary(
     ``fields``: what the bag cannot say (mode, domain, namespace). ``error``:
     the limit the run ended on (then ``incomplete`` is written, against ``expected``).
     """
-    from dp_analysis.analysis import load_run, message_counts
+    from dp_analysis.analysis import load_run_and_counts
 
     try:
-        run = load_run(bag, allow_missing=error is not None)
-        counts = message_counts(bag)
+        run, counts = load_run_and_counts(bag, allow_missing=error is not None)
         result = metric_summary(run)
     except ValueError as exc:
         if error is None:

@@ -31,6 +31,9 @@ EXIT_INTERRUPTED = 130
 
 #: How often a wait looks at its predicate (and at the node processes).
 POLL_S = 0.01
+#: How often the start-up wait asks DDS for the whole graph: each look lists every endpoint of
+#: every topic (milliseconds of CPU), while the nodes it waits for need both cores to start.
+GRAPH_POLL_S = 0.05
 
 
 class RunError(RuntimeError):
@@ -64,8 +67,8 @@ class Waiter:
         self.check = check
         self._event = threading.Event()
 
-    def wait_for(self, predicate, what: str, timeout: float | None = None) -> None:
-        """Until ``predicate()`` holds; RunError (exit 4) after ``timeout`` s (default ``--timeout``)."""
+    def wait_for(self, predicate, what: str, timeout: float | None = None, poll: float = POLL_S) -> None:
+        """Until ``predicate()`` holds, asked every ``poll`` s; RunError (exit 4) after ``timeout`` s (default ``--timeout``)."""
         limit = self.timeout if timeout is None else timeout
         deadline = time.monotonic() + limit
         while not predicate():
@@ -74,7 +77,7 @@ class Waiter:
             # under --respawn), and a condition that came true meanwhile is no timeout.
             if time.monotonic() > deadline and not predicate():
                 raise RunError(f"timed out after {limit:.0f} s waiting for {what}", exit_code=EXIT_TIMEOUT)
-            self._event.wait(POLL_S)
+            self._event.wait(poll)
 
     def sleep_until(self, deadline: float, what: str) -> None:
         """Until ``time.monotonic()`` passes ``deadline`` (nodes still checked)."""

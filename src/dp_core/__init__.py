@@ -7,32 +7,75 @@ This package never imports rclpy: the ROS nodes in ``dp_control`` and
 ``dp_sim`` are thin wrappers around it; ``dp_analysis`` reads its results.
 """
 
-from .allocation import (
-    Allocation,
-    Allocator,
-    AllocatorConfiguration,
-    reconfigure,
-    scaling_factor,
-    weighted_pseudo_inverse,
-)
-from .config import (
-    ControllerConfig,
-    Fault,
-    Scenario,
-    Setpoint,
-    VehicleConfig,
-    load_controller,
-    load_scenario,
-    load_vehicle,
-)
-from .controller import ControllerGains, MotionController
-from .errors import ConfigError, InputError, TuningError, UnderactuatedError
-from .plant import Plant
-from .rundata import RunData
-from .simulation import ClosedLoop, simulate
-from .thrusters import Thruster, ThrusterConfig, x_configuration
-from .tuning import check_conditions, critical_gain, tune
-from .vehicle import Current, VehicleModel
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .allocation import (
+        Allocation,
+        Allocator,
+        AllocatorConfiguration,
+        reconfigure,
+        scaling_factor,
+        weighted_pseudo_inverse,
+    )
+    from .config import (
+        ControllerConfig,
+        Fault,
+        Scenario,
+        Setpoint,
+        VehicleConfig,
+        load_controller,
+        load_scenario,
+        load_vehicle,
+    )
+    from .controller import ControllerGains, MotionController
+    from .errors import ConfigError, InputError, TuningError, UnderactuatedError
+    from .plant import Plant
+    from .rundata import RunData
+    from .simulation import ClosedLoop, simulate
+    from .thrusters import Thruster, ThrusterConfig, x_configuration
+    from .tuning import check_conditions, critical_gain, tune
+    from .vehicle import Current, VehicleModel
+
+#: Where each public name lives. They are imported on first use (PEP 562), so that a node that
+#: needs one module of the core does not import all of it at start-up.
+_WHERE = {
+    "Allocation": ".allocation",
+    "Allocator": ".allocation",
+    "AllocatorConfiguration": ".allocation",
+    "ClosedLoop": ".simulation",
+    "ConfigError": ".errors",
+    "ControllerConfig": ".config",
+    "ControllerGains": ".controller",
+    "Current": ".vehicle",
+    "Fault": ".config",
+    "InputError": ".errors",
+    "MotionController": ".controller",
+    "Plant": ".plant",
+    "RunData": ".rundata",
+    "Scenario": ".config",
+    "Setpoint": ".config",
+    "Thruster": ".thrusters",
+    "ThrusterConfig": ".thrusters",
+    "TuningError": ".errors",
+    "UnderactuatedError": ".errors",
+    "VehicleConfig": ".config",
+    "VehicleModel": ".vehicle",
+    "check_conditions": ".tuning",
+    "critical_gain": ".tuning",
+    "load_controller": ".config",
+    "load_scenario": ".config",
+    "load_vehicle": ".config",
+    "reconfigure": ".allocation",
+    "scaling_factor": ".allocation",
+    "simulate": ".simulation",
+    "tune": ".tuning",
+    "weighted_pseudo_inverse": ".allocation",
+    "x_configuration": ".thrusters",
+}
 
 __all__ = [
     "Allocation",
@@ -68,3 +111,16 @@ __all__ = [
     "weighted_pseudo_inverse",
     "x_configuration",
 ]
+
+
+def __getattr__(name: str):
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(where, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -113,9 +113,10 @@ def test_dynamic_is_at_most_static_plus_one_percent():
     vehicle = load_vehicle()
     gains = load_controller(vehicle=vehicle).gains
     # 6 halvings of [0, 1.5 x static] leave the held speed within 2.4 % of the static speed below the
-    # limit: a dynamic limit 3.5 % or more above the static one still fails the test. 60 deg steps keep
-    # the suite's time down.
-    settings = cap.DynamicSettings(duration=120.0, iterations=6)
+    # limit: a dynamic limit 3.5 % or more above the static one still fails the test. 60 deg steps and
+    # two RK4 steps per control step (h = 25 ms against the vehicle's time constants of seconds: the
+    # substeps refine the integration, not the claim) keep the suite's time down.
+    settings = cap.DynamicSettings(duration=120.0, iterations=6, sim_substeps=2)
     static = cap.static_capability(vehicle, ["scaled", "direct"], "current", 60.0)
     jobs, assemble = cap.dynamic_jobs(vehicle, gains, ["scaled", "direct"], "current", 60.0, 0.5, settings, static)
     dynamic = assemble([cap.run_dynamic_job(j) for j in jobs])

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
+from pathlib import Path
 
 from nav_msgs.msg import Odometry
 
@@ -111,6 +113,42 @@ def test_no_graph_is_said_plainly(procs, domain_id):
     assert "no motion_controller subscribed to /nobody/dp/setpoint" in setpoint[1]
     assert fault[0] == 3 and "no fault manager serving /dp/fault_manager/set_thruster_fault" in fault[1]
     assert bad[0] == 2 and "not a valid ROS namespace" in bad[1]
+
+
+def _sigint_ignored() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def test_dp_status_stops_on_sigint_even_when_started_with_it_ignored(procs, domain_id):
+    """A shell's background job starts with SIGINT ignored: ``kill -INT`` must still stop the view at once."""
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
+    err = subprocess.PIPE
+    status = subprocess.Popen(
+        [BIN / "dp-status", "--timeout", "60"], env=env, stderr=err, text=True, preexec_fn=_sigint_ignored
+    )
+    procs.popens.append(status)
+    # It is looking for a graph on an empty domain: past its imports and the ROS start, the loop runs.
+    wait_until(lambda: _has_participant(status.pid) or status.poll() is not None, 60, "dp-status to start")
+    status.send_signal(signal.SIGINT)
+    _, stderr = status.communicate(timeout=30)  # without the handler it would wait out its 60 s
+    assert status.returncode == 0, stderr
+    assert "dp-status: stopped" in stderr
+
+
+def _has_participant(pid: int) -> bool:
+    """The process has opened its DDS sockets (a UDP socket), i.e. rclpy is initialised."""
+    try:
+        fds = list(Path(f"/proc/{pid}/fd").iterdir())
+    except OSError:
+        return False
+    return sum(1 for fd in fds if _is_socket(fd)) >= 2
+
+
+def _is_socket(fd: Path) -> bool:
+    try:
+        return os.readlink(fd).startswith("socket:")
+    except OSError:
+        return False
 
 
 def test_params_file_applies_under_a_namespace(tmp_path, procs, domain_id):

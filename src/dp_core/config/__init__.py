@@ -10,6 +10,9 @@ controller files), :mod:`.scenario_file` (scenarios). Import from here.
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING
+
 from .files import (
     CONFIG_DIR,
     DEFAULT_CONTROLLER,
@@ -17,14 +20,6 @@ from .files import (
     SHARE_SUBDIR,
     config_dir_candidates,
     default_config_dir,
-)
-from .scenario_file import (
-    WIND_WITH_DETECTION,
-    Fault,
-    Scenario,
-    Setpoint,
-    detection_unsupported,
-    load_scenario,
 )
 from .sections import MISSING, Loader, Section, read_section, rekey
 from .vehicle_file import (
@@ -36,6 +31,34 @@ from .vehicle_file import (
     with_method,
     with_rate_limits,
 )
+
+if TYPE_CHECKING:
+    from .scenario_file import (
+        WIND_WITH_DETECTION,
+        Fault,
+        Scenario,
+        Setpoint,
+        detection_unsupported,
+        load_scenario,
+    )
+
+#: The scenario file's names, imported on first use (PEP 562): a node reads its vehicle and
+#: controller files only, and the scenario's sections (waves, sensors, observers) are most of
+#: this package's import time.
+_LAZY = {
+    name: ".scenario_file"
+    for name in ("WIND_WITH_DETECTION", "Fault", "Scenario", "Setpoint", "detection_unsupported", "load_scenario")
+}
+
+
+def __getattr__(name: str):
+    where = _LAZY.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(where, __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "SHARE_SUBDIR",
