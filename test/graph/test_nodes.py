@@ -281,7 +281,9 @@ def test_realtime_watchdog_commands_zero_thrust(domain_id):
         wait_until(lambda: any(m.watchdog_tripped for m in status), 10, "the watchdog")
         tripped = next(m for m in status if m.watchdog_tripped)
         assert list(tripped.force) == [0.0] * 4
-        assert list(h.got[ros.TOPIC_THRUSTER_CMD][-1].force) == [0.0] * 4
+        # The drives get the zero too: the command is another topic, which may arrive after the status.
+        commands = h.got[ros.TOPIC_THRUSTER_CMD]
+        wait_until(lambda: commands and list(commands[-1].force) == [0.0] * 4, 5, "zero thrust commanded to the drives")
         # A fresh demand ends it.
         mark = len(status)
         pub.publish(_wrench(1, 200.0, 0.0, 0.0))
