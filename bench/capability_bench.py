@@ -88,24 +88,15 @@ def dynamic_seconds() -> tuple[float, int]:
 
 
 def identify_errors() -> dict:
-    from dp_analysis.identify import NAV_NOISE
+    from dp_analysis.identify import NAV_NOISE, identification_scenario
     from dp_core.config import CONFIG_DIR, load_scenario, load_vehicle
-    from dp_core.identification import design_manoeuvre, identify
+    from dp_core.identification import identify
     from dp_core.measurement import MeasurementNoise
     from dp_core.simulation import simulate
 
     vehicle_file = CONFIG_DIR / "vehicle.yaml"
     vehicle = load_vehicle(vehicle_file)
-    manoeuvre = design_manoeuvre(vehicle)
-    data = {
-        "name": "identify",
-        "duration": manoeuvre.duration,
-        "control_rate": 20.0,
-        "sim_substeps": 10,
-        "open_loop": [{"t": s.t, "X": s.tau[0], "Y": s.tau[1], "N": s.tau[2]} for s in manoeuvre.schedule.steps],
-        "vehicle": str(vehicle_file),
-        "controller": str(CONFIG_DIR / "controller_auto.yaml"),
-    }
+    data, _ = identification_scenario(vehicle_file, vehicle, "identify")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "identify.yaml"
         path.write_text(yaml.safe_dump(data))

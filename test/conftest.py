@@ -103,3 +103,27 @@ def domain_id(monkeypatch) -> int:
     value = next(_DOMAINS)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(value))
     return value
+
+
+_CPU_LOG = os.environ.get("DP_TEST_CPU_LOG")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """With DP_TEST_CPU_LOG=FILE, append each test's CPU (its own and its reaped children's) to FILE."""
+    if not _CPU_LOG:
+        yield
+        return
+    import json
+    import resource
+    import time
+
+    def cpu():
+        s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime
+
+    (s0, c0), w0 = cpu(), time.monotonic()
+    yield
+    (s1, c1), w1 = cpu(), time.monotonic()
+    with open(_CPU_LOG, "a", encoding="utf-8") as log:
+        log.write(json.dumps({"test": item.nodeid, "wall": w1 - w0, "self": s1 - s0, "children": c1 - c0}) + "\n")

@@ -307,6 +307,17 @@ def performance_page(res: dict, targets: list[tuple]) -> str:
         + ".",
         "",
     ]
+    if g("graph_start_cpu_s") is not None:
+        lines += [
+            "**Start-up** (`startup`): a `dp-run` of 2 s simulated (40 lock-step steps), from start to exit, "
+            "nearly all of it bringing the graph up and down; medians of "
+            f"{len((g('graph_start_runs') or {}).get('fork_server', []))} runs each, alternately. "
+            f"Nodes forked from the fork server: {fmt(g('graph_start_cpu_s'), 'CPU-s')} and "
+            f"{fmt(g('graph_start_wall_s'), 's')} of wall time; started with `python -m` (`DP_FORK_SERVER=0`): "
+            f"{fmt(g('graph_start_cpu_s_no_fork_server'), 'CPU-s')} and {fmt(g('graph_start_wall_s_no_fork_server'), 's')} "
+            f"({fmt(g('graph_start_cpu_ratio'), '×')} the CPU).",
+            "",
+        ]
     warm, cold = g("respawn_recovery_s") or {}, g("respawn_recovery_s_cold") or {}
     kills = g("respawn_kills_s") or {}
     if warm:

@@ -11,6 +11,10 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from dp_bringup.forkserver import ForkedChild, ForkServer
 
 _PR_SET_PDEATHSIG = 1
 #: Stopping: how long a process has after SIGTERM, and after SIGKILL, before we go on without it.
@@ -31,7 +35,8 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child between 
 @dataclass
 class NodeProcess:
     name: str
-    popen: subprocess.Popen
+    #: The process: started here (Popen), or forked by the fork server and re-parented here.
+    popen: subprocess.Popen | ForkedChild
     log_path: Path
     expected_exit: bool = False
     #: Sent SIGINT already (by :meth:`ProcessGroup.interrupt_all`): a second one could cut its shutdown short.
@@ -88,6 +93,36 @@ class ProcessGroup:
 
     def start_module(self, name: str, module: str, args: list[str], append: bool = False) -> NodeProcess:
         return self.start(name, [sys.executable, "-m", module, *args], append=append)
+
+    def start_modules(self, modules: dict[str, str], args: list[str]) -> list[NodeProcess]:
+        """Every node of ``modules`` (name -> module) as :meth:`start_module` starts it, from one import.
+
+        Through the fork server (``dp_bringup.forkserver``) where it works, each node as its
+        own process all the same; a node it cannot fork starts with ``python -m``.
+        """
+        from dp_bringup.forkserver import ForkServer, enabled
+
+        server = ForkServer.start(sorted(set(modules.values())), self.env) if enabled(self.env) else None
+        started = []
+        try:
+            for name, module in modules.items():
+                proc = self._fork(server, name, module, args) if server is not None else None
+                started.append(proc or self.start_module(name, module, args))
+        finally:
+            if server is not None:
+                server.close()
+        return started
+
+    def _fork(self, server: ForkServer, name: str, module: str, args: list[str]) -> NodeProcess | None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{name}.log"
+        log_path.write_bytes(b"")
+        child = server.fork(module, args, log_path)
+        if child is None:
+            return None
+        proc = NodeProcess(name, child, log_path)
+        self.processes.append(proc)
+        return proc
 
     def start_spare(self, name: str, module: str, args: list[str]) -> NodeProcess:
         """A warm spare of node ``name`` (``dp_bringup.spare``): imported, idle until :meth:`activate`."""

@@ -65,8 +65,7 @@ class Supervisor:
     def start(self, modules: dict[str, str], args: list[str]) -> None:
         """Every node of ``modules`` (name -> module) as its own process, with the ROS arguments ``args``."""
         self.modules, self._args = dict(modules), list(args)
-        for name, module in modules.items():
-            self.group.start_module(name, module, args)
+        self.group.start_modules(self.modules, self._args)
 
     # ------------------------------------------------------------ --respawn
 

@@ -9,8 +9,9 @@ This package never imports rclpy: the ROS nodes in ``dp_control`` and
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from dp_core._lazy import lazy_getattr
 
 if TYPE_CHECKING:
     from .allocation import (
@@ -113,13 +114,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    where = _WHERE.get(name)
-    if where is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(where, __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, globals(), _WHERE)
 
 
 def __dir__() -> list[str]:

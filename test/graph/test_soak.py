@@ -12,6 +12,7 @@ import threading
 import time
 from pathlib import Path
 
+from dp_bringup.graph_spec import NODES
 from dp_graph import names
 
 from .helpers import children_of, dp_run, write_scenario
@@ -31,11 +32,22 @@ def _rss_kb(pid: int) -> int | None:
     return None
 
 
-def _node_name(pid: int) -> str:
-    argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-    module = argv[argv.index(b"-m") + 1].decode() if b"-m" in argv else argv[0].decode()
-    return module.rsplit(".", 1)[-1]
+def _node_name(pid: int) -> str | None:
+    """The graph node a child of dp-run runs (its module's last part), or None for any other process.
 
+    Only the nodes' processes are sampled: dp-run's fork server also is its child while the
+    nodes start.
+    """
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return None
+    module = argv[argv.index(b"-m") + 1].decode() if b"-m" in argv[:-1] else ""
+    return module.rsplit(".", 1)[-1] if module in GRAPH_MODULES else None
+
+
+#: The modules of the soak's processes (no fault detector, no visualizer in lock-step).
+GRAPH_MODULES = set(NODES.values())
 
 #: Simulated seconds: 10 minutes (12 000 steps at 20 Hz); DP_SOAK_S shortens or
 #: lengthens it (the 2-hour soak belongs in make bench).
@@ -68,9 +80,9 @@ def test_soak_lockstep_ten_minutes(tmp_path, procs, domain_id):
             if (out / "bag").is_dir() and any((out / "bag").glob("*.mcap")):
                 now = time.monotonic()
                 for pid in pids:
-                    rss = _rss_kb(pid)
-                    if rss is not None:
-                        samples.setdefault(_node_name(pid), []).append((now, rss))
+                    rss, name = _rss_kb(pid), _node_name(pid)
+                    if rss is not None and name is not None:
+                        samples.setdefault(name, []).append((now, rss))
             stop.wait(0.2)
 
     sampler = threading.Thread(target=sample, daemon=True)

@@ -10,8 +10,9 @@ controller files), :mod:`.scenario_file` (scenarios). Import from here.
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from dp_core._lazy import lazy_getattr
 
 from .files import (
     CONFIG_DIR,
@@ -51,13 +52,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    where = _LAZY.get(name)
-    if where is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(where, __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, globals(), _LAZY)
 
 
 __all__ = [
