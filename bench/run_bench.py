@@ -49,7 +49,7 @@ to ``bench/results-quick.json`` unless ``--out`` says otherwise):
   lock-step steps) through ``dp-run``: per-node RSS growth from the first to
   the last quarter, steps/s, every step once and in order in the bag
   (``bench_soak``; ``--quick``: 10 simulated minutes).
-- ``startup``: ``dp-run`` on paper-1 cut to 2 s, alternately with its nodes
+- ``startup``: ``dp-run`` on paper-1 shortened to 2 s, alternately with its nodes
   forked from the fork server and started with ``python -m``
   (``DP_FORK_SERVER=0``): CPU and wall time of each, medians
   (``bench/startup_bench.py``).
@@ -1516,7 +1516,9 @@ def main(argv=None) -> int:
         "sea": lambda: __import__("sea_bench").run(res, args.quick),
         "capability": lambda: __import__("capability_bench").run(res, args.quick),
         "soak": lambda: bench_soak(res, args.quick, workdir),
-        "startup": lambda: __import__("startup_bench").run(res, args.quick, workdir, DOMAINS["startup"], child_env),
+        "startup": lambda: __import__("startup_bench").run(
+            res, args.quick, workdir, DOMAINS["startup"], child_env, scaled_scenario
+        ),
         "respawn": lambda: __import__("respawn_bench").run(res, args.quick, workdir, DOMAINS["respawn"]),
         "fuzz": lambda: bench_fuzz(res, args.quick, workdir),
         "netns": lambda: __import__("netns_bench").run(res, args.quick, workdir),

@@ -1,7 +1,7 @@
 """``startup`` section of ``make bench``: the cost of bringing a graph up and down.
 
-``dp-run`` on paper-1 cut to 2 s of simulated time (40 lock-step steps, one
-set-point), so that start-up and shutdown are nearly all of the run: the CPU
+``dp-run`` on paper-1 shortened to 2 s of simulated time (40 lock-step steps,
+its set-point times scaled with it), so that start-up and shutdown are nearly all of the run: the CPU
 (user + system of ``dp-run`` and every process under it) and the wall time of
 each run, alternately with its nodes forked from the fork server
 (``dp_bringup.forkserver``, the default) and started with ``python -m``
@@ -11,7 +11,6 @@ medians, measured side by side.
 
 from __future__ import annotations
 
-import re
 import resource
 import statistics
 import subprocess
@@ -19,24 +18,9 @@ import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-SCENARIO = ROOT / "config" / "scenarios" / "paper-1-nominal-aw.yaml"
+ROOT = Path(__file__).resolve().parent.parent
 #: Simulated seconds of the short run.
 DURATION_S = 2.0
-
-
-def short_scenario(path: Path) -> Path:
-    """paper-1 cut to :data:`DURATION_S`: the hold set-point alone, the vehicle and gains as given."""
-    text = SCENARIO.read_text()
-    text = re.sub(r"^duration:.*$", f"duration: {DURATION_S}", text, flags=re.M)
-    text = re.sub(r"^  - \{t: 20\.0.*\n", "", text, flags=re.M)
-    for key in ("vehicle", "controller"):
-        text = re.sub(
-            rf"^({key}): (\S+)", lambda m: f"{m.group(1)}: {(SCENARIO.parent / m.group(2)).resolve()}", text, flags=re.M
-        )
-    path.write_text(text)
-    return path
 
 
 def _children_cpu_s() -> float:
@@ -53,8 +37,9 @@ def one_run(scenario: Path, out: Path, env: dict) -> tuple[float, float] | None:
     return (cpu, wall) if proc.returncode == 0 else None
 
 
-def run(res: dict, quick: bool, workdir: Path, domain_id: int, child_env) -> None:
-    scenario = short_scenario(workdir / "startup.yaml")
+def run(res: dict, quick: bool, workdir: Path, domain_id: int, child_env, scaled_scenario) -> None:
+    """``child_env`` and ``scaled_scenario``: run_bench's (a child's environment; paper-1 at another length)."""
+    scenario = scaled_scenario(workdir / "startup.yaml", control_rate=20.0, duration=DURATION_S)
     rounds = 2 if quick else 5
     runs: dict[str, list[tuple[float, float]]] = {"fork_server": [], "python_m": []}
     failed = 0

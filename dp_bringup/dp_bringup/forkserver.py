@@ -85,9 +85,8 @@ def become_subreaper() -> bool:
 class ForkedChild:
     """A node forked by the server and re-parented to this process: the part of ``subprocess.Popen`` dp-run uses."""
 
-    def __init__(self, pid: int, args: list[str]):
+    def __init__(self, pid: int):
         self.pid = pid
-        self.args = args
         self.returncode: int | None = None
         self.stdin = None
         self._lock = threading.Lock()
@@ -104,21 +103,9 @@ class ForkedChild:
                         self.returncode = os.waitstatus_to_exitcode(status)
             return self.returncode
 
-    def wait(self, timeout: float | None = None) -> int:
-        deadline = None if timeout is None else time.monotonic() + timeout
-        pause = threading.Event()
-        while self.poll() is None:
-            if deadline is not None and time.monotonic() > deadline:
-                raise subprocess.TimeoutExpired(self.args, timeout)
-            pause.wait(0.01)
-        return self.returncode  # type: ignore[return-value]
-
     def send_signal(self, sig: int) -> None:
         if self.poll() is None:
             os.kill(self.pid, sig)
-
-    def kill(self) -> None:
-        self.send_signal(signal.SIGKILL)
 
 
 class ForkServer:
@@ -168,7 +155,7 @@ class ForkServer:
             return None
         if "pid" not in answer:
             return None
-        return ForkedChild(int(answer["pid"]), [sys.executable, "-m", module, *args])
+        return ForkedChild(int(answer["pid"]))
 
     def _answer(self) -> dict | None:
         out = self.popen.stdout

@@ -26,8 +26,6 @@ import os, signal, sys
 def main(argv):
     server = getattr(sys.modules["__main__"].__spec__, "name", "") == "dp_bringup.forkserver"
     print("probe", "forked" if server else "exec", " ".join(argv[1:]), flush=True)
-    if "--exit" in argv:
-        return int(argv[argv.index("--exit") + 1])
     signal.signal(signal.SIGINT, lambda *_: sys.exit(0))
     while True:
         signal.pause()
@@ -98,8 +96,7 @@ def test_a_forked_node_is_the_runners_child_with_its_own_command_line_log_and_ex
 
 
 def test_an_exit_code_and_a_death_by_signal_reach_the_runner(host, tmp_path):
-    exits = PROBE.replace('"--exit" in argv', "True").replace('int(argv[argv.index("--exit") + 1])', "7")
-    (tmp_path / "fs_probe_exit.py").write_text(exits)
+    (tmp_path / "fs_probe_exit.py").write_text("def main(argv):\n    return 7\n")
     proc, pids = host(nodes={"a": "fs_probe", "c": "fs_probe_exit"})
     wait_until(lambda: not alive(pids["c"]), 30, "c to exit")
     os.kill(pids["a"], signal.SIGTERM)
