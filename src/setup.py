@@ -13,7 +13,7 @@ setup(
         ("share/dp_core", ["package.xml"]),
         # Every vehicle, controller and node file (dp_core.config finds them here via the ament index),
         # and every scenario beside them (they name their vehicle as ../vehicle.yaml).
-        ("share/dp_core/config", sorted(glob("../config/*.yaml"))),
+        ("share/dp_core/config", sorted(glob("../config/*.yaml") + glob("../config/*.xml"))),
         ("share/dp_core/config/scenarios", sorted(glob("../config/scenarios/*.yaml"))),
         ("share/dp_core/config/vessels", sorted(glob("../config/vessels/*.yaml"))),
     ],

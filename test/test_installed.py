@@ -165,6 +165,7 @@ def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
     ):
         assert (install / package / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
     assert (install / "dp_core" / "share" / "dp_core" / "config" / "vehicle.yaml").is_file()
+    assert (install / "dp_core" / "share" / "dp_core" / "config" / "fastdds.xml").is_file()
     where = in_install_space(
         workspace,
         (

@@ -17,6 +17,8 @@ import time
 from importlib.util import find_spec
 from pathlib import Path
 
+from dp_graph.domain import discovery_defaults
+
 #: The module that ``dp-run`` is.
 DP_RUN_MODULE = "dp_bringup.run"
 
@@ -66,8 +68,7 @@ def run_graph(
         argv += ["--domain-id", str(domain_id)]
     if params is not None:
         argv += ["--params", str(params)]
-    env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env = discovery_defaults(dict(os.environ))
     start = time.monotonic()
     proc = subprocess.Popen(
         argv,

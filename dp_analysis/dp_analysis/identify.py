@@ -32,7 +32,9 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from dp_graph.domain import discovery_defaults
+
+discovery_defaults(os.environ)
 
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402

@@ -18,8 +18,15 @@ would have been, minus the imports:
   the server's, which reserves the room for it (``ROOM``, blanks): ``ps``,
   ``pgrep -f`` and ``/proc/PID/cmdline`` name the node's module.
 - **Its output** goes to the node's log; its stdin is ``/dev/null``.
-- **It runs** ``MODULE.main(argv)`` and leaves through ``sys.exit``, so the
-  interpreter ends as ``python -m`` would (``atexit``, buffers flushed).
+- **It runs** ``MODULE.main(argv)`` and exits with its code, as ``python -m``
+  would: its other threads joined, ``atexit`` handlers run, output flushed.
+  It skips the interpreter's teardown, which would free, object by object,
+  memory that the process's end frees anyway, and would copy most pages it
+  shares with the server to do so (about 0.15 CPU-s per node).
+
+The server freezes its objects out of the garbage collector before each fork
+(``gc.freeze``), so that a node's collections leave the pages it shares with
+the server untouched.
 
 Forking is safe because nothing here has started DDS: the server imports,
 and never calls ``rclpy.init``. The protocol is JSON lines: first the modules
@@ -37,7 +44,9 @@ then starts with ``python -m``), to compare the two.
 
 from __future__ import annotations
 
+import atexit
 import ctypes
+import gc
 import importlib
 import json
 import os
@@ -227,6 +236,7 @@ def _become_node(request: dict) -> None:
     set_cmdline([sys.executable, "-m", request["module"], *request["args"]])
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    gc.enable()
 
 
 def _fork_node(request: dict) -> int | None:
@@ -234,6 +244,7 @@ def _fork_node(request: dict) -> int | None:
     read, write = os.pipe()
     sys.stdout.flush()
     sys.stderr.flush()
+    gc.freeze()  # what the server holds is never garbage: out of every collection in the node
     middle = os.fork()
     if middle == 0:
         node = -1
@@ -283,6 +294,7 @@ def serve() -> tuple[str, list[str]] | None:
     first = sys.stdin.buffer.readline()
     if not first:
         return None
+    gc.disable()  # the imports make no garbage worth collecting; the nodes collect their own
     imported, errors = {}, {}
     for name in json.loads(first)["import"]:
         try:
@@ -312,6 +324,36 @@ def run_node(module_name: str, args: list[str]) -> int:
     return module.main(sys.argv)
 
 
+def exit_status(code: object) -> int:
+    """The exit status of ``sys.exit(code)``: None is 0, an int itself, anything else printed and 1."""
+    if code is None:
+        return 0
+    if isinstance(code, int):
+        return code
+    print(code, file=sys.stderr)
+    return 1
+
+
+def leave(code: object) -> None:
+    """End a forked node with ``sys.exit(code)``'s status, doing what an interpreter's exit does that matters.
+
+    Non-daemon threads are joined, the ``atexit`` handlers run (``logging``,
+    ``weakref.finalize``) and stdio is flushed; then ``os._exit``, without the
+    teardown of every module and object the node shares with the server.
+    """
+    status = exit_status(code)
+    for thread in threading.enumerate():
+        if thread is not threading.main_thread() and not thread.daemon:
+            thread.join()
+    atexit._run_exitfuncs()  # what the interpreter's exit runs (CPython's own hook)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(status)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if not argv:
@@ -322,7 +364,14 @@ def main(argv: list[str] | None = None) -> int:
     node = serve()
     if node is None:
         return 0
-    return run_node(*node)
+    # Any other exception (a Ctrl-C before the node's own handlers, a bug) ends the node as
+    # python -m would: the interpreter prints it and exits.
+    try:
+        code: object = run_node(*node)
+    except SystemExit as exc:
+        code = exc.code
+    leave(code)
+    return 1  # not reached: leave() exits
 
 
 if __name__ == "__main__":

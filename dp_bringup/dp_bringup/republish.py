@@ -18,6 +18,7 @@ from pathlib import Path
 from dp_analysis.bag import BagError
 from dp_analysis.replay import PROG, fail
 from dp_analysis.replay import main as replay_main
+from dp_graph.domain import discovery_defaults
 
 
 def _subscribers_ready(node, publishers: dict, wanted: int) -> bool:
@@ -51,7 +52,7 @@ def republish(bag: Path, rate: float, wait_subscribers: int, wait_timeout: float
         from rosbags.typesys import Stores, get_typestore
     except BagError as exc:
         return fail(str(exc))
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    discovery_defaults(os.environ)
     import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile

@@ -48,7 +48,9 @@ import shutil
 import sys
 from pathlib import Path
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from dp_graph.domain import discovery_defaults
+
+discovery_defaults(os.environ)
 
 from dp_bringup.graph_spec import (  # noqa: E402
     DEFAULT_VIZ_RATE,

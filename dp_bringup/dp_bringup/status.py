@@ -24,12 +24,11 @@ import threading
 import time
 from collections import deque
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from dp_graph.domain import discovery_defaults
 
-from dp_graph import (
-    contract,  # noqa: E402
-    names,  # noqa: E402
-)
+discovery_defaults(os.environ)
+
+from dp_graph import contract, names  # noqa: E402
 
 PROG = "dp-status"
 #: Seconds that leaving the graph may take after Ctrl-C before the view exits regardless.

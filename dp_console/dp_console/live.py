@@ -29,8 +29,10 @@ import threading
 from collections import deque
 from pathlib import Path
 
+from dp_graph.domain import discovery_defaults
+
 # DDS stays on loopback unless the caller says otherwise (before rclpy loads).
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+discovery_defaults(os.environ)
 
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402

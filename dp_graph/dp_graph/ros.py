@@ -13,9 +13,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-# DDS must stay on loopback unless told otherwise; our entry points default to it
-# before rclpy is imported, and a caller may still override it explicitly.
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from dp_graph.domain import discovery_defaults
+
+# DDS must stay on loopback unless told otherwise; our entry points default to it (and to the
+# project's DDS profile) before rclpy is imported, and a caller may still override either.
+discovery_defaults(os.environ)
 
 import rclpy  # noqa: E402
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor  # noqa: E402

@@ -90,6 +90,8 @@ def test_a_forked_node_is_the_runners_child_with_its_own_command_line_log_and_ex
     assert (logs / "a.log").read_text() == "probe forked --ros-args -p x:=1\n"
     # A module the server could not import starts with python -m, and its log says why it failed.
     wait_until(lambda: "No module named fs_probe_missing" in (logs / "b.log").read_text(), 30, "b's error")
+    # Its interpreter exits just after it prints that: a stop before then would end it with SIGINT instead.
+    wait_until(lambda: not alive(pids["b"]), 30, "b's exit")
     proc.stdin.write("stop\n")
     proc.stdin.flush()
     assert json.loads(proc.stdout.readline()) == {"a": 0, "b": 1}
@@ -104,6 +106,31 @@ def test_an_exit_code_and_a_death_by_signal_reach_the_runner(host, tmp_path):
     proc.stdin.write("stop\n")
     proc.stdin.flush()
     assert json.loads(proc.stdout.readline()) == {"a": -signal.SIGTERM, "c": 7}
+
+
+ENDING = """
+import atexit, sys, threading, time
+
+def main(argv):
+    atexit.register(lambda: print("atexit ran", flush=True))
+    # A non-daemon thread still working when main returns: the exit waits for it, as python -m's does.
+    threading.Thread(target=lambda: (time.sleep(0.2), print("thread finished", flush=True))).start()
+    sys.stdout.write("unflushed")  # no newline, no flush: the exit flushes it
+    sys.exit("a message for stderr")
+"""
+
+
+def test_a_forked_node_ends_as_python_m_would(host, tmp_path):
+    """Threads joined, atexit run, output flushed, and sys.exit(str)'s message and status 1."""
+    (tmp_path / "fs_probe_ending.py").write_text(ENDING)
+    proc, pids = host(nodes={"e": "fs_probe_ending"})
+    wait_until(lambda: not alive(pids["e"]), 30, "e to exit")
+    proc.stdin.write("stop\n")
+    proc.stdin.flush()
+    assert json.loads(proc.stdout.readline()) == {"e": 1}
+    log = (tmp_path / "logs" / "e.log").read_text()
+    assert "thread finished" in log and "atexit ran" in log and "unflushed" in log and "a message for stderr" in log
+    assert log.index("thread finished") < log.index("atexit ran")
 
 
 def test_forked_nodes_die_with_their_runner(host):

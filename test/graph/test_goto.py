@@ -165,8 +165,14 @@ def test_goals_in_a_burst_end_each_and_a_refused_one_preempts_nothing(graph):
     (refused,) = client.send_burst([(0.0, 60.0)])
     answer = _result(client, refused, "the refused goal's result")
     assert not answer.result.reached and "outside the geofence" in answer.result.reason
+    # The second goal holds the set-point. The probe's copy of it may lag the action's round trips
+    # under load, so wait for it; a goal run out of order would leave 15 there for good.
+    wait_until(
+        lambda: probe.since("dp/controller/setpoint")[-1].pose.position.x == -15.0,
+        10.0,
+        "the second goal of the burst as the set-point held",
+    )
     # Still active: the cancel ends it as cancelled (5), where a pre-empted goal would be aborted (6).
-    assert probe.since("dp/controller/setpoint")[-1].pose.position.x == -15.0
     ros.on_executor(client.executor, second.cancel_goal_async)
     assert _result(client, second, "the cancelled goal's result").status == 5  # STATUS_CANCELED
 

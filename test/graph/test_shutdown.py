@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+from pathlib import Path
 
 import pytest
 
@@ -55,6 +56,10 @@ def test_killed_node_fails_the_run_and_leaves_nothing(tmp_path, procs, domain_id
     run = dp_run(procs, scenario, tmp_path / "out", domain_id)
     nodes = _graph_running(run, tmp_path, scenario)
     allocator = next(p for p in nodes if "dp_control.allocator" in _cmdline(p))
+    # Each node runs with the project's DDS profile and one BLAS thread (dp_graph.domain.ros_env).
+    environ = dict(v.split(b"=", 1) for v in Path(f"/proc/{allocator}/environ").read_bytes().split(b"\0") if b"=" in v)
+    assert environ[b"FASTRTPS_DEFAULT_PROFILES_FILE"].endswith(b"/fastdds.xml")
+    assert environ[b"OPENBLAS_NUM_THREADS"] == b"1"
     os.kill(allocator, signal.SIGKILL)
     _, stderr = run.communicate(timeout=60)
     assert run.returncode not in (0, None)
