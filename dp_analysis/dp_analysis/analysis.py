@@ -295,8 +295,8 @@ def open_bag(bag: Path | str) -> Recording:
     bag = Path(bag)
     messages: dict[str, list] = defaultdict(list)
     log_times: dict[str, list] = defaultdict(list)
-    counts = message_counts(bag)
-    for topic, log_time, msg in iter_messages(bag, set(REQUIRED) | set(EVENT_TOPICS)):
+    counts: dict[str, int] = {}
+    for topic, log_time, msg in iter_messages(bag, set(REQUIRED) | set(EVENT_TOPICS), counts=counts):
         messages[topic].append(msg)
         log_times[topic].append(log_time)
     info = custom_data(bag)

@@ -32,9 +32,10 @@ Forking is safe because nothing here has started DDS: the server imports,
 and never calls ``rclpy.init``. The protocol is JSON lines: first the modules
 to import (``{"import": [...]}``) on stdin, then one request per node
 (``{"module", "args", "log", "parent"}``), each answered on stdout
-(``{"pid"}`` or ``{"error"}``); end of stdin ends the server. The modules come
-on stdin, not in the command line, so that only a node's own command line
-names its module (``pgrep -f``). A module that
+(``{"pid"}`` or ``{"error"}``); end of stdin ends the server, which exits as
+a node does, without the teardown of all it imported. The modules come on
+stdin, not in the command line, so that only a node's own command line names
+its module (``pgrep -f``). A module that
 fails to import is reported, not forked: ``dp-run`` starts that node with
 ``python -m`` instead, so that its log shows the error.
 
@@ -362,8 +363,8 @@ def main(argv: list[str] | None = None) -> int:
     # dp-run's Ctrl-C and SIGTERM reach the nodes, not us: we end with our stdin.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     node = serve()
-    if node is None:
-        return 0
+    if node is None:  # every node started: no teardown of all it imported, which dp-run would wait for
+        leave(0)
     # Any other exception (a Ctrl-C before the node's own handlers, a bug) ends the node as
     # python -m would: the interpreter prints it and exits.
     try:
