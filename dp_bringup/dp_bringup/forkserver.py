@@ -59,6 +59,7 @@ import threading
 import time
 import traceback
 from pathlib import Path
+from typing import NoReturn
 
 _PR_SET_PDEATHSIG = 1
 _PR_SET_CHILD_SUBREAPER = 36
@@ -335,7 +336,7 @@ def exit_status(code: object) -> int:
     return 1
 
 
-def leave(code: object) -> None:
+def leave(code: object) -> NoReturn:
     """End a forked node with ``sys.exit(code)``'s status, doing what an interpreter's exit does that matters.
 
     Non-daemon threads are joined, the ``atexit`` handlers run (``logging``,
@@ -372,7 +373,6 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:
         code = exc.code
     leave(code)
-    return 1  # not reached: leave() exits
 
 
 if __name__ == "__main__":
