@@ -24,6 +24,8 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 PACKAGES = ("src", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis", "dp_console", "dp_interfaces")
+#: The colcon package names of the Python packages (``src/`` is dp_core).
+PYTHON_PACKAGES = ("dp_core", "dp_graph", "dp_control", "dp_sim", "dp_bringup", "dp_analysis", "dp_console")
 DOMAIN_INSTALLED = 90
 DOMAIN_COLCON = 91
 
@@ -79,18 +81,21 @@ def test_dp_run_from_any_directory(tmp_path):
     assert (CONFIG_DIR / "vehicle.yaml").is_file()
 
 
-#: The colcon build space, kept between runs inside the checkout (``build/`` is ignored by git and
-#: removed by ``make clean``): the rosidl generation and compilation of dp_interfaces is most of a
-#: build's CPU, and CMake rebuilds only what its sources changed. The Python packages' build
-#: folders are removed before each build, so that nothing stale of theirs reaches the install space.
-BUILD_BASE = REPO / "build" / "test-colcon"
+#: The colcon build space: the venv's ``build/``, where ``make setup`` has configured and compiled
+#: dp_interfaces with CMake already (tools/bootstrap.sh). The rosidl generation and compilation is
+#: most of a build's CPU (minutes on two cores in a fresh clone); configured again with the same
+#: build type for colcon's install prefix, CMake compiles only what changed since, and installs.
+#: The Python packages' build folders are removed before each build, so that nothing stale of
+#: theirs reaches the install space.
+BUILD_BASE = Path(sys.prefix) / "build"
+#: The bootstrap's CMake build type of dp_interfaces: another would compile it all again.
+BUILD_TYPE = "Release"
 
 
 def fresh_build_base() -> Path:
     BUILD_BASE.mkdir(parents=True, exist_ok=True)
-    for folder in BUILD_BASE.iterdir():
-        if folder.name != "dp_interfaces":
-            shutil.rmtree(folder) if folder.is_dir() else folder.unlink()
+    for name in PYTHON_PACKAGES:
+        shutil.rmtree(BUILD_BASE / name, ignore_errors=True)
     return BUILD_BASE
 
 
@@ -129,6 +134,7 @@ def workspace(tmp_path_factory):
         "--cmake-args",
         f"-DPython3_EXECUTABLE={sys.executable}",
         "-DBUILD_TESTING=OFF",
+        f"-DCMAKE_BUILD_TYPE={BUILD_TYPE}",
     ]
     result = subprocess.run(argv, cwd=ws, env=env, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
@@ -153,16 +159,7 @@ def in_install_space(
 @pytest.mark.timeout(1200)
 def test_colcon_build_and_run_from_install_space(workspace, tmp_path):
     install = workspace / "install"
-    for package in (
-        "dp_core",
-        "dp_graph",
-        "dp_control",
-        "dp_sim",
-        "dp_bringup",
-        "dp_analysis",
-        "dp_console",
-        "dp_interfaces",
-    ):
+    for package in (*PYTHON_PACKAGES, "dp_interfaces"):
         assert (install / package / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
     assert (install / "dp_core" / "share" / "dp_core" / "config" / "vehicle.yaml").is_file()
     assert (install / "dp_core" / "share" / "dp_core" / "config" / "fastdds.xml").is_file()
