@@ -31,6 +31,10 @@ from dp_interfaces.srv import RunUntil, SetThrusterFault
 FLOW_DEPTH = 200
 
 
+class _Node(ros.WithoutDefaultEventHandlers, Node):
+    """dp-run's node: on a SingleThreadedExecutor, like the simulator."""
+
+
 class RunnerNode:
     def __init__(
         self,
@@ -54,7 +58,7 @@ class RunnerNode:
         rclpy.init(
             context=self.context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO
         )
-        self.node = Node(name, namespace=self.namespace or None, context=self.context)
+        self.node = _Node(name, namespace=self.namespace or None, context=self.context)
         #: ``follow``: states seen on dp/sim/odom (a ``--no-timeline`` host follows the run with them).
         self.states_seen = 0
         if follow:

@@ -47,7 +47,7 @@ RESYNC_AFTER = 3
 RESYNC_INTERVAL_S = 0.5
 
 
-class FaultManagerNode(Node):
+class FaultManagerNode(ros.WithoutDefaultEventHandlers, Node):
     def __init__(self, **kwargs):
         super().__init__("fault_manager", **kwargs)
         common = ros.declare_common(self)

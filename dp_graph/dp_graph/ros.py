@@ -21,6 +21,7 @@ discovery_defaults(os.environ)
 
 import rclpy  # noqa: E402
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor  # noqa: E402
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks  # noqa: E402
 from rclpy.exceptions import InvalidParameterValueException, ParameterException  # noqa: E402
 
 from dp_core.config import DEFAULT_CONTROLLER, DEFAULT_VEHICLE  # noqa: E402
@@ -174,6 +175,27 @@ def on_executor(executor, call):
         return await call()
 
     return executor.create_task(run)
+
+
+class WithoutDefaultEventHandlers:
+    """Node mixin: publishers and subscriptions made without rclpy's default QoS-event handlers.
+
+    For the nodes on the SingleThreadedExecutor (``coroutines``). rclpy gives every
+    publisher and subscription two event handlers by default (incompatible QoS,
+    incompatible type) that only log a warning. The SingleThreadedExecutor puts
+    every handler into its wait set, in Python, each time it wakes: in the
+    lock-step simulator, woken at least once a step, they cost about a sixth of
+    its CPU. The other end of an incompatible match still warns, with its own
+    handlers; handlers a caller asks for (``event_callbacks``) are kept.
+    """
+
+    def create_publisher(self, *args, **kwargs):
+        kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
+        return super().create_publisher(*args, **kwargs)
+
+    def create_subscription(self, *args, **kwargs):
+        kwargs.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))
+        return super().create_subscription(*args, **kwargs)
 
 
 # ---------------------------------------------------------------- main

@@ -61,7 +61,7 @@ from dp_sim.sea import SeaPublisher
 START_MATCH_GRACE_S = 2.0
 
 
-class VehicleSimNode(Node):
+class VehicleSimNode(ros.WithoutDefaultEventHandlers, Node):
     def __init__(self, **kwargs):
         super().__init__("vehicle_sim", **kwargs)
         params = declare_parameters(self)

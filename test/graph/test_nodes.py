@@ -539,3 +539,45 @@ def test_detector_bad_input_is_counted_never_detected(domain_id):
         assert counts == sorted(counts) and counts[9] == 0 and counts[10] == 1
     finally:
         h.close()
+
+
+def test_nodes_on_the_single_threaded_executor_wait_on_no_default_event_handlers(domain_id):
+    """The simulator, the fault manager and dp-run's node add no QoS-event handler of rclpy's to their wait set.
+
+    Messages still flow, and a handler the caller asks for is kept.
+    """
+    from rclpy.event_handler import PublisherEventCallbacks
+    from rclpy.node import Node
+
+    from dp_bringup.runner_node import _Node as RunnerRosNode
+    from dp_control.fault_manager import FaultManagerNode
+    from dp_sim.vehicle_sim import VehicleSimNode
+
+    for node_class in (VehicleSimNode, FaultManagerNode, RunnerRosNode):
+        assert issubclass(node_class, ros.WithoutDefaultEventHandlers), node_class
+
+    class Lean(ros.WithoutDefaultEventHandlers, Node):
+        pass
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        plain, lean = Node("plain", context=context), Lean("lean", context=context)
+        plain_handlers = len(list(plain.waitables))
+        plain.create_publisher(PoseStamped, "p", ros.QOS_STEP)
+        assert len(list(plain.waitables)) > plain_handlers  # rclpy's defaults, which the mixin leaves out
+        got = []
+        start = len(list(lean.waitables))
+        pub = lean.create_publisher(PoseStamped, "lean_topic", ros.QOS_STEP)
+        lean.create_subscription(PoseStamped, "lean_topic", got.append, ros.QOS_STEP)
+        assert len(list(lean.waitables)) == start
+        lean.create_publisher(
+            PoseStamped, "asked", ros.QOS_STEP, event_callbacks=PublisherEventCallbacks(incompatible_qos=print)
+        )
+        assert len(list(lean.waitables)) > start  # the callbacks given are used as given
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(lean)
+        pub.publish(PoseStamped())
+        wait_until(lambda: executor.spin_once(timeout_sec=0.1) or got, 10, "the message through the lean node")
+    finally:
+        rclpy.shutdown(context=context)
