@@ -15,6 +15,14 @@ TEST_WORKERS ?= 3
 ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_AUTOMATIC_DISCOVERY_RANGE
 export VENV JOBS
+# The caches and settings that tools keep in the home directory (pip's downloads, matplotlib's
+# font list, Chromium's profile of the browser tests) go to .cache/ in the checkout instead:
+# nothing a make target runs writes outside the repository.
+CACHE_HOME := $(CURDIR)/.cache
+export XDG_CACHE_HOME := $(CACHE_HOME)
+export XDG_CONFIG_HOME := $(CACHE_HOME)/config
+export MPLCONFIGDIR := $(CACHE_HOME)/matplotlib
+export PIP_CACHE_DIR := $(CACHE_HOME)/pip
 # Every node process imports numpy, rclpy and the project: without its bytecode cache (a
 # container's PYTHONDONTWRITEBYTECODE=1) each one compiles the project's modules again, about a
 # tenth of a short run's CPU. The caches go to __pycache__/ beside the sources, inside the checkout.
@@ -96,5 +104,5 @@ docs-figures: setup
 	$(PY) tools/doc_figures.py
 
 clean:
-	rm -rf $(VENV) build docs/generated *.egg-info src/*.egg-info .pytest_cache .hypothesis .mypy_cache .ruff_cache tools/.import_linter_cache
+	rm -rf $(VENV) .cache build docs/generated *.egg-info src/*.egg-info .pytest_cache .hypothesis .mypy_cache .ruff_cache tools/.import_linter_cache
 	find . -path ./.git -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
